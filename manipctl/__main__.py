@@ -1,0 +1,3 @@
+from manipctl.cli import main
+
+main()

@@ -1,0 +1,1 @@
+"""The file format: strict YAML loading, positions, diagnostics and the pydantic models."""

@@ -1,0 +1,122 @@
+"""Diagnostics that point at a file, line and column, and how they are printed."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+PathPart = str | int
+FieldPath = tuple[PathPart, ...]
+
+OutputFormat = Literal["text", "json", "github"]
+
+
+@dataclass(frozen=True, slots=True)
+class Mark:
+    """A position in a source file: 1-based line and column."""
+
+    line: int
+    column: int
+
+
+@dataclass(frozen=True, slots=True)
+class Diagnostic:
+    """One error about one value of one file."""
+
+    file: str
+    line: int
+    column: int
+    path: str
+    message: str
+    source_line: str = ""
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "file": self.file,
+            "line": self.line,
+            "column": self.column,
+            "path": self.path,
+            "message": self.message,
+        }
+
+    def format_text(self) -> str:
+        where = f"{self.file}:{self.line}:{self.column}"
+        head = f"{where}: {self.path}: {self.message}" if self.path else f"{where}: {self.message}"
+        if not self.source_line:
+            return head
+        gutter = f"{self.line:>5} | "
+        caret = " " * (len(gutter) + max(self.column - 1, 0)) + "^"
+        return f"{head}\n{gutter}{self.source_line}\n{caret}"
+
+    def format_github(self) -> str:
+        message = f"{self.path}: {self.message}" if self.path else self.message
+        message = message.replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
+        return f"::error file={self.file},line={self.line},col={self.column}::{message}"
+
+
+def format_path(path: Sequence[PathPart]) -> str:
+    """`('steps', 3, 'move', 'pose')` -> `steps[3].move.pose`."""
+    out = ""
+    for part in path:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += f".{part}" if out else part
+    return out
+
+
+class DiagnosticError(Exception):
+    """Invalid user input: one or more diagnostics. Exit code 2 at the CLI boundary."""
+
+    def __init__(self, diagnostics: Sequence[Diagnostic]) -> None:
+        if not diagnostics:
+            raise ValueError("DiagnosticError needs at least one diagnostic")
+        self.diagnostics = tuple(diagnostics)
+        super().__init__("\n".join(d.format_text() for d in self.diagnostics))
+
+
+@dataclass(frozen=True, slots=True)
+class SourceText:
+    """The text of a file, for quoting the offending line."""
+
+    name: str
+    lines: tuple[str, ...]
+
+    @classmethod
+    def from_text(cls, name: str, text: str) -> SourceText:
+        return cls(name, tuple(text.splitlines()))
+
+    def line(self, number: int) -> str:
+        if 1 <= number <= len(self.lines):
+            return self.lines[number - 1].rstrip("\n")
+        return ""
+
+    def diagnostic(self, mark: Mark, path: Sequence[PathPart], message: str) -> Diagnostic:
+        return Diagnostic(
+            file=self.name,
+            line=mark.line,
+            column=mark.column,
+            path=format_path(path),
+            message=message,
+            source_line=self.line(mark.line),
+        )
+
+
+def display_name(path: Path) -> str:
+    """A path as the user sees it: relative to the working directory when it is below it."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+def render(diagnostics: Iterable[Diagnostic], fmt: OutputFormat) -> str:
+    items = list(diagnostics)
+    if fmt == "json":
+        return json.dumps([d.as_dict() for d in items], indent=2)
+    if fmt == "github":
+        return "\n".join(d.format_github() for d in items)
+    return "\n".join(d.format_text() for d in items)

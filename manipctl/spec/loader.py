@@ -1,0 +1,262 @@
+"""A strict YAML loader that never silently misreads and remembers where every value came from.
+
+PyYAML's `safe_load` keeps the last of two duplicate keys, reads `yes`/`no`/`on` as booleans, reads `1e-3` as
+a string and lets aliases expand without bound. This loader walks PyYAML's event stream itself and builds
+plain Python data under the YAML 1.2 core schema, rejecting duplicate keys, anchors, aliases, merge keys,
+explicit tags, several documents, non-string keys, and files that are too large or too deeply nested.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath, Mark, SourceText, display_name
+
+MAX_BYTES = 1 << 20
+MAX_DEPTH = 64
+
+_INT = re.compile(r"[-+]?[0-9]+\Z")
+_OCT = re.compile(r"0o[0-7]+\Z")
+_HEX = re.compile(r"0x[0-9a-fA-F]+\Z")
+_FLOAT = re.compile(r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?\Z")
+_INF = re.compile(r"[-+]?\.(inf|Inf|INF)\Z")
+_NAN = re.compile(r"\.(nan|NaN|NAN)\Z")
+_NULL = {"null", "Null", "NULL", "~", ""}
+_TRUE = {"true", "True", "TRUE"}
+_FALSE = {"false", "False", "FALSE"}
+
+
+@dataclass(frozen=True, slots=True)
+class NodePosition:
+    """Where a value stands: its own mark, and the mark of the key that holds it (if any)."""
+
+    value: Mark
+    key: Mark | None = None
+
+
+@dataclass(frozen=True)
+class LoadedYaml:
+    """Plain data from one YAML document, plus the position of every value in it."""
+
+    data: Any
+    source: SourceText
+    positions: dict[FieldPath, NodePosition] = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        return self.source.name
+
+    def mark(self, path: FieldPath, *, prefer_key: bool = False) -> Mark:
+        """The mark of `path`, or of its closest existing ancestor."""
+        probe = tuple(path)
+        while probe not in self.positions and probe:
+            probe = probe[:-1]
+        pos = self.positions.get(probe)
+        if pos is None:
+            return Mark(1, 1)
+        if prefer_key and pos.key is not None:
+            return pos.key
+        return pos.value
+
+    def diagnostic(self, path: FieldPath, message: str, *, prefer_key: bool = False) -> Diagnostic:
+        return self.source.diagnostic(self.mark(path, prefer_key=prefer_key), path, message)
+
+
+def resolve_plain_scalar(text: str) -> Any:
+    """YAML 1.2 core schema resolution of a plain (unquoted) scalar."""
+    if text in _NULL:
+        return None
+    if text in _TRUE:
+        return True
+    if text in _FALSE:
+        return False
+    if _INT.match(text):
+        return int(text, 10)
+    if _OCT.match(text):
+        return int(text[2:], 8)
+    if _HEX.match(text):
+        return int(text[2:], 16)
+    if _FLOAT.match(text):
+        return float(text)
+    if _INF.match(text):
+        return -math.inf if text.startswith("-") else math.inf
+    if _NAN.match(text):
+        return math.nan
+    return text
+
+
+def _mark(m: yaml.Mark | None) -> Mark:
+    if m is None:
+        return Mark(1, 1)
+    return Mark(m.line + 1, m.column + 1)
+
+
+class _Builder:
+    def __init__(self, events: Iterator[yaml.Event], source: SourceText) -> None:
+        self._events = events
+        self._source = source
+        self.positions: dict[FieldPath, NodePosition] = {}
+
+    def _error(self, mark: Mark, path: FieldPath, message: str) -> DiagnosticError:
+        return DiagnosticError([self._source.diagnostic(mark, path, message)])
+
+    def _next(self) -> yaml.Event:
+        return next(self._events)
+
+    def _check_node_event(self, event: yaml.Event, path: FieldPath) -> None:
+        mark = _mark(event.start_mark)
+        if isinstance(event, yaml.AliasEvent):
+            raise self._error(
+                mark, path, f"YAML aliases are not supported (*{event.anchor}): write the value out in full"
+            )
+        anchor = getattr(event, "anchor", None)
+        if anchor is not None:
+            raise self._error(
+                mark, path, f"YAML anchors are not supported (&{anchor}): write the value out in full"
+            )
+        tag = getattr(event, "tag", None)
+        if isinstance(event, yaml.ScalarEvent):
+            explicit = tag is not None and tag != "!" and not event.implicit[0] and not event.implicit[1]
+        else:
+            explicit = tag is not None and tag != "!" and not getattr(event, "implicit", True)
+        if explicit:
+            raise self._error(mark, path, f"YAML tags are not supported ({tag}): remove the tag")
+
+    def node(self, event: yaml.Event, path: FieldPath, depth: int, key_mark: Mark | None) -> Any:
+        self._check_node_event(event, path)
+        mark = _mark(event.start_mark)
+        if depth > MAX_DEPTH:
+            raise self._error(mark, path, f"nesting is deeper than {MAX_DEPTH} levels")
+        self.positions[path] = NodePosition(mark, key_mark)
+        if isinstance(event, yaml.ScalarEvent):
+            if event.style is None:
+                return resolve_plain_scalar(event.value)
+            return event.value
+        if isinstance(event, yaml.SequenceStartEvent):
+            items: list[Any] = []
+            while True:
+                ev = self._next()
+                if isinstance(ev, yaml.SequenceEndEvent):
+                    return items
+                items.append(self.node(ev, (*path, len(items)), depth + 1, None))
+        if isinstance(event, yaml.MappingStartEvent):
+            mapping: dict[str, Any] = {}
+            seen: dict[str, Mark] = {}
+            while True:
+                ev = self._next()
+                if isinstance(ev, yaml.MappingEndEvent):
+                    return mapping
+                self._check_node_event(ev, path)
+                kmark = _mark(ev.start_mark)
+                if not isinstance(ev, yaml.ScalarEvent):
+                    raise self._error(kmark, path, "mapping keys must be plain strings")
+                key = ev.value
+                if key == "<<" and ev.style is None:
+                    raise self._error(kmark, path, "YAML merge keys (<<) are not supported: write the keys out")
+                if key in seen:
+                    first = seen[key]
+                    raise self._error(
+                        kmark,
+                        (*path, key),
+                        f"duplicate key '{key}' (first defined at line {first.line}, column {first.column}); "
+                        "remove one of them",
+                    )
+                seen[key] = kmark
+                mapping[key] = self.node(self._next(), (*path, key), depth + 1, kmark)
+        raise self._error(mark, path, f"unexpected YAML event {type(event).__name__}")
+
+
+def _decode(raw: bytes, name: str) -> str:
+    if b"\x00" in raw:
+        offset = raw.index(b"\x00")
+        line = raw.count(b"\n", 0, offset) + 1
+        col = offset - (raw.rfind(b"\n", 0, offset) + 1) + 1
+        raise DiagnosticError([Diagnostic(name, line, col, "", "file contains a NUL byte: it is not a text file")])
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        col = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise DiagnosticError(
+            [Diagnostic(name, line, col, "", f"invalid UTF-8 (byte 0x{raw[exc.start]:02x}): save the file as UTF-8")]
+        ) from None
+    return text.removeprefix("\ufeff")
+
+
+def _check_tabs(source: SourceText) -> None:
+    for number, line in enumerate(source.lines, start=1):
+        stripped = line.lstrip(" ")
+        if stripped.startswith("\t"):
+            col = len(line) - len(stripped) + 1
+            raise DiagnosticError(
+                [
+                    source.diagnostic(
+                        Mark(number, col), (), "tab character in indentation: YAML indents with spaces only"
+                    )
+                ]
+            )
+
+
+def loads(text: str, name: str = "<string>") -> LoadedYaml:
+    """Parse one YAML document of `text` strictly. Raises DiagnosticError on any problem."""
+    source = SourceText.from_text(name, text)
+    if len(text.encode("utf-8")) > MAX_BYTES:
+        raise DiagnosticError([Diagnostic(name, 1, 1, "", f"file is larger than {MAX_BYTES // 1024} KiB")])
+    if not text.strip() or all(not ln.strip() or ln.lstrip().startswith("#") for ln in source.lines):
+        raise DiagnosticError([Diagnostic(name, 1, 1, "", "file is empty: expected a YAML mapping")])
+    _check_tabs(source)
+    builder = _Builder(yaml.parse(text, Loader=yaml.SafeLoader), source)
+    try:
+        ev = builder._next()
+        assert isinstance(ev, yaml.StreamStartEvent)
+        ev = builder._next()
+        if isinstance(ev, yaml.StreamEndEvent):
+            raise DiagnosticError([Diagnostic(name, 1, 1, "", "file is empty: expected a YAML mapping")])
+        assert isinstance(ev, yaml.DocumentStartEvent)
+        root_event = builder._next()
+        data = builder.node(root_event, (), 0, None)
+        ev = builder._next()
+        assert isinstance(ev, yaml.DocumentEndEvent)
+        ev = builder._next()
+        if not isinstance(ev, yaml.StreamEndEvent):
+            raise builder._error(_mark(ev.start_mark), (), "several YAML documents in one file: keep one")
+    except yaml.MarkedYAMLError as exc:
+        mark = _mark(exc.problem_mark or exc.context_mark)
+        problem = exc.problem or str(exc)
+        if exc.context:
+            problem = f"{problem} ({exc.context})"
+        raise DiagnosticError([source.diagnostic(mark, (), f"YAML syntax error: {problem}")]) from None
+    except yaml.YAMLError as exc:
+        raise DiagnosticError([Diagnostic(name, 1, 1, "", f"YAML error: {exc}")]) from None
+    if not isinstance(data, dict):
+        kind = "a list" if isinstance(data, list) else "a single value"
+        raise DiagnosticError(
+            [source.diagnostic(builder.positions[()].value, (), f"top level is {kind}: expected a mapping of keys")]
+        )
+    return LoadedYaml(data, source, builder.positions)
+
+
+def load_file(path: Path) -> LoadedYaml:
+    """Read and parse `path` strictly. Raises DiagnosticError (naming the file) on any problem."""
+    name = display_name(path)
+    try:
+        if path.is_dir():
+            raise DiagnosticError([Diagnostic(name, 1, 1, "", "is a directory, expected a YAML file")])
+        size = path.stat().st_size
+        if size > MAX_BYTES:
+            raise DiagnosticError([Diagnostic(name, 1, 1, "", f"file is larger than {MAX_BYTES // 1024} KiB")])
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise DiagnosticError([Diagnostic(name, 1, 1, "", "file not found")]) from None
+    except PermissionError:
+        raise DiagnosticError([Diagnostic(name, 1, 1, "", "permission denied")]) from None
+    except IsADirectoryError:
+        raise DiagnosticError([Diagnostic(name, 1, 1, "", "is a directory, expected a YAML file")]) from None
+    return loads(_decode(raw, name), name)
