@@ -27,6 +27,7 @@ __all__ = [
     "NonNegFloat",
     "PosFloat",
     "PosInt",
+    "PosVec3",
     "Quat",
     "Str",
     "Unit",
@@ -58,6 +59,10 @@ PosInt = Annotated[StrictInt, Field(gt=0)]
 Name = Annotated[StrictStr, Field(min_length=1, max_length=128, pattern=r"^[A-Za-z_][A-Za-z0-9_.\-/]*$")]
 
 
+def _vector_schema(n: int) -> dict[str, Any]:
+    return {"type": "array", "items": {"type": "number"}, "minItems": n, "maxItems": n}
+
+
 def _fixed_length(n: int, what: str) -> Any:
     def check(value: Any) -> Any:
         if isinstance(value, list | tuple) and len(value) != n:
@@ -67,10 +72,6 @@ def _fixed_length(n: int, what: str) -> Any:
         return value
 
     return check
-
-
-def _vector_schema(n: int) -> dict[str, Any]:
-    return {"type": "array", "items": {"type": "number"}, "minItems": n, "maxItems": n}
 
 
 def _unit_quaternion(q: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
@@ -87,6 +88,11 @@ Vec3 = Annotated[
     tuple[StrictFloat, StrictFloat, StrictFloat],
     BeforeValidator(_fixed_length(3, "[x, y, z]")),
     WithJsonSchema(_vector_schema(3)),
+]
+PosVec3 = Annotated[
+    tuple[PosFloat, PosFloat, PosFloat],
+    BeforeValidator(_fixed_length(3, "[x, y, z]")),
+    WithJsonSchema({**_vector_schema(3), "items": {"type": "number", "exclusiveMinimum": 0}}),
 ]
 Vec4 = Annotated[
     tuple[StrictFloat, StrictFloat, StrictFloat, StrictFloat],

@@ -312,14 +312,6 @@ class PlanningConfig(Model):
         """Per-group settings (the keys that are not planning keys)."""
         return dict(self.__pydantic_extra__ or {})
 
-    @model_validator(mode="after")
-    def _references(self) -> PlanningConfig:
-        for group, settings in self.groups.items():
-            for name in settings.planner_configs:
-                if name not in self.planner_configs:
-                    raise _unknown(f"planner config in {group}.planner_configs", name, list(self.planner_configs))
-        return self
-
 
 def merge_planning(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
     """Deep-merge two raw planning mappings; the override wins key by key, lists are replaced."""

@@ -6,11 +6,11 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from manipctl.spec.base import Bool, Float, Model, Name, PosFloat, PosInt, Quat, Str, Vec3, Vec4
+from manipctl.spec.base import Bool, Float, Model, Name, PosFloat, PosInt, PosVec3, Str, Vec3, Vec4
 from manipctl.spec.poses import Pose, Transform
 
 Friction = Annotated[
-    tuple[PosFloat, Float, Float] | PosFloat,
+    PosVec3 | PosFloat,
     Field(description="Sliding friction, or [sliding, torsional, rolling] as MuJoCo takes it."),
 ]
 
@@ -35,7 +35,7 @@ class BoxObject(_ObjectBase):
     """A box."""
 
     shape: Literal["box"]
-    size: tuple[PosFloat, PosFloat, PosFloat] = Field(description="Full extents along x, y, z [m].")
+    size: PosVec3 = Field(description="Full extents along x, y, z [m].")
 
 
 class CylinderObject(_ObjectBase):
@@ -58,7 +58,7 @@ class MeshObject(_ObjectBase):
 
     shape: Literal["mesh"]
     file: Str = Field(min_length=1, description="Mesh file path, relative to the YAML file.")
-    scale: tuple[PosFloat, PosFloat, PosFloat] = Field(default=(1.0, 1.0, 1.0), description="Scale per axis.")
+    scale: PosVec3 = Field(default=(1.0, 1.0, 1.0), description="Scale per axis.")
 
 
 SceneObject = Annotated[
@@ -71,7 +71,7 @@ class Region(Model):
     """An axis-aligned box in the world, such as a drop zone."""
 
     center: Vec3 = Field(description="Center [m], world frame.")
-    size: tuple[PosFloat, PosFloat, PosFloat] = Field(description="Full extents [m].")
+    size: PosVec3 = Field(description="Full extents [m].")
 
 
 class FrameSpec(Model):

@@ -27,10 +27,7 @@ def data_path(data: Any, loc: Sequence[str | int]) -> tuple[FieldPath, list[str 
     skipped: list[str | int] = []
     node = data
     for part in loc:
-        if isinstance(node, dict) and isinstance(part, str) and part in node:
-            path.append(part)
-            node = node[part]
-        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+        if (isinstance(node, dict) and isinstance(part, str) and part in node) or (isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node)):
             path.append(part)
             node = node[part]
         else:
@@ -127,6 +124,12 @@ def _message(err: ErrorDetails, root: type[BaseModel], loc: Sequence[str | int])
         key = str(loc[-1])
         owner = model_at(root, loc[:-1])
         allowed = sorted(owner.model_fields) if owner is not None else []
+        if owner is not None and owner.__name__ == "StepEntry":
+            from manipctl.steps.registry import STEPS
+
+            hint = closest(key, STEPS)
+            did = f" (did you mean '{hint}'?)" if hint else ""
+            return f"unknown step type '{key}'{did}; step types: {', '.join(STEPS)} (see manipctl steps)"
         hint = closest(key, allowed)
         did = f" (did you mean '{hint}'?)" if hint else ""
         listing = f"; allowed keys: {', '.join(allowed)}" if allowed else ""
@@ -187,6 +190,13 @@ def diagnostics_from(exc: ValidationError, loaded: LoadedYaml, root: type[BaseMo
         else:
             found, skipped = data_path(data, loc)
             clean_loc = [p for p in loc if p not in skipped]
+            if kind == "union_tag_invalid":
+                key = str((err.get("ctx") or {}).get("discriminator", "")).strip("'")
+                node = loaded.data
+                for part in (*prefix, *found):
+                    node = node[part]
+                if isinstance(node, dict) and key in node:
+                    found = (*found, key)
             diag = loaded.diagnostic((*prefix, *found), _message(err, root, clean_loc))
         key = (diag.line, diag.column, diag.message)
         if key in seen:

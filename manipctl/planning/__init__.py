@@ -1,0 +1,1 @@
+"""Planning: collision world, joint-space (OMPL) and Cartesian planners, time parameterization."""
