@@ -59,9 +59,7 @@ def validate(
         list[Path] | None,
         typer.Argument(help="Task, robot or world files or directories (default: tasks/ robots/ worlds/)."),
     ] = None,
-    fmt: Annotated[
-        str, typer.Option("--format", help="Output format: text, json or github (annotations).")
-    ] = "text",
+    fmt: Annotated[str, typer.Option("--format", help="Output format: text, json or github (annotations).")] = "text",
 ) -> None:
     """Check task, robot and world files; report every error as file:line:col.
 
@@ -77,7 +75,7 @@ def validate(
         if fmt == "json":
             print_json([d.as_dict() for d in report.diagnostics])
         elif report.diagnostics:
-            typer.echo(render(report.diagnostics, fmt), err=fmt == "text")
+            typer.echo(render(report.diagnostics, "github" if fmt == "github" else "text"), err=fmt == "text")
         if fmt == "text":
             n = len(report.files)
             if report.diagnostics:
@@ -92,14 +90,17 @@ def validate(
 @app.command()
 def schema(
     output: Annotated[Path | None, typer.Option("--output", "-o", help="Write the schema to this file.")] = None,
+    kind: Annotated[str, typer.Option("--kind", help="Which file format: task, world or robot.")] = "task",
 ) -> None:
-    """Print the JSON Schema of the task file (draft-07), for editor completion.
+    """Print the JSON Schema (draft-07) of the task file (or of world / robot files), for editor completion.
 
     Example: manipctl schema --output schema/task.schema.json
     """
-    from manipctl.spec.schema import task_schema_text
+    from manipctl.spec.schema import SCHEMAS, schema_text
 
-    text = task_schema_text()
+    if kind not in SCHEMAS:
+        raise fail(f"unknown kind '{kind}': use one of {', '.join(SCHEMAS)}")
+    text = schema_text(kind)
     if output is None:
         typer.echo(text, nl=False)
     else:
@@ -110,17 +111,20 @@ def schema(
 
 @app.command()
 def steps(
-    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+    fmt: Annotated[str, typer.Option("--format", help="text, json or markdown (the README's table).")] = "text",
 ) -> None:
     """List the step types a task file can use, each with its one-line description.
 
-    Example: manipctl steps
+    Example: manipctl steps --format markdown
     """
-    from manipctl.steps.registry import STEPS
+    from manipctl.steps.registry import STEPS, markdown_table
 
     rows = [(name, spec.summary) for name, spec in STEPS.items()]
     if fmt == "json":
         print_json([{"type": n, "summary": s} for n, s in rows])
+        return
+    if fmt == "markdown":
+        typer.echo(markdown_table(), nl=False)
         return
     width = max(len(n) for n, _ in rows)
     for name, summary in rows:
@@ -139,35 +143,45 @@ def robots(
     from manipctl.robot.resources import available_robots
 
     def body() -> int:
-        out = []
-        for name in available_robots():
-            d = load_description(name)
-            out.append(
-                {
-                    "name": name,
-                    "description": d.config.description,
-                    "groups": {g: list(j) for g, j in d.groups.items()},
-                    "named_states": {s: v.group for s, v in d.named_states.items()},
-                    "tcp": d.config.tcp.link,
-                }
-            )
+        descs = [load_description(name) for name in available_robots()]
         if fmt == "json":
-            print_json(out)
-        else:
-            for r in out:
-                typer.echo(f"{r['name']}: {r['description'] or ''}")
-                for g, joints in r["groups"].items():  # type: ignore[attr-defined]
-                    typer.echo(f"  group {g}: {', '.join(joints)}")
-                states = r["named_states"]
-                typer.echo(f"  named states: {', '.join(f'{s} ({g})' for s, g in states.items())}")  # type: ignore[attr-defined]
-                typer.echo(f"  tcp: {r['tcp']}")
+            print_json(
+                [
+                    {
+                        "name": d.name,
+                        "description": d.config.description,
+                        "groups": {g: list(j) for g, j in d.groups.items()},
+                        "named_states": {s: v.group for s, v in d.named_states.items()},
+                        "tcp": d.config.tcp.link,
+                    }
+                    for d in descs
+                ]
+            )
+            return 0
+        for d in descs:
+            typer.echo(f"{d.name}: {d.config.description or ''}")
+            for g, joints in d.groups.items():
+                typer.echo(f"  group {g}: {', '.join(joints)}")
+            typer.echo(f"  named states: {', '.join(f'{s} ({v.group})' for s, v in d.named_states.items())}")
+            typer.echo(f"  tcp: {d.config.tcp.link}")
         return 0
 
     raise typer.Exit(guarded(body))
 
 
+class Terminated(SystemExit):
+    """SIGTERM, raised as an exception so `finally` blocks (log finishing) still run."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise Terminated(int(ExitCode.TERMINATED))
+
+
 def main() -> None:
     """Console entry point: exit codes 0/1/2/3/70/130/143; internal errors keep their traceback."""
+    import signal
+
+    signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         app()
     except KeyboardInterrupt:

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
 
-class FailureReason(str, Enum):
+class FailureReason(StrEnum):
     """Why a planning query failed."""
 
     OUT_OF_REACH = "out_of_reach"
@@ -37,11 +37,11 @@ class JointPath:
 
     @property
     def start(self) -> np.ndarray:
-        return self.waypoints[0]
+        return np.asarray(self.waypoints[0])
 
     @property
     def goal(self) -> np.ndarray:
-        return self.waypoints[-1]
+        return np.asarray(self.waypoints[-1])
 
     def length(self) -> float:
         return float(np.sum(np.linalg.norm(np.diff(self.waypoints, axis=0), axis=1)))

@@ -149,8 +149,9 @@ def parse_srdf(
                 if jn in joints and joints[jn].movable and jn not in found:
                     found.append(jn)
             elif child.tag == "chain":
-                found += [j for j in _chain(joints, child.get("base_link", ""), child.get("tip_link", ""))
-                          if j not in found]
+                found += [
+                    j for j in _chain(joints, child.get("base_link", ""), child.get("tip_link", "")) if j not in found
+                ]
             elif child.tag == "group":
                 found += [j for j in expand(child.get("name", ""), depth + 1) if j not in found]
         groups[name] = tuple(found)
@@ -164,9 +165,7 @@ def parse_srdf(
         values = {k: v for k, v in values.items() if k in joints}
         if values:
             states[el.get("name", "")] = NamedState(group=el.get("group", ""), joints=values)
-    disabled = tuple(
-        (el.get("link1", ""), el.get("link2", "")) for el in root.findall("disable_collisions")
-    )
+    disabled = tuple((el.get("link1", ""), el.get("link2", "")) for el in root.findall("disable_collisions"))
     return groups, states, disabled
 
 

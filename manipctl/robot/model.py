@@ -20,8 +20,11 @@ from manipctl.spec.suggest import closest
 FloatArray = np.ndarray
 
 
-def se3_from_transform(xyz: tuple[float, float, float], quat_xyzw: tuple[float, float, float, float] | None,
-                       rpy: tuple[float, float, float] | None) -> pin.SE3:
+def se3_from_transform(
+    xyz: tuple[float, float, float],
+    quat_xyzw: tuple[float, float, float, float] | None,
+    rpy: tuple[float, float, float] | None,
+) -> pin.SE3:
     """An SE3 from a translation and an optional quaternion or rpy."""
     if quat_xyzw is not None:
         x, y, z, w = quat_xyzw
@@ -57,7 +60,7 @@ class Group:
 
     @property
     def mid(self) -> np.ndarray:
-        return 0.5 * (self.lower + self.upper)
+        return np.asarray(0.5 * (self.lower + self.upper), dtype=float)
 
     def within_limits(self, qg: np.ndarray, tol: float = 1e-9) -> bool:
         return bool(np.all(qg >= self.lower - tol) and np.all(qg <= self.upper + tol))
@@ -84,7 +87,9 @@ class RobotModel:
         tcp_parent = self.model.getFrameId(cfg.tcp.link)
         if tcp_parent >= self.model.nframes:
             hint = closest(cfg.tcp.link, self.link_names)
-            raise ValueError(f"TCP link '{cfg.tcp.link}' not in the URDF" + (f" (did you mean '{hint}'?)" if hint else ""))
+            raise ValueError(
+                f"TCP link '{cfg.tcp.link}' not in the URDF" + (f" (did you mean '{hint}'?)" if hint else "")
+            )
         off = cfg.tcp.offset
         parent_frame = self.model.frames[tcp_parent]
         placement = parent_frame.placement * se3_from_transform(off.xyz, off.quat_xyzw, off.rpy)
@@ -153,7 +158,8 @@ class RobotModel:
         if name not in groups:
             hint = closest(name, list(groups))
             raise KeyError(
-                f"unknown group '{name}'" + (f" (did you mean '{hint}'?)" if hint else "")
+                f"unknown group '{name}'"
+                + (f" (did you mean '{hint}'?)" if hint else "")
                 + f"; groups: {', '.join(groups)}"
             )
         joints = tuple(j for j in groups[name] if j in self._joint_index)
@@ -181,12 +187,15 @@ class RobotModel:
         home = self.description.config.home
         if home in self.description.named_states:
             q = self.configuration(self.description.named_states[home].joints, q)
-        return q
+        return np.asarray(q, dtype=float)
 
     def configuration(self, values: dict[str, float], base: np.ndarray | None = None) -> np.ndarray:
         """A full configuration: `base` (default: neutral) with the named joints set."""
-        q = (np.clip(np.array(pin.neutral(self.model), dtype=float), self.lower, self.upper)
-             if base is None else np.array(base, dtype=float))
+        q = (
+            np.clip(np.array(pin.neutral(self.model), dtype=float), self.lower, self.upper)
+            if base is None
+            else np.array(base, dtype=float)
+        )
         for name, value in values.items():
             if name not in self._joint_index:
                 raise KeyError(f"unknown joint '{name}'; joints: {', '.join(self.joint_names)}")
@@ -198,7 +207,8 @@ class RobotModel:
         if name not in states:
             hint = closest(name, list(states))
             raise KeyError(
-                f"unknown named state '{name}'" + (f" (did you mean '{hint}'?)" if hint else "")
+                f"unknown named state '{name}'"
+                + (f" (did you mean '{hint}'?)" if hint else "")
                 + f"; named states: {', '.join(states)}"
             )
         return self.configuration(states[name].joints, base if base is not None else self.neutral())

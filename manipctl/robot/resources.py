@@ -25,7 +25,7 @@ def share_dirs() -> tuple[Path, ...]:
 def resolve_uri(uri: str, relative_to: Path) -> Path:
     """A `package://` URI or a path (relative to `relative_to`) as an absolute path; may not exist."""
     if uri.startswith(PACKAGE_PREFIX):
-        rest = uri[len(PACKAGE_PREFIX):]
+        rest = uri[len(PACKAGE_PREFIX) :]
         for share in share_dirs():
             candidate = share / rest
             if candidate.exists():

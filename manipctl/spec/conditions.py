@@ -18,8 +18,12 @@ class Condition(Model):
     held: Bool | None = Field(default=None, description="The object is (true) / is not (false) held by the gripper.")
     near: Vec3 | None = Field(default=None, description="The object's center is within `tolerance` of this point [m].")
     unmoved: Bool | None = Field(default=None, description="The object is within `tolerance` of its start position.")
-    upright: Bool | None = Field(default=None, description="The object's z axis is within `angle_tolerance` of world z.")
-    robot_at: Name | None = Field(default=None, description="The arm is at this named state (within `angle_tolerance`).")
+    upright: Bool | None = Field(
+        default=None, description="The object's z axis is within `angle_tolerance` of world z."
+    )
+    robot_at: Name | None = Field(
+        default=None, description="The arm is at this named state (within `angle_tolerance`)."
+    )
     tolerance: PosFloat = Field(default=0.01, description="Position tolerance [m].")
     angle_tolerance: PosFloat = Field(default=0.05, description="Angle tolerance [rad].")
     description: Str | None = Field(default=None, description="Text shown in reports instead of the generated one.")
@@ -29,8 +33,7 @@ class Condition(Model):
         given = [p for p in PREDICATES if getattr(self, p) is not None]
         if len(given) != 1:
             raise ValueError(
-                f"give exactly one of {', '.join(PREDICATES)}"
-                + (f" (got {', '.join(given)})" if given else "")
+                f"give exactly one of {', '.join(PREDICATES)}" + (f" (got {', '.join(given)})" if given else "")
             )
         if given[0] != "robot_at" and self.object is None:
             raise ValueError(f"'{given[0]}' needs an 'object'")

@@ -92,7 +92,7 @@ def resolve_plain_scalar(text: str) -> Any:
     return text
 
 
-def _mark(m: yaml.Mark | None) -> Mark:
+def _mark(m: Any) -> Mark:
     if m is None:
         return Mark(1, 1)
     return Mark(m.line + 1, m.column + 1)
@@ -118,9 +118,7 @@ class _Builder:
             )
         anchor = getattr(event, "anchor", None)
         if anchor is not None:
-            raise self._error(
-                mark, path, f"YAML anchors are not supported (&{anchor}): write the value out in full"
-            )
+            raise self._error(mark, path, f"YAML anchors are not supported (&{anchor}): write the value out in full")
         tag = getattr(event, "tag", None)
         if isinstance(event, yaml.ScalarEvent):
             explicit = tag is not None and tag != "!" and not event.implicit[0] and not event.implicit[1]

@@ -21,24 +21,50 @@ PLANNER_PARAMETERS: dict[str, tuple[str, ...]] = {
     "geometric::RRTConnect": ("range", "intermediate_states"),
     "geometric::RRT": ("range", "goal_bias", "intermediate_states"),
     "geometric::RRTstar": (
-        "range", "goal_bias", "delay_collision_checking", "rewire_factor", "use_k_nearest", "tree_pruning",
-        "prune_threshold", "pruned_measure", "focus_search", "number_sampling_attempts", "new_state_rejection",
-        "use_admissible_heuristic", "sample_rejection", "informed_sampling", "ordered_sampling",
+        "range",
+        "goal_bias",
+        "delay_collision_checking",
+        "rewire_factor",
+        "use_k_nearest",
+        "tree_pruning",
+        "prune_threshold",
+        "pruned_measure",
+        "focus_search",
+        "number_sampling_attempts",
+        "new_state_rejection",
+        "use_admissible_heuristic",
+        "sample_rejection",
+        "informed_sampling",
+        "ordered_sampling",
         "ordering_batch_size",
     ),
     "geometric::TRRT": (
-        "range", "goal_bias", "temp_change_factor", "init_temperature", "frontier_threshold",
-        "frontier_node_ratio", "cost_threshold",
+        "range",
+        "goal_bias",
+        "temp_change_factor",
+        "init_temperature",
+        "frontier_threshold",
+        "frontier_node_ratio",
+        "cost_threshold",
     ),
     "geometric::BiTRRT": (
-        "range", "temp_change_factor", "init_temperature", "frontier_threshold", "frontier_node_ratio",
+        "range",
+        "temp_change_factor",
+        "init_temperature",
+        "frontier_threshold",
+        "frontier_node_ratio",
         "cost_threshold",
     ),
     "geometric::LBTRRT": ("range", "goal_bias", "epsilon"),
     "geometric::LazyRRT": ("range", "goal_bias"),
     "geometric::pRRT": ("range", "goal_bias", "thread_count"),
-    "geometric::KPIECE": ("range", "goal_bias", "border_fraction", "failed_expansion_score_factor",
-                          "min_valid_path_fraction"),
+    "geometric::KPIECE": (
+        "range",
+        "goal_bias",
+        "border_fraction",
+        "failed_expansion_score_factor",
+        "min_valid_path_fraction",
+    ),
     "geometric::BKPIECE": ("range", "border_fraction", "failed_expansion_score_factor", "min_valid_path_fraction"),
     "geometric::LBKPIECE": ("range", "border_fraction", "min_valid_path_fraction"),
     "geometric::EST": ("range", "goal_bias"),
@@ -48,8 +74,15 @@ PLANNER_PARAMETERS: dict[str, tuple[str, ...]] = {
     "geometric::pSBL": ("range", "thread_count"),
     "geometric::PDST": ("goal_bias",),
     "geometric::STRIDE": (
-        "range", "goal_bias", "use_projected_distance", "degree", "max_degree", "min_degree",
-        "max_pts_per_leaf", "estimated_dimension", "min_valid_path_fraction",
+        "range",
+        "goal_bias",
+        "use_projected_distance",
+        "degree",
+        "max_degree",
+        "min_degree",
+        "max_pts_per_leaf",
+        "estimated_dimension",
+        "min_valid_path_fraction",
     ),
     "geometric::PRM": ("max_nearest_neighbors",),
     "geometric::PRMstar": (),
@@ -59,22 +92,52 @@ PLANNER_PARAMETERS: dict[str, tuple[str, ...]] = {
     "geometric::SPARStwo": ("stretch_factor", "sparse_delta_fraction", "dense_delta_fraction", "max_failures"),
     "geometric::FMT": ("num_samples", "radius_multiplier", "nearest_k", "cache_cc", "heuristics", "extended_fmt"),
     "geometric::BFMT": (
-        "num_samples", "radius_multiplier", "nearest_k", "balanced", "optimality", "heuristics", "cache_cc",
+        "num_samples",
+        "radius_multiplier",
+        "nearest_k",
+        "balanced",
+        "optimality",
+        "heuristics",
+        "cache_cc",
         "extended_fmt",
     ),
     "geometric::BITstar": (
-        "rewire_factor", "samples_per_batch", "use_k_nearest", "use_graph_pruning", "prune_threshold_as_fractional_cost_change",
-        "delay_rewiring_to_first_solution", "use_just_in_time_sampling", "drop_unconnected_samples_on_prune",
-        "stop_on_each_solution_improvement", "use_strict_queue_ordering", "find_approximate_solutions",
+        "rewire_factor",
+        "samples_per_batch",
+        "use_k_nearest",
+        "use_graph_pruning",
+        "prune_threshold_as_fractional_cost_change",
+        "delay_rewiring_to_first_solution",
+        "use_just_in_time_sampling",
+        "drop_unconnected_samples_on_prune",
+        "stop_on_each_solution_improvement",
+        "use_strict_queue_ordering",
+        "find_approximate_solutions",
     ),
     "geometric::ABITstar": (
-        "rewire_factor", "samples_per_batch", "use_k_nearest", "use_graph_pruning", "prune_threshold_as_fractional_cost_change",
-        "delay_rewiring_to_first_solution", "use_just_in_time_sampling", "drop_unconnected_samples_on_prune",
-        "stop_on_each_solution_improvement", "use_strict_queue_ordering", "find_approximate_solutions",
-        "initial_inflation_factor", "inflation_scaling_parameter", "truncation_scaling_parameter",
+        "rewire_factor",
+        "samples_per_batch",
+        "use_k_nearest",
+        "use_graph_pruning",
+        "prune_threshold_as_fractional_cost_change",
+        "delay_rewiring_to_first_solution",
+        "use_just_in_time_sampling",
+        "drop_unconnected_samples_on_prune",
+        "stop_on_each_solution_improvement",
+        "use_strict_queue_ordering",
+        "find_approximate_solutions",
+        "initial_inflation_factor",
+        "inflation_scaling_parameter",
+        "truncation_scaling_parameter",
     ),
-    "geometric::AITstar": ("use_k_nearest", "rewire_factor", "samples_per_batch", "use_graph_pruning",
-                           "find_approximate_solutions", "set_max_num_goals"),
+    "geometric::AITstar": (
+        "use_k_nearest",
+        "rewire_factor",
+        "samples_per_batch",
+        "use_graph_pruning",
+        "find_approximate_solutions",
+        "set_max_num_goals",
+    ),
 }
 
 PILZ_PLANNERS: tuple[str, ...] = ("PTP", "LIN")
@@ -92,19 +155,30 @@ PLANNING_PLUGINS: tuple[str, ...] = ("ompl_interface/OMPLPlanner", "pilz_industr
 
 _REQUEST_ADAPTERS = (
     "AddTimeOptimalParameterization",  # move_group's older form kept it among request adapters
-    "FixWorkspaceBounds", "FixStartStateBounds", "FixStartStateCollision", "FixStartStatePathConstraints",
-    "ResolveConstraintFrames", "ValidateWorkspaceBounds", "CheckStartStateBounds", "CheckStartStateCollision",
+    "FixWorkspaceBounds",
+    "FixStartStateBounds",
+    "FixStartStateCollision",
+    "FixStartStatePathConstraints",
+    "ResolveConstraintFrames",
+    "ValidateWorkspaceBounds",
+    "CheckStartStateBounds",
+    "CheckStartStateCollision",
     "CheckStartStatePathConstraints",
 )
 _RESPONSE_ADAPTERS = (
-    "AddTimeOptimalParameterization", "AddRuckigTrajectorySmoothing", "ValidateSolution", "DisplayMotionPath",
+    "AddTimeOptimalParameterization",
+    "AddRuckigTrajectorySmoothing",
+    "ValidateSolution",
+    "DisplayMotionPath",
 )
 REQUEST_ADAPTERS: tuple[str, ...] = tuple(
-    f"{ns}/{name}" for ns in ("default_planner_request_adapters", "default_planning_request_adapters")
+    f"{ns}/{name}"
+    for ns in ("default_planner_request_adapters", "default_planning_request_adapters")
     for name in _REQUEST_ADAPTERS
 )
 RESPONSE_ADAPTERS: tuple[str, ...] = tuple(
-    f"{ns}/{name}" for ns in ("default_planner_response_adapters", "default_planning_response_adapters")
+    f"{ns}/{name}"
+    for ns in ("default_planner_response_adapters", "default_planning_response_adapters")
     for name in _RESPONSE_ADAPTERS
 )
 
@@ -128,7 +202,9 @@ def _string_list(value: Any) -> Any:
     return value
 
 
-AdapterList = Annotated[list[Str], Field(description="Adapter plugin names (a list, or one whitespace-separated string).")]
+AdapterList = Annotated[
+    list[Str], Field(description="Adapter plugin names (a list, or one whitespace-separated string).")
+]
 
 
 class PlannerConfig(Model):
@@ -211,7 +287,7 @@ class PipelineConfig(Model):
     def _known_request(cls, value: list[str]) -> list[str]:
         for v in value:
             if v not in REQUEST_ADAPTERS:
-                raise _unknown("request adapter", v, REQUEST_ADAPTERS[len(_REQUEST_ADAPTERS):])
+                raise _unknown("request adapter", v, REQUEST_ADAPTERS[len(_REQUEST_ADAPTERS) :])
         return value
 
     @field_validator("response_adapters")
@@ -219,7 +295,7 @@ class PipelineConfig(Model):
     def _known_response(cls, value: list[str]) -> list[str]:
         for v in value:
             if v not in RESPONSE_ADAPTERS:
-                raise _unknown("response adapter", v, RESPONSE_ADAPTERS[len(_RESPONSE_ADAPTERS):])
+                raise _unknown("response adapter", v, RESPONSE_ADAPTERS[len(_RESPONSE_ADAPTERS) :])
         return value
 
 
@@ -305,7 +381,7 @@ class PlanningConfig(Model):
     kinematics: dict[Name, KinematicsConfig] = Field(default_factory=dict, description="kinematics.yaml by group.")
     plan_request_params: PlanRequestParams | None = Field(default=None)
 
-    __pydantic_extra__: dict[str, GroupPlanning] = Field(init=False)  # type: ignore[assignment]
+    __pydantic_extra__: dict[str, GroupPlanning] = Field(init=False)
 
     @property
     def groups(self) -> dict[str, GroupPlanning]:

@@ -27,9 +27,7 @@ class Pose(Model):
         description="A named orientation: `top_down` (approach axis along world -z, as the robot defines it) "
         "or `identity`.",
     )
-    yaw: Float | None = Field(
-        default=None, description="With `orientation`: extra rotation about world z [rad]."
-    )
+    yaw: Float | None = Field(default=None, description="With `orientation`: extra rotation about world z [rad].")
     frame: Name = Field(
         default="world", description="Frame the pose is given in: `world`, a robot link, a task frame or an object."
     )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, model_validator
@@ -41,9 +42,11 @@ class WidthMap(Model):
     def _monotonic(self) -> WidthMap:
         qs = [row[0] for row in self.table]
         ws = [row[1] for row in self.table]
-        if any(b <= a for a, b in zip(qs, qs[1:], strict=False)):
+        if any(b <= a for a, b in itertools.pairwise(qs)):
             raise ValueError("table joint values must be strictly increasing")
-        if not (all(b > a for a, b in zip(ws, ws[1:], strict=False)) or all(b < a for a, b in zip(ws, ws[1:], strict=False))):
+        if not (
+            all(b > a for a, b in itertools.pairwise(ws)) or all(b < a for a, b in itertools.pairwise(ws))
+        ):
             raise ValueError("table widths must be strictly monotonic")
         return self
 
@@ -105,8 +108,9 @@ class PrimitiveGeometry(Model):
 
     shape: Literal["box", "cylinder", "sphere", "capsule"]
     size: list[PosFloat] = Field(
-        min_length=1, max_length=3, description="box: [x, y, z] full extents; cylinder/capsule: [radius, length]; "
-        "sphere: [radius] [m]."
+        min_length=1,
+        max_length=3,
+        description="box: [x, y, z] full extents; cylinder/capsule: [radius, length]; sphere: [radius] [m].",
     )
     pose: Transform = Field(description="Pose in the link frame.")
 

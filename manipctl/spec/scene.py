@@ -85,9 +85,7 @@ class Camera(Model):
     """A pinhole camera (depth and color), fixed in the world or mounted on a frame."""
 
     frame: Name = Field(default="world", description="Frame the camera is attached to.")
-    pose: Transform = Field(
-        description="Pose of the camera's optical frame in `frame` (z forward, x right, y down)."
-    )
+    pose: Transform = Field(description="Pose of the camera's optical frame in `frame` (z forward, x right, y down).")
     width: PosInt = Field(default=640, description="Image width [px].")
     height: PosInt = Field(default=480, description="Image height [px].")
     fovy: Annotated[Float, Field(gt=0, lt=180)] = Field(default=58.0, description="Vertical field of view [deg].")

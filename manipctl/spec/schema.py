@@ -21,7 +21,8 @@ class _Draft07(GenerateJsonSchema):
     def generate(self, schema: Any, mode: Any = "validation") -> dict[str, Any]:
         out = super().generate(schema, mode=mode)
         out["$schema"] = DRAFT07
-        return _draft07(out)
+        converted: dict[str, Any] = _draft07(out)
+        return converted
 
 
 def _draft07(node: Any) -> Any:
@@ -63,8 +64,9 @@ def robot_schema() -> dict[str, Any]:
     return model_schema(RobotConfig, "manipctl robot")
 
 
-def task_schema_text() -> str:
-    return json.dumps(task_schema(), indent=2, sort_keys=False) + "\n"
-
-
 SCHEMAS = {"task": task_schema, "world": world_schema, "robot": robot_schema}
+
+
+def schema_text(kind: str = "task") -> str:
+    """The schema of one file format as the text shipped in `schema/<kind>.schema.json`."""
+    return json.dumps(SCHEMAS[kind](), indent=2) + "\n"

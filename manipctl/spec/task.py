@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 from pydantic import Field, create_model, model_validator
 
@@ -52,7 +52,10 @@ def _step_entry_model() -> type[StepEntryBase]:
     return model
 
 
-StepEntry = _step_entry_model()
+if TYPE_CHECKING:
+    StepEntry = StepEntryBase
+else:
+    StepEntry = _step_entry_model()
 
 
 def _step_entry_schema(schema: dict[str, Any]) -> None:
@@ -79,7 +82,7 @@ class Task(Model):
     regions: dict[Name, Region] = Field(default_factory=dict, description="Named regions (drop zones, ...).")
     frames: dict[Name, FrameSpec] = Field(default_factory=dict, description="Static frames by name.")
     cameras: dict[Name, Camera] = Field(default_factory=dict, description="Cameras by name.")
-    steps: list[StepEntry] = Field(min_length=1, description="The steps, run in order.")  # type: ignore[valid-type]
+    steps: list[StepEntry] = Field(min_length=1, description="The steps, run in order.")
     success: list[Condition] = Field(default_factory=list, description="Conditions checked at the end.")
 
 

@@ -20,6 +20,19 @@ from manipctl.spec.scene import MeshObject, MoveItScene, World
 from manipctl.spec.suggest import closest
 from manipctl.spec.task import Task
 from manipctl.spec.validation import validate_model
+from manipctl.steps.add_object import AddObject
+from manipctl.steps.allow_collision import AllowCollision
+from manipctl.steps.approach import Approach
+from manipctl.steps.attach import Attach
+from manipctl.steps.base import MotionOptions
+from manipctl.steps.cartesian import Cartesian
+from manipctl.steps.check import Check
+from manipctl.steps.detect_grasps import DetectGrasps
+from manipctl.steps.grasp import Grasp
+from manipctl.steps.gripper import Gripper as GripperStep
+from manipctl.steps.move import Move
+from manipctl.steps.release import Release
+from manipctl.steps.remove_object import RemoveObject
 
 FileKind = Literal["task", "robot", "world"]
 
@@ -99,9 +112,9 @@ class _Checker:
                     self.error(("gripper", "joints", i), _unknown("joint", j, joints))
             if g.width.joint not in joints:
                 self.error(("gripper", "width", "joint"), _unknown("joint", g.width.joint, joints))
-            for key, state in (("open_state", g.open_state), ("closed_state", g.closed_state)):
-                if state not in desc.named_states:
-                    self.error(("gripper", key), _unknown("named state", state, desc.named_states))
+            for key, state_name in (("open_state", g.open_state), ("closed_state", g.closed_state)):
+                if state_name not in desc.named_states:
+                    self.error(("gripper", key), _unknown("named state", state_name, desc.named_states))
             for i, link in enumerate(g.finger_links):
                 if link not in links:
                     self.error(("gripper", "finger_links", i), _unknown("link", link, links))
@@ -128,8 +141,9 @@ class _Checker:
         if joint.type != "continuous" and not (joint.lower - 1e-9 <= value <= joint.upper + 1e-9):
             self.error(path, f"{value} is outside the limits of {name} [{joint.lower}, {joint.upper}]")
 
-    def planning(self, desc: RobotDescription, raw_cfg: dict[str, Any] | PlanningConfig | None,
-                 path: FieldPath, raw: Any) -> PlanningConfig | None:
+    def planning(
+        self, desc: RobotDescription, raw_cfg: dict[str, Any] | PlanningConfig | None, path: FieldPath, raw: Any
+    ) -> PlanningConfig | None:
         if raw_cfg is None:
             return None
         if isinstance(raw_cfg, PlanningConfig):
@@ -145,16 +159,18 @@ class _Checker:
             if g not in groups:
                 hint = closest(g, [*PlanningConfig.model_fields, *groups])
                 did = f" (did you mean '{hint}'?)" if hint else ""
-                self.error((*path, g), f"'{g}' is neither a planning key nor a group{did}; groups: "
-                           f"{', '.join(groups)}", key=True)
+                self.error(
+                    (*path, g),
+                    f"'{g}' is neither a planning key nor a group{did}; groups: {', '.join(groups)}",
+                    key=True,
+                )
         for g in cfg.kinematics:
             if g not in groups:
                 self.error((*path, "kinematics", g), _unknown("group", g, groups), key=True)
         for g, settings in cfg.groups.items():
             for i, name in enumerate(settings.planner_configs):
                 if name not in cfg.planner_configs:
-                    self.error((*path, g, "planner_configs", i),
-                               _unknown("planner config", name, cfg.planner_configs))
+                    self.error((*path, g, "planner_configs", i), _unknown("planner config", name, cfg.planner_configs))
         params = cfg.plan_request_params
         if params is not None and params.planner_id is not None:
             self.planner_name(cfg, (*path, "plan_request_params", "planner_id"), params.planner_id)
@@ -167,9 +183,12 @@ class _Checker:
             return
         hint = closest(name, [*configs, *PILZ_PLANNERS, *PLANNER_PARAMETERS, *short])
         did = f" (did you mean '{hint}'?)" if hint else ""
-        self.error(path, f"unknown planner '{name}'{did}; use a planner config ({', '.join(sorted(configs)) or 'none'})"
-                   f", Pilz {' or '.join(PILZ_PLANNERS)}, or an OMPL type such as geometric::RRTConnect "
-                   "(listed by an unknown planner_configs type)")
+        self.error(
+            path,
+            f"unknown planner '{name}'{did}; use a planner config ({', '.join(sorted(configs)) or 'none'})"
+            f", Pilz {' or '.join(PILZ_PLANNERS)}, or an OMPL type such as geometric::RRTConnect "
+            "(listed by an unknown planner_configs type)",
+        )
 
     # --- worlds ---------------------------------------------------------------------------------------
     def world_objects(self, world: World, prefix: FieldPath, base_dir: Path) -> None:
@@ -188,7 +207,9 @@ class _Checker:
             self.error(("robot",), str(exc))
             return
         except DiagnosticError as exc:
-            self.error(("robot",), f"robot '{task.robot}' is invalid: {exc.diagnostics[0].format_text().splitlines()[0]}")
+            self.error(
+                ("robot",), f"robot '{task.robot}' is invalid: {exc.diagnostics[0].format_text().splitlines()[0]}"
+            )
             return
         world = self.resolve_world(task, base_dir)
         if world is not None and not isinstance(task.world, str | MoveItScene):
@@ -198,8 +219,11 @@ class _Checker:
         try:
             planning = PlanningConfig.model_validate(merged)
         except ValidationError:
-            self.error(("planning",), f"the task's planning settings merged over robot '{desc.name}''s "
-                       "defaults are invalid: run manipctl validate on the robot file")
+            self.error(
+                ("planning",),
+                f"the task's planning settings merged over robot '{desc.name}''s "
+                "defaults are invalid: run manipctl validate on the robot file",
+            )
         if planning is not None:
             self.planning(desc, planning, ("planning",), data.get("planning"))
         for name, obj in task.objects.items():
@@ -208,8 +232,9 @@ class _Checker:
         world_objects = dict(world.objects) if world is not None else {}
         objects = set(world_objects) | set(task.objects)
         regions = set(task.regions) | (set(world.regions) if world is not None else set())
-        frames = (set(task.frames) | (set(world.frames) if world is not None else set()) | set(desc.links)
-                  | {"world", "tcp"})
+        frames = (
+            set(task.frames) | (set(world.frames) if world is not None else set()) | set(desc.links) | {"world", "tcp"}
+        )
         cameras = set(task.cameras) | (set(world.cameras) if world is not None else set())
         for name, f in task.frames.items():
             if f.parent not in frames:
@@ -222,61 +247,66 @@ class _Checker:
         for i, entry in enumerate(task.steps):
             if entry.name is not None:
                 if entry.name in seen_names:
-                    self.error(("steps", i, "name"), f"duplicate step name '{entry.name}' (also step "
-                               f"{seen_names[entry.name]}); step names must be unique")
+                    self.error(
+                        ("steps", i, "name"),
+                        f"duplicate step name '{entry.name}' (also step "
+                        f"{seen_names[entry.name]}); step names must be unique",
+                    )
                 seen_names.setdefault(entry.name, i)
             kind = entry.kind
             body = entry.body
             at: FieldPath = ("steps", i, kind)
-            group_name = getattr(body, "group", None) or desc.config.arm_group
-            if getattr(body, "group", None) is not None and body.group not in desc.groups:  # type: ignore[attr-defined]
-                self.error((*at, "group"), _unknown("group", body.group, desc.groups))  # type: ignore[attr-defined]
+            group_name = desc.config.arm_group
+            if isinstance(body, MotionOptions):
+                if body.group is not None:
+                    if body.group not in desc.groups:
+                        self.error((*at, "group"), _unknown("group", body.group, desc.groups))
+                        continue
+                    group_name = body.group
+                if body.planner is not None:
+                    self.planner_name(planning, (*at, "planner"), body.planner)
+            if isinstance(body, AddObject):
+                objects.add(body.name)
                 continue
-            planner = getattr(body, "planner", None)
-            if planner is not None:
-                self.planner_name(planning, (*at, "planner"), planner)
-            if kind == "add_object":
-                objects.add(body.name)  # type: ignore[attr-defined]
-                continue
-            ref = getattr(body, "object", None)
-            if isinstance(ref, str) and kind != "allow_collision" and ref not in objects:
-                self.error((*at, "object"), _unknown("object", ref, objects))
-            if kind == "allow_collision":
+            if isinstance(body, AllowCollision):
                 names = objects | set(desc.links)
-                if body.object not in names:  # type: ignore[attr-defined]
-                    self.error((*at, "object"), _unknown("object or link", body.object, names))  # type: ignore[attr-defined]
-                for j, other in enumerate(body.with_):  # type: ignore[attr-defined]
+                if body.object not in names:
+                    self.error((*at, "object"), _unknown("object or link", body.object, names))
+                for j, other in enumerate(body.with_):
                     if other not in names:
                         self.error((*at, "with", j), _unknown("object or link", other, names))
-            if kind == "remove_object" and isinstance(ref, str):
-                objects.discard(ref)
-            region = getattr(body, "region", None) if kind != "detect_grasps" else body.region  # type: ignore[attr-defined]
+                continue
+            ref = getattr(body, "object", None)
+            if isinstance(ref, str) and ref not in objects:
+                self.error((*at, "object"), _unknown("object", ref, objects))
+            if isinstance(body, RemoveObject):
+                objects.discard(body.object)
+            region = getattr(body, "region", None)
             if isinstance(region, str) and region not in regions:
                 self.error((*at, "region"), _unknown("region", region, regions))
-            if kind == "check" and body.in_region is not None and body.in_region not in regions:  # type: ignore[attr-defined]
-                self.error((*at, "in_region"), _unknown("region", body.in_region, regions))  # type: ignore[attr-defined]
-            if kind == "check" and body.robot_at is not None and body.robot_at not in desc.named_states:  # type: ignore[attr-defined]
-                self.error((*at, "robot_at"), _unknown("named state", body.robot_at, desc.named_states))  # type: ignore[attr-defined]
-            if kind == "detect_grasps" and body.camera not in cameras:  # type: ignore[attr-defined]
-                self.error((*at, "camera"), _unknown("camera", body.camera, cameras))  # type: ignore[attr-defined]
-            if kind == "move":
+            if isinstance(body, Check):
+                if body.in_region is not None and body.in_region not in regions:
+                    self.error((*at, "in_region"), _unknown("region", body.in_region, regions))
+                if body.robot_at is not None and body.robot_at not in desc.named_states:
+                    self.error((*at, "robot_at"), _unknown("named state", body.robot_at, desc.named_states))
+            elif isinstance(body, DetectGrasps) and body.camera not in cameras:
+                self.error((*at, "camera"), _unknown("camera", body.camera, cameras))
+            elif isinstance(body, Move):
                 self.move_goal(desc, body, at, group_name, frames, objects)
-            if kind in ("cartesian",):
-                for j, wp in enumerate(body.waypoints):  # type: ignore[attr-defined]
+            elif isinstance(body, Cartesian):
+                for j, wp in enumerate(body.waypoints):
                     self.pose_frame(wp, (*at, "waypoints", j), frames, objects)
-            if kind == "approach" and body.pose is not None:  # type: ignore[attr-defined]
-                self.pose_frame(body.pose, (*at, "pose"), frames, objects)  # type: ignore[attr-defined]
-            if kind in ("gripper", "grasp", "release"):
-                state = body.state  # type: ignore[attr-defined]
-                if state is not None:
-                    self.gripper_state(desc, (*at, "state"), state)
+            elif isinstance(body, Approach) and body.pose is not None:
+                self.pose_frame(body.pose, (*at, "pose"), frames, objects)
+            elif isinstance(body, GripperStep | Grasp | Release):
                 if gripper is None:
                     self.error(at, f"robot '{desc.name}' has no gripper")
-            if kind == "attach":
-                link = body.link  # type: ignore[attr-defined]
-                if link is not None and link not in desc.links:
-                    self.error((*at, "link"), _unknown("link", link, desc.links))
-                for j, tl in enumerate(body.touch_links or ()):  # type: ignore[attr-defined]
+                elif body.state is not None:
+                    self.gripper_state(desc, (*at, "state"), body.state)
+            elif isinstance(body, Attach):
+                if body.link is not None and body.link not in desc.links:
+                    self.error((*at, "link"), _unknown("link", body.link, desc.links))
+                for j, tl in enumerate(body.touch_links or ()):
                     if tl not in desc.links:
                         self.error((*at, "touch_links", j), _unknown("link", tl, desc.links))
         for i, cond in enumerate(task.success):
@@ -297,16 +327,23 @@ class _Checker:
         if pose.frame not in frames | objects:
             self.error((*path, "frame"), _unknown("frame", pose.frame, frames | objects))
 
-    def move_goal(self, desc: RobotDescription, body: Any, at: FieldPath, group: str, frames: set[str],
-                  objects: set[str]) -> None:
+    def move_goal(
+        self, desc: RobotDescription, body: Move, at: FieldPath, group: str, frames: set[str], objects: set[str]
+    ) -> None:
         if body.named is not None:
-            states = [n for n, s in desc.named_states.items() if s.group in (group, "arm_and_hand")
-                      or set(s.joints) <= set(desc.groups.get(group, ()))]
+            states = [
+                n
+                for n, s in desc.named_states.items()
+                if s.group in (group, "arm_and_hand") or set(s.joints) <= set(desc.groups.get(group, ()))
+            ]
             if body.named not in desc.named_states:
                 self.error((*at, "named"), _unknown("named state", body.named, desc.named_states))
             elif body.named not in states:
-                self.error((*at, "named"), f"named state '{body.named}' belongs to group "
-                           f"'{desc.named_states[body.named].group}', not '{group}'")
+                self.error(
+                    (*at, "named"),
+                    f"named state '{body.named}' belongs to group "
+                    f"'{desc.named_states[body.named].group}', not '{group}'",
+                )
         if body.ik_seed is not None and body.ik_seed not in desc.named_states:
             self.error((*at, "ik_seed"), _unknown("named state", body.ik_seed, desc.named_states))
         if body.tcp is not None and body.tcp not in frames:
@@ -316,15 +353,20 @@ class _Checker:
         if isinstance(body.joints, dict):
             for jn, value in body.joints.items():
                 if jn not in desc.groups[group]:
-                    self.error((*at, "joints", jn), _unknown(f"joint of group {group}", jn, desc.groups[group], f"joints of {group}"),
-                               key=True)
+                    self.error(
+                        (*at, "joints", jn),
+                        _unknown(f"joint of group {group}", jn, desc.groups[group], f"joints of {group}"),
+                        key=True,
+                    )
                 else:
                     self.joint_value(desc, (*at, "joints", jn), jn, value)
         elif isinstance(body.joints, list):
             names = desc.groups[group]
             if len(body.joints) != len(names):
-                self.error((*at, "joints"), f"group '{group}' has {len(names)} joints ({', '.join(names)}), "
-                           f"got {len(body.joints)} values")
+                self.error(
+                    (*at, "joints"),
+                    f"group '{group}' has {len(names)} joints ({', '.join(names)}), got {len(body.joints)} values",
+                )
             else:
                 for j, (jn, value) in enumerate(zip(names, body.joints, strict=True)):
                     self.joint_value(desc, (*at, "joints", j), jn, value)

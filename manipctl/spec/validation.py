@@ -27,7 +27,10 @@ def data_path(data: Any, loc: Sequence[str | int]) -> tuple[FieldPath, list[str 
     skipped: list[str | int] = []
     node = data
     for part in loc:
-        if (isinstance(node, dict) and isinstance(part, str) and part in node) or (isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node)):
+        if isinstance(node, dict) and isinstance(part, str) and part in node:
+            path.append(part)
+            node = node[part]
+        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
             path.append(part)
             node = node[part]
         else:
@@ -168,8 +171,9 @@ def _message(err: ErrorDetails, root: type[BaseModel], loc: Sequence[str | int])
     return msg[:1].lower() + msg[1:] if msg[:2] != msg[:2].upper() else msg
 
 
-def diagnostics_from(exc: ValidationError, loaded: LoadedYaml, root: type[BaseModel],
-                     prefix: FieldPath = ()) -> list[Diagnostic]:
+def diagnostics_from(
+    exc: ValidationError, loaded: LoadedYaml, root: type[BaseModel], prefix: FieldPath = ()
+) -> list[Diagnostic]:
     out: list[Diagnostic] = []
     seen: set[tuple[int, int, str]] = set()
     data = loaded.data
@@ -191,17 +195,17 @@ def diagnostics_from(exc: ValidationError, loaded: LoadedYaml, root: type[BaseMo
             found, skipped = data_path(data, loc)
             clean_loc = [p for p in loc if p not in skipped]
             if kind == "union_tag_invalid":
-                key = str((err.get("ctx") or {}).get("discriminator", "")).strip("'")
+                tag_key = str((err.get("ctx") or {}).get("discriminator", "")).strip("'")
                 node = loaded.data
                 for part in (*prefix, *found):
                     node = node[part]
-                if isinstance(node, dict) and key in node:
-                    found = (*found, key)
+                if isinstance(node, dict) and tag_key in node:
+                    found = (*found, tag_key)
             diag = loaded.diagnostic((*prefix, *found), _message(err, root, clean_loc))
-        key = (diag.line, diag.column, diag.message)
-        if key in seen:
+        ident = (diag.line, diag.column, diag.message)
+        if ident in seen:
             continue
-        seen.add(key)
+        seen.add(ident)
         out.append(diag)
     return out
 

@@ -19,5 +19,7 @@ class Descend(MotionOptions, CartesianOptions, GraspGeometry):
     def _target(self) -> Descend:
         given = [k for k in ("object", "to", "distance") if getattr(self, k) is not None]
         if len(given) != 1:
-            raise ValueError("give exactly one of object, to, distance" + (f" (got {', '.join(given)})" if given else ""))
+            raise ValueError(
+                "give exactly one of object, to, distance" + (f" (got {', '.join(given)})" if given else "")
+            )
         return self

@@ -31,5 +31,7 @@ class Move(MotionOptions):
     def _one_goal(self) -> Move:
         given = [k for k in ("named", "joints", "pose") if getattr(self, k) is not None]
         if len(given) != 1:
-            raise ValueError("give exactly one of named, joints, pose" + (f" (got {', '.join(given)})" if given else ""))
+            raise ValueError(
+                "give exactly one of named, joints, pose" + (f" (got {', '.join(given)})" if given else "")
+            )
         return self

@@ -8,7 +8,7 @@ from manipctl.steps.add_object import AddObject
 from manipctl.steps.allow_collision import AllowCollision
 from manipctl.steps.approach import Approach
 from manipctl.steps.attach import Attach
-from manipctl.steps.base import StepModel
+from manipctl.steps.base import MotionOptions, StepModel
 from manipctl.steps.cartesian import Cartesian
 from manipctl.steps.check import Check
 from manipctl.steps.descend import Descend
@@ -67,4 +67,18 @@ STEPS: dict[str, StepSpec] = dict(
     ]
 )
 
-__all__ = ["STEPS", "StepSpec"]
+
+def markdown_table() -> str:
+    """The step table of the README: type, summary, and the keys each step takes."""
+    lines = ["| step | what it does | keys |", "| --- | --- | --- |"]
+    for name, spec in STEPS.items():
+        common = MotionOptions.model_fields if issubclass(spec.model, MotionOptions) else {}
+        keys = ", ".join(f"`{f.alias or k}`" for k, f in spec.model.model_fields.items() if k not in common)
+        if common:
+            keys += ", + planning overrides"
+        shorthand = f" (shorthand: `{name}: <{spec.model.shorthand}>`)" if spec.model.shorthand else ""
+        lines.append(f"| `{name}` | {spec.summary}{shorthand} | {keys} |")
+    return "\n".join(lines) + "\n"
+
+
+__all__ = ["STEPS", "StepSpec", "markdown_table"]

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schema/robot.schema.json
 # Franka Emika Panda from example-robot-data, with the Franka datasheet limits.
 name: panda
 description: Franka Emika Panda, 7-DoF arm with a parallel gripper (example-robot-data URDF and SRDF)
