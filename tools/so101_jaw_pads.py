@@ -17,6 +17,7 @@ What it does (all numbers printed; robots/so101/NOTES.md quotes them):
      removed), clearance to the table plane z=0.
   6. Top-down IK reachability (damped least squares, 6-D for a yaw sweep and 5-D with free yaw).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -72,7 +73,7 @@ def load_stl(path: str) -> np.ndarray:
         b = f.read()
     n = struct.unpack("<I", b[80:84])[0]
     rec = np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
-    return np.frombuffer(b[84:84 + 50 * n], dtype=rec)["v"].astype(float)
+    return np.frombuffer(b[84 : 84 + 50 * n], dtype=rec)["v"].astype(float)
 
 
 def pad_placements(pin):
@@ -152,9 +153,9 @@ def main() -> int:
         X = data.oMf[frame_id].actInv(data.oMi[go.parentJoint] * go.placement)
         return np.einsum("ij,ntj->nti", X.rotation, T) + X.translation
 
-    TF = tris("gripper_link_1", fg)                  # wrist_roll_follower: carries the fixed jaw
-    TMg = tris("moving_jaw_so101_v1_link_0", fg)     # moving jaw in gripper_link at gripper=0
-    TMm = tris("moving_jaw_so101_v1_link_0", fm)     # moving jaw in its own frame
+    TF = tris("gripper_link_1", fg)  # wrist_roll_follower: carries the fixed jaw
+    TMg = tris("moving_jaw_so101_v1_link_0", fg)  # moving jaw in gripper_link at gripper=0
+    TMm = tris("moving_jaw_so101_v1_link_0", fm)  # moving jaw in its own frame
     VF, VM = TF.reshape(-1, 3), TMg.reshape(-1, 3)
     print("== 1. jaw meshes in gripper_link at gripper=0 (x: closing axis, z: along fingers)")
     print(f"fixed-jaw tip z = {VF[VF[:, 0] < 0][:, 2].min():+.4f}, moving-jaw tip z = {VM[:, 2].min():+.4f}")
@@ -166,22 +167,30 @@ def main() -> int:
         f = f"{sF[:, 0].max():+.4f}  {sF[:, 1].min():+.4f}..{sF[:, 1].max():+.4f}" if len(sF) else " " * 24
         m = f"{sM[:, 0].min():+.4f}  {sM[:, 1].min():+.4f}..{sM[:, 1].max():+.4f}" if len(sM) else ""
         print(f"  {z0:+.3f}    {f}       {m}")
-    print("gripper_frame_link (TCP) in gripper_link:", np.round(g_M_tcp.translation, 5),
-          "rpy", np.round(pin.rpy.matrixToRpy(g_M_tcp.rotation), 5))
+    print(
+        "gripper_frame_link (TCP) in gripper_link:",
+        np.round(g_M_tcp.translation, 5),
+        "rpy",
+        np.round(pin.rpy.matrixToRpy(g_M_tcp.rotation), 5),
+    )
 
     # ---- 2. pads ------------------------------------------------------------------------------
     pads = pad_placements(pin)
-    pf_link, pf_M, pf_size = pads["fixed_jaw_pad"]
-    pm_link, pm_M, pm_size = pads["moving_jaw_pad"]
+    _pf_link, pf_M, pf_size = pads["fixed_jaw_pad"]
+    _pm_link, pm_M, pm_size = pads["moving_jaw_pad"]
     g_M_pm0 = g_M_m(0.0) * pm_M
     print("\n== 2. pads")
     for name, (link, M, size) in pads.items():
         print(f"{name}: link {link} size {size.tolist()} xyz {M.translation.round(5).tolist()} rpy {PADS[name]['rpy']}")
     fx_in = pf_M.translation[0] + pf_size[0] / 2
     c = g_M_pm0.translation
-    mx_in = c[0] - pm_size[0] / 2   # moving pad x extent is along x_g at gripper=0
-    print(f"inner faces at gripper=0 in gripper_link: fixed x={fx_in:+.4f} (mesh {VF[(VF[:, 2] < -0.096) & (VF[:, 0] < 0)][:, 0].max():+.4f}),"
-          f" moving x={mx_in:+.4f} (mesh {VM[VM[:, 2] < -0.096][:, 0].min():+.4f})")
+    mx_in = c[0] - pm_size[0] / 2  # moving pad x extent is along x_g at gripper=0
+    mesh_fx = VF[(VF[:, 2] < -0.096) & (VF[:, 0] < 0)][:, 0].max()
+    mesh_mx = VM[VM[:, 2] < -0.096][:, 0].min()
+    print(
+        f"inner faces at gripper=0 in gripper_link: fixed x={fx_in:+.4f} (mesh {mesh_fx:+.4f}),"
+        f" moving x={mx_in:+.4f} (mesh {mesh_mx:+.4f})"
+    )
     zr_f = (pf_M.translation[2] - pf_size[2] / 2, pf_M.translation[2] + pf_size[2] / 2)
     zr_m = (c[2] - pm_size[1] / 2, c[2] + pm_size[1] / 2)
     print(f"pad z ranges in gripper_link: fixed {zr_f[0]:+.4f}..{zr_f[1]:+.4f}, moving {zr_m[0]:+.4f}..{zr_m[1]:+.4f}")
@@ -196,8 +205,10 @@ def main() -> int:
         sM = section(TMg, z, (0.0, 0.02), ys)
         if len(sM):
             recM.append(sM[:, 0].min() - mx_in)
-    print(f"real inner face behind the pad face over the pad length (0.5 mm sections, pad y span): "
-          f"fixed {min(recF) * 1e3:.1f}..{max(recF) * 1e3:.1f} mm, moving {min(recM) * 1e3:.1f}..{max(recM) * 1e3:.1f} mm")
+    print(
+        f"real inner face behind the pad face over the pad length (0.5 mm sections, pad y span): "
+        f"fixed {min(recF) * 1e3:.1f}..{max(recF) * 1e3:.1f} mm, moving {min(recM) * 1e3:.1f}..{max(recM) * 1e3:.1f} mm"
+    )
     boxf, boxm = coal.Box(*pf_size), coal.Box(*pm_size)
 
     def bvh(T):
@@ -229,11 +240,16 @@ def main() -> int:
         return coal.distance(bf, coal.Transform3s(), bm, T3(g_M_m(a)), coal.DistanceRequest(), coal.DistanceResult())
 
     print("\n== 3. jaw gap (coal distance) vs gripper angle")
-    print("  angle[rad]  pads[mm]  FIELD_NOTES[mm]  real finger sections z<%.3f [mm]  real moving tip (z<-0.095) to fixed finger [mm]" % zcut)
+    print(
+        f"  angle[rad]  pads[mm]  FIELD_NOTES[mm]  real finger sections z<{zcut:.3f} [mm]"
+        "  real moving tip (z<-0.095) to fixed finger [mm]"
+    )
     for a, ref in GAP_REF.items():
         d = pad_gap(a)[0]
-        print(f"  {a:+.3f}     {d * 1e3:6.1f}    {ref * 1e3:6.1f}          {mesh_gap(finF, finM, a) * 1e3:6.1f}"
-              f"                           {mesh_gap(allF, tipM, a) * 1e3:6.1f}")
+        print(
+            f"  {a:+.3f}     {d * 1e3:6.1f}    {ref * 1e3:6.1f}          {mesh_gap(finF, finM, a) * 1e3:6.1f}"
+            f"                           {mesh_gap(allF, tipM, a) * 1e3:6.1f}"
+        )
     print("  gap table (pads):")
     print("  | gripper [rad] | jaw gap [m] |")
     table = []
@@ -243,8 +259,10 @@ def main() -> int:
         print(f"  | {a:+.3f} | {d:.4f} |")
     ang = np.linspace(-0.174533, 1.745329, 400)
     gp = np.array([pad_gap(a)[0] for a in ang])
-    print(f"  monotonic: {bool(np.all(np.diff(gp) > 0))}; pads touch (gap 0) at gripper = "
-          f"{np.interp(0.0, gp, ang) if gp[0] <= 0 else 'never within limits'}")
+    print(
+        f"  monotonic: {bool(np.all(np.diff(gp) > 0))}; pads touch (gap 0) at gripper = "
+        f"{np.interp(0.0, gp, ang) if gp[0] <= 0 else 'never within limits'}"
+    )
     # pad-pad penetration-free lower bound: find angle where gap would be 0 by extrapolation
     # ---- 4. jaw centre vs TCP ----------------------------------------------------------------
     print("\n== 4. jaw centre relative to gripper_frame_link (TCP)")
@@ -255,23 +273,27 @@ def main() -> int:
         n = gMpm.rotation @ np.array([-1.0, 0, 0])
         p0 = gMpm.act(np.array([-pm_size[0] / 2, 0, 0]))
         o = tcp.translation
-        dx = tcp.rotation[:, 0]               # TCP x axis (= -x of gripper_link)
+        dx = tcp.rotation[:, 0]  # TCP x axis (= -x of gripper_link)
         s = np.dot(p0 - o, n) / np.dot(dx, n)  # intersection of TCP x line with the moving face
         hit = o + s * dx
-        mid = 0.5 * (o + hit)                  # TCP origin lies on the fixed pad's inner face
+        mid = 0.5 * (o + hit)  # TCP origin lies on the fixed pad's inner face
         d, p1, p2 = pad_gap(a)
         mid_near = 0.5 * (p1 + p2)
-        print(f"  gripper {a:+.2f}: width at TCP height {abs(s) * 1e3:5.1f} mm, jaw centre in TCP frame "
-              f"{np.round(tcp.actInv(mid), 4).tolist()}; nearest-point midpoint (gap {d * 1e3:.1f} mm) "
-              f"{np.round(tcp.actInv(mid_near), 4).tolist()}")
-    print("  fixed pad inner face in TCP frame: x = %+.4f (TCP origin is on it); pad z span in TCP frame %+.4f..%+.4f"
-          % (tcp.actInv(np.array([fx_in, 0, pf_M.translation[2]]))[0],
-             -(zr_f[1] - tcp.translation[2]), -(zr_f[0] - tcp.translation[2])))
+        print(
+            f"  gripper {a:+.2f}: width at TCP height {abs(s) * 1e3:5.1f} mm, jaw centre in TCP frame "
+            f"{np.round(tcp.actInv(mid), 4).tolist()}; nearest-point midpoint (gap {d * 1e3:.1f} mm) "
+            f"{np.round(tcp.actInv(mid_near), 4).tolist()}"
+        )
+    print(
+        f"  fixed pad inner face in TCP frame: x = {tcp.actInv(np.array([fx_in, 0, pf_M.translation[2]]))[0]:+.4f}"
+        f" (TCP origin is on it); pad z span in TCP frame {-(zr_f[1] - tcp.translation[2]):+.4f}"
+        f"..{-(zr_f[0] - tcp.translation[2]):+.4f}"
+    )
 
     # ---- 5. named states ------------------------------------------------------------------------
-    print("\n== 5. named states (SRDF %s)" % os.path.relpath(args.srdf))
+    print(f"\n== 5. named states (SRDF {os.path.relpath(args.srdf)})")
     gm = pin.buildGeomFromUrdf(model, urdf, pin.COLLISION, package_dirs=[share])
-    pad_ids = add_pads(pin, coal, model, gm)
+    add_pads(pin, coal, model, gm)
     gm.addAllCollisionPairs()
     n_all = len(gm.collisionPairs)
     pin.removeCollisionPairs(model, gm, args.srdf)
@@ -280,40 +302,53 @@ def main() -> int:
     gdat = gm.createData()
     states = parse_group_states(args.srdf)
     lo, hi = model.lowerPositionLimit, model.upperPositionLimit
-    qs = {}
-    q_home = None
-    for (sname, group), joints in states.items():
-        if group == "arm":
-            q = np.zeros(model.nq)
-            q[jg] = 0.0
-            for jn, v in joints.items():
-                q[model.joints[model.getJointId(jn)].idx_q] = v
-            qs[sname] = q
-            if sname == "home":
-                q_home = q
-    for (sname, group), joints in states.items():
-        v = joints["gripper"] if group == "gripper" else None
-        if v is not None:
-            base = q_home if q_home is not None else np.zeros(model.nq)
-            qs[sname] = q_with_gripper(v, base)
-    for sname, q in qs.items():
-        margin = np.minimum(q - lo, hi - q)
+    arm_links = {"upper_arm_link", "lower_arm_link", "wrist_link", "gripper_link", "moving_jaw_so101_v1_link"}
+    arm_geoms = [k for k, go in enumerate(gm.geometryObjects) if model.frames[go.parentFrame].name in arm_links]
+
+    def check(q):
+        """-> (self-collision, [colliding geometry pairs], min self distance, lowest arm point z, TCP SE3)"""
         pin.framesForwardKinematics(model, data, q)
+        T = data.oMf[ftcp].copy()
         pin.updateGeometryPlacements(model, data, gm, gdat)
         hit = pin.computeCollisions(model, data, gm, gdat, q, False)
-        hits = [(gm.geometryObjects[cp.first].name, gm.geometryObjects[cp.second].name)
-                for k, cp in enumerate(gm.collisionPairs) if gdat.collisionResults[k].isCollision()]
+        hits = [
+            (gm.geometryObjects[cp.first].name, gm.geometryObjects[cp.second].name)
+            for k, cp in enumerate(gm.collisionPairs)
+            if gdat.collisionResults[k].isCollision()
+        ]
         pin.computeDistances(model, data, gm, gdat, q)
         dmin = min(r.min_distance for r in gdat.distanceResults)
-        zmin = min(lowest_z(gm.geometryObjects[k], gdat.oMg[k]) for k in range(len(gm.geometryObjects))
-                   if not gm.geometryObjects[k].name.startswith("base_link"))
-        T = data.oMf[ftcp]
-        gap = pad_gap(q[jg])[0]
-        print(f"  {sname:14s} q={np.round(q, 4).tolist()}")
-        print(f"     min margin to limits {margin.min():.3f} rad; self-collision {'YES ' + str(hits) if hit else 'none'};"
-              f" min self distance {dmin * 1e3:.1f} mm; lowest non-base point z={zmin * 1e3:.1f} mm; jaw gap {gap * 1e3:.1f} mm")
-        print(f"     TCP p={np.round(T.translation, 4).tolist()} approach(z)={np.round(T.rotation[:, 2], 3).tolist()}"
-              f" closing(x)={np.round(T.rotation[:, 0], 3).tolist()}")
+        zmin = min(lowest_z(gm.geometryObjects[k], gdat.oMg[k]) for k in arm_geoms)
+        return hit, hits, dmin, zmin, T
+
+    arm_states, grip_states = {}, {}
+    for (sname, group), joints in states.items():
+        q = np.zeros(model.nq)
+        for jn, v in joints.items():
+            q[model.joints[model.getJointId(jn)].idx_q] = v
+        (arm_states if group == "arm" else grip_states)[sname] = q
+    print("  lowest arm point = lowest vertex of upper_arm .. moving jaw (meshes and pads); table plane z = 0")
+    for sname, q in arm_states.items():
+        margin = np.minimum(q - lo, hi - q)[:5]
+        hit, hits, dmin, zmin, T = check(q)
+        yaw = np.arctan2(-T.rotation[1, 0], -T.rotation[0, 0])
+        print(f"  {sname}: q(arm) = {np.round(q[:5], 4).tolist()}  min margin to limits {margin.min():.3f} rad")
+        print(
+            f"     TCP p = {np.round(T.translation, 4).tolist()}, approach z = {np.round(T.rotation[:, 2], 3).tolist()}"
+            f" ({np.degrees(np.arcsin(-T.rotation[2, 2])):.1f} deg below horizontal),"
+            f" closing x = {np.round(T.rotation[:, 0], 3).tolist()}"
+            f", yaw (as Rz(yaw) diag(-1,1,-1)) {np.degrees(yaw):+.1f} deg"
+        )
+        for gname, gq in [*list(grip_states.items()), ("gripper 0", None), ("gripper max 1.745", None)]:
+            v = gq[jg] if gq is not None else (0.0 if gname == "gripper 0" else hi[jg])
+            qq = q_with_gripper(v, q)
+            hit, hits, dmin, zmin, _ = check(qq)
+            print(
+                f"     + {gname:18s} ({v:+.3f} rad, jaw gap {pad_gap(v)[0] * 1e3:5.1f} mm): self-collision "
+                f"{'YES ' + str(hits) if hit else 'none'}, min self distance {dmin * 1e3:5.1f} mm,"
+                f" lowest arm point z = {zmin * 1e3:5.1f} mm"
+            )
+    qs = dict(arm_states)
 
     # ---- 6. IK ----------------------------------------------------------------------------------
     print("\n== 6. top-down IK, R = Rz(yaw) @ diag(-1, 1, -1)")
@@ -341,62 +376,78 @@ def main() -> int:
             q = np.clip(pin.integrate(model, q, dqf), lo, hi)
         return q, False
 
-    def collides(q):
-        pin.framesForwardKinematics(model, data, q)
-        pin.updateGeometryPlacements(model, data, gm, gdat)
-        return pin.computeCollisions(model, data, gm, gdat, q, True)
-
-    def solve(p, yaw, dof):
-        T = pin.SE3(rz(yaw) @ R0, np.array(p))
-        best = None
-        for s in seeds:
-            q, ok = ik(T, dof, s)
+    def solve(p, yaw, dof, grip=0.6):
+        """IK from each seed; first collision-free, above-table solution (jaws at `grip`), else the first solution."""
+        T = pin.SE3(rz(yaw) @ R0, np.array(p, float))
+        first = None
+        for s0 in seeds:
+            q, ok = ik(T, dof, s0)
             if ok:
-                q[jg] = 0.6
-                col = collides(q)
-                zmin = min(lowest_z(gm.geometryObjects[k], gdat.oMg[k]) for k in range(len(gm.geometryObjects))
-                           if not gm.geometryObjects[k].name.startswith("base_link"))
-                cand = (col, -zmin > 0, np.linalg.norm(q[:5] - seeds[0][:5]), q, zmin)
-                if not col and zmin > 0:
+                q[jg] = grip
+                hit, _, dmin, zmin, Tq = check(q)
+                cand = (hit, zmin, q, Tq, dmin)
+                if not hit and zmin > 0:
                     return cand
-                best = best or cand
-        return best
+                first = first or cand
+        return first
 
+    print(
+        f"  seeds: ready, home, then 30 uniform random (default_rng({args.seed})); tolerance 1e-5 on the"
+        " LOCAL log6 error; 5-D drops the angular error about the TCP z (approach) axis"
+    )
     for p in [(0.21, 0.0, 0.0125 + 0.05), (0.0, 0.20, 0.02 + 0.05)]:
-        print(f"  target p={p}")
+        print(f"  target p = {p}")
         r5 = solve(p, 0.0, 5)
         if r5:
-            col, _, _, q, zmin = r5
-            pin.framesForwardKinematics(model, data, q)
-            Rr = data.oMf[ftcp].rotation
-            yaw = np.arctan2(-Rr[1, 0], -Rr[0, 0])
-            print(f"    5-D (free yaw): solved, q={np.round(q[:5], 4).tolist()} -> yaw {yaw:+.4f} rad"
-                  f" ({np.degrees(yaw):+.1f} deg); collision(gripper 0.6 rad) {col}; lowest z {zmin * 1e3:.1f} mm")
+            hit, zmin, q, Tq, dmin = r5
+            yaw = np.arctan2(-Tq.rotation[1, 0], -Tq.rotation[0, 0])
+            print(
+                f"    5-D (free yaw): q = {np.round(q[:5], 4).tolist()}, resulting yaw {np.degrees(yaw):+.1f} deg;"
+                f" self-collision {hit}, lowest arm point {zmin * 1e3:.1f} mm (jaws 0.6 rad)"
+            )
         else:
             print("    5-D: NOT solved")
-        ok_yaws = []
+        ok_yaws, bad = [], []
         for yd in range(-180, 180, 15):
             r = solve(p, np.radians(yd), 6)
-            if r and not r[0] and r[4] > 0:
-                ok_yaws.append(yd)
-        print(f"    6-D yaw sweep (15 deg steps) solved, collision-free (pads at 0.6 rad) and above table: {ok_yaws}")
-        for yd in [0, 90, 180, -90]:
+            (ok_yaws if (r and not r[0] and r[1] > 0) else bad).append(yd)
+        print(
+            f"    6-D, yaw sweep in 15 deg steps: solved + collision-free + above table for {ok_yaws}; fails for {bad}"
+        )
+        nat = np.degrees(np.arctan2(p[1], p[0] - 0.0388))
+        for yd in sorted({0, 90, -90, 180, round(nat)}):
             r = solve(p, np.radians(yd), 6)
-            print(f"      yaw {yd:+4d} deg: " + (f"q={np.round(r[3][:5], 4).tolist()} collision {r[0]} lowest z {r[4] * 1e3:.1f} mm" if r else "not solved"))
+            print(
+                f"      yaw {yd:+4d} deg: "
+                + (
+                    f"q = {np.round(r[2][:5], 4).tolist()}, self-collision {r[0]}, lowest arm point {r[1] * 1e3:.1f} mm"
+                    if r
+                    else "not solved"
+                )
+            )
+        print(
+            f"      (direction of the target from the shoulder_pan axis at x = 0.0388: {nat:+.1f} deg;"
+            " at that yaw wrist_roll stays near 0)"
+        )
 
-    print("\n  reach of strictly top-down grasps (6-D, yaw = pan direction, seeds as above)")
-    for z in [0.0625, 0.09, 0.10]:
+    print("\n  reach of strictly top-down poses on the x axis (6-D, yaw 0, jaws 0.6 rad, collision-free, above table)")
+    xs = np.arange(0.06, 0.401, 0.01)
+    print("    TCP z    x = 0.06 .. 0.40 m in 0.01 m steps (o ok, c collides or below table, . no IK solution)")
+    for z in [0.0125, 0.02, 0.04, 0.0625, 0.075, 0.08, 0.085, 0.09, 0.10]:
         row = []
-        for r in np.arange(0.06, 0.40, 0.02):
-            res = solve((r, 0.0, z), 0.0, 6)
-            row.append("o" if (res and not res[0] and res[4] > 0) else ("c" if res else "."))
-        print(f"    z={z:.4f}: x=0.06..0.38 step 0.02: {''.join(row)}   (o ok, c colliding/below table, . unreachable)")
+        for x in xs:
+            res = solve((x, 0.0, z), 0.0, 6)
+            row.append("o" if (res and not res[0] and res[1] > 0) else ("c" if res else "."))
+        okx = [x for x, c in zip(xs, row, strict=False) if c == "o"]
+        rng_txt = f"{min(okx):.2f}..{max(okx):.2f}" if okx else "none"
+        print(f"    {z:.4f}   {''.join(row)}   ok x: {rng_txt}")
     return 0
 
 
 def lowest_z(go, oMg):
     """Lowest world z of a geometry object (mesh vertices or box corners)."""
     import coal
+
     geom = go.geometry
     if isinstance(geom, coal.Box):
         h = geom.halfSide
@@ -418,6 +469,7 @@ def _verts(go):
 
 def parse_group_states(srdf_path):
     import xml.etree.ElementTree as ET
+
     out = {}
     root = ET.parse(srdf_path).getroot()
     for gs in root.findall("group_state"):

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
+from manipctl.errors import UserError
 from manipctl.robot.resources import available_robots, resolve_uri, robots_dir
 from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, display_name
 from manipctl.spec.loader import LoadedYaml, load_file
@@ -52,6 +53,8 @@ class RobotDescription:
     groups: dict[str, tuple[str, ...]]
     named_states: dict[str, NamedState]
     disabled_collisions: tuple[tuple[str, str], ...]
+    collision_meshes: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    """Collision mesh file names (basenames) per link, in URDF order."""
     source: LoadedYaml | None = field(default=None, compare=False)
 
     @property
@@ -80,6 +83,16 @@ def _float(el: ET.Element | None, attr: str, default: float) -> float:
 def _xml_error(path: Path, exc: ET.ParseError) -> DiagnosticError:
     line, col = exc.position
     return DiagnosticError([Diagnostic(display_name(path), line, col + 1, "", f"XML error: {exc}")])
+
+
+def collision_meshes(path: Path) -> dict[str, tuple[str, ...]]:
+    """Collision mesh file names (basenames) of each link of a URDF."""
+    root = ET.parse(path).getroot()
+    out: dict[str, tuple[str, ...]] = {}
+    for link in root.findall("link"):
+        names = [Path(m.get("filename", "")).name for m in link.findall("collision/geometry/mesh") if m.get("filename")]
+        out[link.get("name", "")] = tuple(names)
+    return out
 
 
 def parse_urdf(path: Path) -> tuple[dict[str, JointInfo], tuple[str, ...]]:
@@ -181,7 +194,7 @@ def robot_yaml_path(ref: str, relative_to: Path | None = None) -> Path:
     return robots_dir() / ref / "robot.yaml"
 
 
-class RobotNotFound(LookupError):
+class RobotNotFound(UserError):
     def __init__(self, ref: str) -> None:
         names = available_robots()
         hint = closest(ref, names)
@@ -216,6 +229,7 @@ def _load_description(path: Path) -> RobotDescription:
         groups=groups,
         named_states=named,
         disabled_collisions=disabled,
+        collision_meshes=collision_meshes(urdf),
         source=loaded,
     )
 

@@ -44,9 +44,7 @@ class WidthMap(Model):
         ws = [row[1] for row in self.table]
         if any(b <= a for a, b in itertools.pairwise(qs)):
             raise ValueError("table joint values must be strictly increasing")
-        if not (
-            all(b > a for a, b in itertools.pairwise(ws)) or all(b < a for a, b in itertools.pairwise(ws))
-        ):
+        if not (all(b > a for a, b in itertools.pairwise(ws)) or all(b < a for a, b in itertools.pairwise(ws))):
             raise ValueError("table widths must be strictly monotonic")
         return self
 
@@ -54,6 +52,11 @@ class WidthMap(Model):
 class Gripper(Model):
     """The gripper: its group, named states, width mapping and effort limit."""
 
+    jaw_center: Literal["tcp", "fixed_jaw"] = Field(
+        default="tcp",
+        description="`tcp`: the TCP is midway between the jaws; `fixed_jaw`: the TCP lies on the fixed jaw's inner "
+        "face, so a grasp shifts it by half the object's width along the TCP's `closing_axis`.",
+    )
     group: Name = Field(description="SRDF group of the gripper joints.")
     joints: list[Name] = Field(min_length=1, description="Actuated gripper joints (mimic joints follow).")
     width: WidthMap = Field(description="Joint value <-> jaw gap.")
@@ -123,10 +126,23 @@ class PrimitiveGeometry(Model):
 
 
 class CollisionOverride(Model):
-    """Replace (or extend) a link's collision geometry with primitives."""
+    """Change a link's collision geometry: drop meshes, add primitives, keep meshes off free objects."""
 
-    replace: bool = Field(default=True, description="Drop the link's own collision meshes.")
-    primitives: list[PrimitiveGeometry] = Field(min_length=1)
+    drop: Literal["all"] | list[Str] = Field(
+        default_factory=list, description="Collision meshes of the link to drop (file names), or `all`."
+    )
+    primitives: list[PrimitiveGeometry] = Field(default_factory=list, description="Primitives to add to the link.")
+    no_object_contact: list[Str] = Field(
+        default_factory=list,
+        description="Meshes (file names) that keep colliding with the robot and static obstacles but never with "
+        "movable objects: a convex hull that fills the gap between the jaws, say, with primitives standing in.",
+    )
+
+    @model_validator(mode="after")
+    def _something(self) -> CollisionOverride:
+        if not self.drop and not self.primitives and not self.no_object_contact:
+            raise ValueError("give at least one of drop, primitives, no_object_contact")
+        return self
 
 
 class RobotConfig(Model):

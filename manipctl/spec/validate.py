@@ -129,9 +129,19 @@ class _Checker:
         for jn in cfg.simulation.actuators:
             if jn not in joints:
                 self.error(("simulation", "actuators", jn), _unknown("joint", jn, desc.movable_joints()), key=True)
-        for link in cfg.collision_overrides:
+        for link, override in cfg.collision_overrides.items():
             if link not in links:
                 self.error(("collision_overrides", link), _unknown("link", link, links), key=True)
+                continue
+            meshes = desc.collision_meshes.get(link, ())
+            named = [("drop", override.drop)] if isinstance(override.drop, list) else []
+            for key, names in [*named, ("no_object_contact", override.no_object_contact)]:
+                for i, mesh in enumerate(names):
+                    if mesh not in meshes:
+                        self.error(
+                            ("collision_overrides", link, key, i),
+                            _unknown(f"collision mesh of {link}", mesh, meshes, f"meshes of {link}"),
+                        )
 
     def joint_value(self, desc: RobotDescription, path: FieldPath, name: str, value: float) -> None:
         joint = desc.joints.get(name)
