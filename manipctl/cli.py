@@ -169,6 +169,265 @@ def robots(
     raise typer.Exit(guarded(body))
 
 
+@bench_app.command("timing")
+def bench_timing(
+    samples: Annotated[
+        int, typer.Option("--samples", min=1, help="Random straight segments (and as many polylines).")
+    ] = 100,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the random segments.")] = 0,
+    robot: Annotated[str, typer.Option("--robot", help="Robot name (robots/<name>/robot.yaml).")] = "panda",
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Time random straight joint-space segments with toppra against the closed-form optimum; limit overshoot.
+
+    Example: manipctl bench timing --samples 200 --seed 1 --format json
+    """
+    from manipctl.bench.timing import format_timing_bench, run_timing_bench
+
+    def body() -> int:
+        result = run_timing_bench(robot, samples, seed)
+        if fmt == "json":
+            print_json(result)
+        else:
+            typer.echo(format_timing_bench(result))
+        return 0
+
+    raise typer.Exit(guarded(body))
+
+
+@bench_app.command("tracking")
+def bench_tracking(
+    robot: Annotated[str, typer.Option("--robot", help="Robot name (robots/<name>/robot.yaml).")] = "panda",
+    moves: Annotated[int, typer.Option("--moves", min=1, help="Random collision-free joint moves.")] = 10,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the random moves.")] = 0,
+    world: Annotated[str, typer.Option("--world", help="World name (worlds/<name>.yaml).")] = "tabletop",
+    velocity_scaling: Annotated[
+        float, typer.Option("--velocity-scaling", min=0.01, max=1.0, help="Fraction of the velocity limits.")
+    ] = 0.5,
+    acceleration_scaling: Annotated[
+        float, typer.Option("--acceleration-scaling", min=0.01, max=1.0, help="Fraction of the acceleration limits.")
+    ] = 0.5,
+    control_period: Annotated[
+        float, typer.Option("--control-period", min=0.0005, help="Setpoint update period in seconds.")
+    ] = 0.004,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Execute random joint moves in MuJoCo: executed-vs-planned TCP error and real-time factor.
+
+    Example: manipctl bench tracking --robot panda --moves 20 --format json
+    """
+    from manipctl.bench.tracking import run_tracking_bench
+
+    def body() -> int:
+        result = run_tracking_bench(robot, moves, seed, world=world, velocity_scaling=velocity_scaling,
+                                    acceleration_scaling=acceleration_scaling, control_period=control_period)
+        if fmt == "json":
+            print_json(result.to_json())
+        else:
+            typer.echo(result.format())
+        return 0
+
+    raise typer.Exit(guarded(body))
+
+
+@app.command()
+def plan(
+    robot: Annotated[str, typer.Option("--robot", help="Robot name (robots/<name>/robot.yaml) or path.")],
+    world: Annotated[
+        str, typer.Option("--world", help="World name (worlds/<name>.yaml), world YAML or MoveIt PlanningScene YAML.")
+    ],
+    start: Annotated[
+        str, typer.Option("--start", help='Named state or JSON {"joint_names": [...], "positions": [...]}.')
+    ],
+    goal: Annotated[str, typer.Option("--goal", help="Named state or JSON, like --start.")],
+    planner: Annotated[
+        str | None, typer.Option("--planner", help="Planner config name, OMPL type (RRTConnect, ...) or PTP.")
+    ] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Seed: same seed, same trajectory.")] = 0,
+) -> None:
+    """Plan a collision-free, time-parameterized joint trajectory of the arm; print it as JSON.
+
+    Example: manipctl plan --robot panda --world tabletop --start home --goal ready --seed 1
+    """
+    from manipctl.planning.joint import PlanningFailed, plan_command
+
+    def body() -> int:
+        try:
+            print_json(plan_command(robot, world, start, goal, planner, seed))
+        except PlanningFailed as exc:
+            typer.secho(f"error: {exc}", fg=typer.colors.RED, err=True)
+            return int(ExitCode.TASK_FAILED)
+        return 0
+
+    raise typer.Exit(guarded(body))
+
+
+@bench_app.command("mbm")
+def bench_mbm(
+    archive: Annotated[Path, typer.Option("--archive", help="MotionBenchMaker problems (.tar.bz2 or directory).")],
+    sets: Annotated[
+        list[str] | None, typer.Option("--sets", help="Sets to run (repeat or comma-separate; default: all 7).")
+    ] = None,
+    per_set: Annotated[int | None, typer.Option("--per-set", min=1, help="First N problems of each set.")] = None,
+    planner: Annotated[str, typer.Option("--planner", help="Planner config name, OMPL type or PTP.")] = "RRTConnect",
+    param: Annotated[
+        list[str] | None, typer.Option("--param", help="Planner parameter NAME=VALUE (repeatable), e.g. range=1.0.")
+    ] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of every planning query.")] = 0,
+    planning_time: Annotated[float, typer.Option("--planning-time", min=0.001, help="Limit per problem [s].")] = 5.0,
+    finger: Annotated[
+        float, typer.Option("--finger", min=0.0, help="Finger joint position [m] (0.04 = open, the gap is twice it).")
+    ] = 0.04,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Plan the MotionBenchMaker Panda problems: valid, solved, planning time, re-checked paths per set.
+
+    Example: manipctl bench mbm --archive ../shared/bench/mbm/problems.tar.bz2 --sets box --per-set 10 --format json
+    """
+    from manipctl.bench.mbm import format_mbm, run_mbm
+
+    def body() -> int:
+        chosen = [s for item in (sets or []) for s in item.split(",") if s] or None
+        params: dict[str, float | int | bool | str] = {}
+        for item in param or []:
+            key, sep, value = item.partition("=")
+            if not sep or not key:
+                raise UserError(f"--param expects NAME=VALUE, got '{item}'")
+            params[key] = value
+        try:
+            result = run_mbm(archive, sets=chosen, per_set=per_set, planner=planner, params=params, seed=seed,
+                             planning_time=planning_time, finger_opening=finger,
+                             progress=None if fmt == "json" else (lambda line: typer.echo(line, err=True)))
+        except (FileNotFoundError, ValueError) as exc:
+            raise UserError(str(exc)) from None
+        if fmt == "json":
+            print_json(result)
+        else:
+            typer.echo(format_mbm(result))
+        return 0
+
+    raise typer.Exit(guarded(body))
+
+
+@app.command()
+def ik(
+    robot: Annotated[str, typer.Argument(help="Robot name (robots/<name>/robot.yaml).")],
+    poses: Annotated[
+        Path, typer.Option("--poses", help='JSON {"poses": [{"xyz": [..], "quat_xyzw": [..]}, ...]}, base frame [m].')
+    ],
+    group: Annotated[str | None, typer.Option("--group", help="Planning group (default: the arm group).")] = None,
+    tcp: Annotated[str | None, typer.Option("--tcp", help="Frame to place (default: the robot's TCP).")] = None,
+    solver: Annotated[
+        str | None, typer.Option("--solver", help="dls, trac or a MoveIt plugin name (default: kinematics config).")
+    ] = None,
+    timeout_ms: Annotated[float | None, typer.Option("--timeout-ms", help="Time budget per pose [ms].")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the random restarts.")] = 0,
+    start: Annotated[
+        str | None, typer.Option("--start", help="Named state to start every pose from (default: home).")
+    ] = None,
+    position_only: Annotated[
+        bool | None, typer.Option("--position-only/--full-pose", help="Ignore the orientation (default: config).")
+    ] = None,
+    free_axis: Annotated[
+        str | None, typer.Option("--free-axis", help="5-DoF mode: free rotation axis in the TCP frame, e.g. 0,0,1.")
+    ] = None,
+    fmt: Annotated[str, typer.Option("--format", help="json or text.")] = "json",
+) -> None:
+    """Inverse kinematics for poses from a JSON file; prints the group's joint values per pose.
+
+    Example: manipctl ik panda --poses poses.json --solver trac --timeout-ms 5 --seed 1
+    """
+    from manipctl.robot.kinematics import format_pose_report, solve_pose_file
+
+    def body() -> int:
+        if fmt not in ("json", "text"):
+            raise UserError(f"unknown format '{fmt}': use json or text")
+        axis: tuple[float, float, float] | None = None
+        if free_axis is not None:
+            try:
+                x, y, z = (float(v) for v in free_axis.split(","))
+            except ValueError:
+                raise UserError(f"--free-axis expects three comma-separated numbers, got '{free_axis}'") from None
+            axis = (x, y, z)
+        report = solve_pose_file(robot, poses, group=group, tcp=tcp, solver=solver, timeout_ms=timeout_ms,
+                                 seed=seed, start=start, position_only=position_only, free_axis=axis)
+        if fmt == "json":
+            print_json(report)
+        else:
+            typer.echo(format_pose_report(report))
+        return 0
+
+    raise typer.Exit(guarded(body))
+
+
+@bench_app.command("ik")
+def bench_ik(
+    robot: Annotated[str, typer.Option("--robot", help="Robot name (robots/<name>/robot.yaml).")] = "panda",
+    samples: Annotated[int, typer.Option("--samples", min=1, help="Random reachable target poses.")] = 10_000,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the targets and of the restarts.")] = 0,
+    timeout_ms: Annotated[float, typer.Option("--timeout-ms", min=0.001, help="Time budget per query [ms].")] = 5.0,
+    solver: Annotated[str, typer.Option("--solver", help="dls, trac or a MoveIt plugin name.")] = "trac",
+    group: Annotated[str | None, typer.Option("--group", help="Planning group (default: the arm group).")] = None,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """The TRAC-IK protocol: FK of random configurations, solved from the mid-limits seed (1e-5 tolerance).
+
+    Example: manipctl bench ik --robot panda --samples 10000 --seed 0 --timeout-ms 5 --format json
+    """
+    from manipctl.bench.ik import format_ik_bench, run_ik_bench
+
+    def body() -> int:
+        try:
+            result = run_ik_bench(robot, samples, seed, timeout_ms, solver, group)
+        except (KeyError, ValueError) as exc:
+            raise UserError(str(exc).strip("'\"")) from None
+        if fmt == "json":
+            print_json(result)
+        else:
+            typer.echo(format_ik_bench(result))
+        return 0
+
+    raise typer.Exit(guarded(body))
+
+
+@app.command()
+def run(
+    task: Annotated[Path, typer.Argument(help="The task file.")],
+    seed: Annotated[int | None, typer.Option("--seed", help="Override the task's seed.")] = None,
+    log: Annotated[Path | None, typer.Option("--log", help="Where to write the MCAP log.")] = None,
+    fmt: Annotated[str, typer.Option("--format", help="text (a summary table) or json (one object).")] = "text",
+    no_progress: Annotated[bool, typer.Option("--no-progress", help="No per-step progress lines.")] = False,
+) -> None:
+    """Plan every step with the real planners and execute it in the MuJoCo simulation.
+
+    Exit code 0 when every step and success condition passed, 1 when the task failed, 2 for an invalid file.
+
+    Example: manipctl run tasks/pick_cube.yaml --format json
+    """
+    if fmt not in ("text", "json"):
+        raise fail(f"unknown format '{fmt}': use text or json")
+
+    def body() -> int:
+        from manipctl.interpreter import RunOptions, run_task
+        from manipctl.report import StepReport
+
+        def progress(label: str, kind: str, report: StepReport | None) -> None:
+            if report is None:
+                typer.echo(f"-> {label} ({kind})", err=True)
+            else:
+                typer.echo(f"   {report.status}: {report.message}", err=True)
+
+        report, _ = run_task(task, RunOptions(seed=seed), progress=None if no_progress else progress)
+        if fmt == "json":
+            print_json(report.to_json())
+        else:
+            for line in report.summary_lines():
+                typer.echo(line)
+        return int(ExitCode.OK if report.status == "succeeded" else ExitCode.TASK_FAILED)
+
+    raise typer.Exit(guarded(body))
+
+
 class Terminated(SystemExit):
     """SIGTERM, raised as an exception so `finally` blocks (log finishing) still run."""
 

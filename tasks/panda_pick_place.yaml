@@ -17,8 +17,8 @@ objects:
     color: [0.85, 0.2, 0.2, 1.0]
   obstacle:
     shape: box
-    size: [0.1, 0.1, 0.4]
-    pose: {xyz: [0.5, 0.0, 0.2]}
+    size: [0.2, 0.06, 0.25]
+    pose: {xyz: [0.5, 0.0, 0.125]}
     static: true
     color: [0.3, 0.3, 0.8, 1.0]
 regions:
@@ -30,7 +30,7 @@ steps:
   - descend: {object: cube}
   - grasp: {object: cube, max_effort: 40.0}
   - retreat: {distance: 0.15}
-  - place: {at: [0.5, 0.25, 0.02], approach: 0.15}
+  - place: {at: [0.5, 0.25, 0.025], approach: 0.15}
   - release: cube
   - retreat: {distance: 0.10}
   - move: {named: ready}

@@ -13,7 +13,6 @@ planning:
     arm:
       kinematics_solver: kdl_kinematics_plugin/KDLKinematicsPlugin
       kinematics_solver_timeout: 0.05
-      free_axis: [0.0, 0.0, 1.0]
 objects:
   cube:
     shape: box

@@ -19,6 +19,7 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 __all__ = [
+    "NAME_PATTERN",
     "Bool",
     "Float",
     "Int",
@@ -56,7 +57,8 @@ PosFloat = Annotated[StrictFloat, Field(gt=0)]
 NonNegFloat = Annotated[StrictFloat, Field(ge=0)]
 Unit = Annotated[StrictFloat, Field(ge=0, le=1)]
 PosInt = Annotated[StrictInt, Field(gt=0)]
-Name = Annotated[StrictStr, Field(min_length=1, max_length=128, pattern=r"^[A-Za-z_][A-Za-z0-9_.\-/]*$")]
+NAME_PATTERN = r"^[A-Za-z_][A-Za-z0-9_.\-/]*$"
+Name = Annotated[StrictStr, Field(min_length=1, max_length=128, pattern=NAME_PATTERN)]
 
 
 def _vector_schema(n: int) -> dict[str, Any]:
@@ -78,7 +80,10 @@ def _unit_quaternion(q: tuple[float, float, float, float]) -> tuple[float, float
     norm = sum(c * c for c in q) ** 0.5
     if abs(norm - 1.0) > 1e-2:
         raise PydanticCustomError(
-            "quaternion_norm", "quaternion [x, y, z, w] must have unit norm, got norm {norm:.4f}", {"norm": norm}
+            # pydantic's message templates take no format specs: format the norm here
+            "quaternion_norm",
+            "quaternion [x, y, z, w] must have unit norm, got norm {norm}",
+            {"norm": f"{norm:.4f}"},
         )
     x, y, z, w = (c / norm for c in q)
     return (x, y, z, w)

@@ -47,14 +47,33 @@ class Diagnostic:
         head = f"{where}: {self.path}: {self.message}" if self.path else f"{where}: {self.message}"
         if not self.source_line:
             return head
+        shown, col = _window(self.source_line, self.column)
         gutter = f"{self.line:>5} | "
-        caret = " " * (len(gutter) + max(self.column - 1, 0)) + "^"
-        return f"{head}\n{gutter}{self.source_line}\n{caret}"
+        # keep tabs in the padding so that the caret lines up however the terminal expands them
+        pad = "".join(c if c == "\t" else " " for c in shown[: max(col - 1, 0)])
+        return f"{head}\n{gutter}{shown}\n{' ' * len(gutter)}{pad}^"
 
     def format_github(self) -> str:
+        """A GitHub Actions workflow command; its escaping rules: % CR LF everywhere, plus : and , in properties."""
         message = f"{self.path}: {self.message}" if self.path else self.message
         message = message.replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
-        return f"::error file={self.file},line={self.line},col={self.column}::{message}"
+        file = self.file.replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
+        file = file.replace(":", "%3A").replace(",", "%2C")
+        return f"::error file={file},line={self.line},col={self.column}::{message}"
+
+
+MAX_SHOWN = 160
+"""Longest stretch of a source line quoted under a diagnostic [characters]."""
+
+
+def _window(line: str, column: int) -> tuple[str, int]:
+    """The part of a long line around `column`, and the column within it."""
+    if len(line) <= MAX_SHOWN:
+        return line, column
+    start = max(0, min(column - 1 - MAX_SHOWN // 2, len(line) - MAX_SHOWN))
+    head = "..." if start > 0 else ""
+    tail = "..." if start + MAX_SHOWN < len(line) else ""
+    return head + line[start : start + MAX_SHOWN] + tail, column - start + len(head)
 
 
 def format_path(path: Sequence[PathPart]) -> str:

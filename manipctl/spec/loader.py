@@ -132,6 +132,9 @@ class _Builder:
         mark = _mark(event.start_mark)
         if depth > MAX_DEPTH:
             raise self._error(mark, path, f"nesting is deeper than {MAX_DEPTH} levels")
+        if isinstance(event, yaml.ScalarEvent) and event.style is None and event.value == "" and key_mark is not None:
+            # `key:` with nothing after it: the empty value has no text of its own, so point at its key
+            mark = key_mark
         self.positions[path] = NodePosition(mark, key_mark)
         if isinstance(event, yaml.ScalarEvent):
             if event.style is None:
@@ -171,20 +174,27 @@ class _Builder:
         raise self._error(mark, path, f"unexpected YAML event {type(event).__name__}")
 
 
+def _byte_diagnostic(raw: bytes, offset: int, name: str, message: str) -> Diagnostic:
+    """A diagnostic at byte `offset` of undecodable input, quoting its line (undecodable bytes shown as U+FFFD)."""
+    start = raw.rfind(b"\n", 0, offset) + 1
+    end = raw.find(b"\n", offset)
+    line = raw[start : len(raw) if end < 0 else end]
+    column = len(raw[start:offset].decode("utf-8", errors="replace")) + 1
+    shown = line.decode("utf-8", errors="replace").replace("\x00", "\ufffd").rstrip("\r")
+    return Diagnostic(name, raw.count(b"\n", 0, offset) + 1, column, "", message, source_line=shown)
+
+
 def _decode(raw: bytes, name: str) -> str:
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise DiagnosticError([Diagnostic(name, 1, 1, "", "file is UTF-16 encoded: save it as UTF-8")])
     if b"\x00" in raw:
         offset = raw.index(b"\x00")
-        line = raw.count(b"\n", 0, offset) + 1
-        col = offset - (raw.rfind(b"\n", 0, offset) + 1) + 1
-        raise DiagnosticError([Diagnostic(name, line, col, "", "file contains a NUL byte: it is not a text file")])
+        raise DiagnosticError([_byte_diagnostic(raw, offset, name, "file contains a NUL byte: it is not a text file")])
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        line = raw.count(b"\n", 0, exc.start) + 1
-        col = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
-        raise DiagnosticError(
-            [Diagnostic(name, line, col, "", f"invalid UTF-8 (byte 0x{raw[exc.start]:02x}): save the file as UTF-8")]
-        ) from None
+        message = f"invalid UTF-8 (byte 0x{raw[exc.start]:02x}): save the file as UTF-8"
+        raise DiagnosticError([_byte_diagnostic(raw, exc.start, name, message)]) from None
     return text.removeprefix("\ufeff")
 
 
@@ -200,6 +210,23 @@ def _check_tabs(source: SourceText) -> None:
                     )
                 ]
             )
+
+
+def _end_mark(source: SourceText) -> Mark:
+    if not source.lines:
+        return Mark(1, 1)
+    return Mark(len(source.lines), len(source.lines[-1]) + 1)
+
+
+def _offset_mark(text: str, offset: int) -> Mark:
+    """The line and column of character `offset` of `text`, counting line breaks as SourceText does."""
+    lines = text[:offset].splitlines(keepends=True)
+    if not lines:
+        return Mark(1, 1)
+    last = lines[-1]
+    if last.rstrip("\r\n\x85\u2028\u2029") != last:
+        return Mark(len(lines) + 1, 1)
+    return Mark(len(lines), len(last) + 1)
 
 
 def loads(text: str, name: str = "<string>") -> LoadedYaml:
@@ -219,6 +246,9 @@ def loads(text: str, name: str = "<string>") -> LoadedYaml:
             raise DiagnosticError([Diagnostic(name, 1, 1, "", "file is empty: expected a YAML mapping")])
         assert isinstance(ev, yaml.DocumentStartEvent)
         root_event = builder._next()
+        if isinstance(root_event, yaml.ScalarEvent) and root_event.style is None and root_event.value == "":
+            # `---` and nothing else: an empty document, not a null value someone wrote
+            raise DiagnosticError([Diagnostic(name, 1, 1, "", "file is empty: expected a YAML mapping")])
         data = builder.node(root_event, (), 0, None)
         ev = builder._next()
         assert isinstance(ev, yaml.DocumentEndEvent)
@@ -227,10 +257,20 @@ def loads(text: str, name: str = "<string>") -> LoadedYaml:
             raise builder._error(_mark(ev.start_mark), (), "several YAML documents in one file: keep one")
     except yaml.MarkedYAMLError as exc:
         mark = _mark(exc.problem_mark or exc.context_mark)
+        if mark.line > len(source.lines):
+            # "unexpected end of stream": where the unclosed construct began says more than the end of the file
+            mark = _mark(exc.context_mark) if exc.context_mark is not None else _end_mark(source)
         problem = exc.problem or str(exc)
         if exc.context:
             problem = f"{problem} ({exc.context})"
+        if "expected <block end>" in problem:
+            problem += ": check the indentation of this line"
         raise DiagnosticError([source.diagnostic(mark, (), f"YAML syntax error: {problem}")]) from None
+    except yaml.reader.ReaderError as exc:
+        mark = _offset_mark(text, exc.position)
+        what = f"U+{exc.character:04X}" if isinstance(exc.character, int) else repr(exc.character)
+        message = f"character {what} is not allowed in YAML (control or non-character): remove it"
+        raise DiagnosticError([source.diagnostic(mark, (), message)]) from None
     except yaml.YAMLError as exc:
         raise DiagnosticError([Diagnostic(name, 1, 1, "", f"YAML error: {exc}")]) from None
     if not isinstance(data, dict):

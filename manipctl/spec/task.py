@@ -45,8 +45,10 @@ class StepEntryBase(Model):
 
 
 def _step_entry_model() -> type[StepEntryBase]:
+    # Absent step types default to None, but an explicit `move: null` (`- move:` with nothing after it) is an
+    # error at that key rather than "missing step type": the annotation is not Optional.
     fields: dict[str, Any] = {
-        name: (spec.model | None, Field(default=None, description=spec.summary)) for name, spec in STEPS.items()
+        name: (spec.model, Field(default=None, description=spec.summary)) for name, spec in STEPS.items()
     }
     model = create_model("StepEntry", __base__=StepEntryBase, __doc__=StepEntryBase.__doc__, **fields)
     return model
@@ -59,6 +61,8 @@ else:
 
 
 def _step_entry_schema(schema: dict[str, Any]) -> None:
+    for name in STEPS:
+        schema["properties"][name].pop("default", None)
     schema["oneOf"] = [{"required": [name]} for name in STEPS]
 
 

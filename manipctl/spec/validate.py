@@ -46,12 +46,29 @@ class Report:
     failed_files: int = 0
 
 
-def file_kind(path: Path, data: Any) -> FileKind:
+_TASK_ONLY_KEYS = frozenset({"robot", "steps", "world", "seed", "planning", "success"})
+_WORLD_ONLY_KEYS = frozenset({"floor", "lights", "robot_base", "moveit_scene"})
+
+
+def file_kind(path: Path, data: Any, lines: Sequence[str] = ()) -> FileKind:
+    """What a YAML file is: by its name, its directory, its schema modeline, then its keys.
+
+    When nothing tells, it is a task: a task file missing `robot` and `steps` must not pass as a valid world.
+    """
     if path.name in ("robot.yaml", "robot.yml"):
         return "robot"
     if path.parent.name == "worlds":
         return "world"
-    if isinstance(data, dict) and "steps" not in data and "robot" not in data:
+    if path.parent.name == "tasks":
+        return "task"
+    for line in lines[:3]:
+        if "yaml-language-server" in line and "$schema=" in line:
+            if "world.schema" in line:
+                return "world"
+            if "task.schema" in line:
+                return "task"
+    keys = set(data) if isinstance(data, dict) else set()
+    if keys & _WORLD_ONLY_KEYS and not keys & _TASK_ONLY_KEYS:
         return "world"
     return "task"
 
@@ -91,7 +108,8 @@ class _Checker:
     def robot_file(self, desc: RobotDescription) -> None:
         cfg = desc.config
         self.robot_refs(desc, cfg)
-        self.planning(desc, cfg.planning, ("planning",), raw=self.loaded.data.get("planning", {}))
+        if "planning" in self.loaded.data:  # without it there is nothing to check (and no sub-tree to validate)
+            self.planning(desc, cfg.planning, ("planning",), raw=self.loaded.data["planning"])
 
     def robot_refs(self, desc: RobotDescription, cfg: RobotConfig) -> None:
         links, joints, groups = set(desc.links), desc.joints, desc.groups
@@ -419,7 +437,7 @@ def check_file(path: Path) -> list[Diagnostic]:
         loaded = load_file(path)
     except DiagnosticError as exc:
         return list(exc.diagnostics)
-    kind = file_kind(path, loaded.data)
+    kind = file_kind(path, loaded.data, loaded.source.lines)
     checker = _Checker(loaded)
     try:
         if kind == "robot":

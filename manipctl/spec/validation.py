@@ -5,11 +5,13 @@ from __future__ import annotations
 import types
 import typing
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any, TypeVar, Union, get_args, get_origin
 
 from pydantic import BaseModel, ValidationError
 from pydantic_core import ErrorDetails
 
+from manipctl.spec.base import NAME_PATTERN
 from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath
 from manipctl.spec.loader import LoadedYaml
 from manipctl.spec.suggest import closest
@@ -118,6 +120,31 @@ def _type_name(value: Any) -> str:
     return type(value).__name__
 
 
+_BOUNDS = {
+    "greater_than": ("greater than", "gt"),
+    "greater_than_equal": ("greater than or equal to", "ge"),
+    "less_than": ("less than", "lt"),
+    "less_than_equal": ("less than or equal to", "le"),
+}
+
+# What a value of the wrong type was expected to be, by pydantic error type (strict mode).
+_TYPE_ERRORS = {
+    "string_type": "a string",
+    "float_type": "a number",
+    "float_parsing": "a number",
+    "int_type": "an integer",
+    "int_parsing": "an integer",
+    "bool_type": "true or false",
+    "bool_parsing": "true or false",
+    "dict_type": "a mapping",
+    "model_type": "a mapping",
+    "model_attributes_type": "a mapping",
+    "list_type": "a list",
+    "tuple_type": "a list",
+    "none_required": "null",
+}
+
+
 def _message(err: ErrorDetails, root: type[BaseModel], loc: Sequence[str | int]) -> str:
     kind = err["type"]
     value = err.get("input")
@@ -159,16 +186,152 @@ def _message(err: ErrorDetails, root: type[BaseModel], loc: Sequence[str | int])
         ).replace("'", "")
     if kind == "union_tag_not_found":
         ctx = err.get("ctx") or {}
-        return f"missing key {ctx.get('discriminator', '')}"
+        return f"missing required key {ctx.get('discriminator', '')}"
     if kind == "literal_error":
         ctx = err.get("ctx") or {}
-        return f"got {_type_name(value)}; expected one of: {str(ctx.get('expected', '')).replace(chr(39), '')}"
-    if kind == "too_short" or kind == "too_long":
-        return err["msg"].replace("Value should", "expected").replace("List should", "expected a list with")
+        return f"expected {ctx.get('expected', '')}, got {_type_name(value)}"
+    ctx = err.get("ctx") or {}
+    if kind == "too_short":
+        return f"expected at least {ctx.get('min_length')} item(s), got {ctx.get('actual_length')}"
+    if kind == "too_long":
+        return f"expected at most {ctx.get('max_length')} item(s), got {ctx.get('actual_length')}"
+    if kind == "string_too_short":
+        return f"expected at least {ctx.get('min_length')} character(s), got {_type_name(value)}"
+    if kind == "string_too_long":
+        return f"expected at most {ctx.get('max_length')} characters, got {len(str(value))}"
+    if kind == "string_pattern_mismatch":
+        if ctx.get("pattern") == NAME_PATTERN:
+            rule = "a letter or '_', then letters, digits, '_', '.', '-' or '/'"
+            return f"expected a name ({rule}), got {_type_name(value)}"
+        return f"expected a string matching {ctx.get('pattern')}, got {_type_name(value)}"
+    if kind in _BOUNDS:
+        op, key = _BOUNDS[kind]
+        bound = ctx.get(key)
+        shown = f"{bound:g}" if isinstance(bound, float) else bound
+        return f"expected a value {op} {shown}, got {value}"
     msg = err["msg"]
     for prefix in ("Value error, ", "Assertion failed, "):
         msg = msg.removeprefix(prefix)
     return msg[:1].lower() + msg[1:] if msg[:2] != msg[:2].upper() else msg
+
+
+@dataclass(frozen=True)
+class _Located:
+    """One pydantic error with where its `loc` meets the data: which components are keys of the data and which
+    are not (union branch labels, discriminator tags, a missing key)."""
+
+    err: ErrorDetails
+    loc: tuple[str | int, ...]
+    found: FieldPath
+    skipped: tuple[int, ...]
+    message: str | None = None
+
+    @property
+    def kind(self) -> str:
+        return self.err["type"]
+
+    def depth_before(self, index: int) -> int:
+        """How many data levels the error's loc went down before loc[index]."""
+        return index - sum(1 for k in self.skipped if k < index)
+
+
+def _locate(data: Any, err: ErrorDetails) -> _Located:
+    loc = tuple(err["loc"])
+    path: list[str | int] = []
+    skipped: list[int] = []
+    node = data
+    for i, part in enumerate(loc):
+        if isinstance(node, dict) and isinstance(part, str) and part in node:
+            path.append(part)
+            node = node[part]
+        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+            path.append(part)
+            node = node[part]
+        else:
+            skipped.append(i)
+    return _Located(err, loc, tuple(path), tuple(skipped))
+
+
+def _branch_points(item: _Located) -> tuple[int, ...]:
+    """Indices of loc that may label a union branch: the skipped ones, except a missing key at the end and the
+    "[key]" that marks an error in a mapping's key."""
+    skipped = item.skipped
+    if item.kind == "missing" and skipped and skipped[-1] == len(item.loc) - 1:
+        skipped = skipped[:-1]
+    return tuple(k for k in skipped if item.loc[k] != "[key]")
+
+
+def _unmatched_extras(items: list[_Located], root: type[BaseModel]) -> int:
+    """Unknown keys that are not a likely typo of a key the branch allows: a sign the branch is the wrong one."""
+    count = 0
+    for it in items:
+        if it.kind != "extra_forbidden":
+            continue
+        owner = model_at(root, it.loc[:-1])
+        if owner is None or closest(str(it.loc[-1]), owner.model_fields) is None:
+            count += 1
+    return count
+
+
+def _choose_branches(
+    at: int, branches: dict[str | int, list[_Located]], root: type[BaseModel]
+) -> tuple[set[str | int], _Located | None]:
+    """Which branches of a failed union to report, and (when every branch only rejected the value's type) one
+    merged error that replaces them all."""
+
+    def type_rejected(items: list[_Located]) -> bool:
+        return all(it.kind in _TYPE_ERRORS and len(it.found) == it.depth_before(at) for it in items)
+
+    candidates = {b: items for b, items in branches.items() if not type_rejected(items)}
+    if not candidates:
+        first = next(iter(branches.values()))[0]
+        wanted = list(dict.fromkeys(_TYPE_ERRORS[it.kind] for items in branches.values() for it in items))
+        merged = _Located(
+            first.err,
+            first.loc,
+            first.found,
+            first.skipped,
+            message=f"expected {' or '.join(wanted)}, got {_type_name(first.err.get('input'))}",
+        )
+        return set(), merged
+    # The branch that got furthest into the data is the one the user meant; among equals, the one whose unknown
+    # keys look like typos of its own keys.
+    deepest = max(max(len(it.found) for it in items) for items in candidates.values())
+    best = {b: items for b, items in candidates.items() if max(len(it.found) for it in items) == deepest}
+    fewest = min(_unmatched_extras(items, root) for items in best.values())
+    return {b for b, items in best.items() if _unmatched_extras(items, root) == fewest}, None
+
+
+def _prune_union_branches(items: list[_Located], root: type[BaseModel]) -> list[_Located]:
+    """Drop the errors of union branches the user clearly did not mean.
+
+    For `world: {objects: ...}` pydantic reports one error per member of `str | MoveItScene | World`; only the
+    World branch's errors help. Outer unions are resolved before the unions nested in their branches.
+    """
+    resolved: set[tuple[str | int, ...]] = set()
+    while True:
+        points: dict[tuple[str | int, ...], set[str | int]] = {}
+        for it in items:
+            for k in _branch_points(it):
+                points.setdefault(it.loc[:k], set()).add(it.loc[k])
+        for prefix in sorted(points, key=len):
+            if len(points[prefix]) < 2 or prefix in resolved:
+                continue
+            resolved.add(prefix)
+            at = len(prefix)
+            members = [it for it in items if it.loc[:at] == prefix and at in _branch_points(it)]
+            branches: dict[str | int, list[_Located]] = {}
+            for it in members:
+                branches.setdefault(it.loc[at], []).append(it)
+            keep, merged = _choose_branches(at, branches, root)
+            dropped = {id(it) for b, group in branches.items() if b not in keep for it in group}
+            rest = [it for it in items if id(it) not in dropped]
+            if merged is not None:
+                rest.append(merged)
+            items = rest
+            break
+        else:
+            return items
 
 
 def diagnostics_from(
@@ -179,20 +342,29 @@ def diagnostics_from(
     data = loaded.data
     for part in prefix:
         data = data[part]
-    for err in exc.errors(include_url=False):
-        loc = list(err["loc"])
-        kind = err["type"]
-        if kind == "missing":
-            parent, skipped = data_path(data, loc[:-1])
+    items = _prune_union_branches([_locate(data, err) for err in exc.errors(include_url=False)], root)
+    marks = {id(it): loaded.mark((*prefix, *it.found)) for it in items}
+    for item in sorted(items, key=lambda it: (marks[id(it)].line, marks[id(it)].column)):
+        err, loc, kind = item.err, list(item.loc), item.kind
+        skipped = [loc[k] for k in item.skipped]
+        if item.message is not None:
+            diag = loaded.diagnostic((*prefix, *item.found), item.message)
+        elif kind == "missing":
+            parent, _ = data_path(data, loc[:-1])
             path = (*prefix, *parent)
             semantic = [*parent, loc[-1]]
             diag = loaded.source.diagnostic(loaded.mark(path), [*prefix, *semantic], _message(err, root, loc))
+        elif kind == "union_tag_not_found":
+            # like a missing key: named by its full path, shown at the mapping that lacks it
+            tag_key = str((err.get("ctx") or {}).get("discriminator", "")).strip("'")
+            path = (*prefix, *item.found)
+            diag = loaded.source.diagnostic(loaded.mark(path), [*path, tag_key], _message(err, root, loc))
         elif kind == "extra_forbidden":
-            found, skipped = data_path(data, loc)
-            clean = [p for p in loc if p not in skipped or p == loc[-1]]
-            diag = loaded.diagnostic((*prefix, *found), _message(err, root, clean), prefer_key=True)
+            # the full loc names union branches (`World`) and tags (`box`), which model_at resolves
+            owner_loc = loc if model_at(root, loc[:-1]) is not None else [p for p in loc if p not in skipped]
+            diag = loaded.diagnostic((*prefix, *item.found), _message(err, root, owner_loc), prefer_key=True)
         else:
-            found, skipped = data_path(data, loc)
+            found = item.found
             clean_loc = [p for p in loc if p not in skipped]
             if kind == "union_tag_invalid":
                 tag_key = str((err.get("ctx") or {}).get("discriminator", "")).strip("'")
@@ -201,7 +373,8 @@ def diagnostics_from(
                     node = node[part]
                 if isinstance(node, dict) and tag_key in node:
                     found = (*found, tag_key)
-            diag = loaded.diagnostic((*prefix, *found), _message(err, root, clean_loc))
+            # a bad mapping key (`dict[Name, ...]`, loc ending in "[key]") is shown at the key, not its value
+            diag = loaded.diagnostic((*prefix, *found), _message(err, root, clean_loc), prefer_key=loc[-1] == "[key]")
         ident = (diag.line, diag.column, diag.message)
         if ident in seen:
             continue

@@ -2,11 +2,32 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Annotated, Any, ClassVar
 
 from pydantic import Field, model_validator
 
 from manipctl.spec.base import Float, Model, Name, PosFloat, Str, Unit, Vec3
+
+
+class StepError(Exception):
+    """A step cannot be carried out; the run stops there with this message (exit code 1)."""
+
+
+@dataclass(frozen=True)
+class StepOutcome:
+    """What a step handler returns when the step succeeded."""
+
+    message: str
+    planning_s: float = 0.0
+    """Wall time spent planning [s]."""
+    exec_s: float = 0.0
+    """Simulated execution time [s]."""
+
+
+def fmt_xyz(v: Any) -> str:
+    """`(0.210, 0.000, 0.013)` for a 3-vector [m]."""
+    return "(" + ", ".join(f"{float(x):.3f}" for x in v) + ")"
 
 
 class StepModel(Model):
@@ -73,4 +94,13 @@ class GraspGeometry(StepModel):
     )
 
 
-__all__ = ["CartesianOptions", "GraspGeometry", "MotionOptions", "Name", "StepModel"]
+__all__ = [
+    "CartesianOptions",
+    "GraspGeometry",
+    "MotionOptions",
+    "Name",
+    "StepError",
+    "StepModel",
+    "StepOutcome",
+    "fmt_xyz",
+]

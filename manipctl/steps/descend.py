@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from pydantic import Field, model_validator
 
 from manipctl.spec.base import Name, PosFloat, Vec3
-from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions
+from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions, StepOutcome, fmt_xyz
+
+if TYPE_CHECKING:
+    from manipctl.runtime import RunContext
 
 
 class Descend(MotionOptions, CartesianOptions, GraspGeometry):
@@ -23,3 +28,20 @@ class Descend(MotionOptions, CartesianOptions, GraspGeometry):
                 "give exactly one of object, to, distance" + (f" (got {', '.join(given)})" if given else "")
             )
         return self
+
+
+def run(step: Descend, ctx: RunContext, label: str) -> StepOutcome:
+    """A straight line to the object's grasp pose (the one closest to the current TCP), a point, or down."""
+    group = ctx.group(step.group)
+    ctx.sync_world()
+    T_now = ctx.tcp_world()
+    if step.object is not None:
+        ctx.allow_fingers(step.object)
+        T_goal = ctx.grasp_candidates(step.object, step)[0]
+    elif step.to is not None:
+        T_goal = ctx.with_position(T_now, step.to)
+    else:
+        assert step.distance is not None
+        T_goal = ctx.along_approach(T_now, step.distance)
+    result = ctx.move_line(label, [T_goal], group, step, step)
+    return result.outcome(f"TCP at {fmt_xyz(T_goal.translation)}")

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from pydantic import Field, model_validator
 
 from manipctl.spec.base import Name, NonNegFloat, PosFloat
-from manipctl.steps.base import StepModel
+from manipctl.steps.base import StepError, StepModel, StepOutcome
+
+if TYPE_CHECKING:
+    from manipctl.runtime import RunContext
 
 
 class Grasp(StepModel):
@@ -24,3 +29,30 @@ class Grasp(StepModel):
         if len(given) > 1:
             raise ValueError(f"give at most one of width, state, force (got {', '.join(given)})")
         return self
+
+
+def run(step: Grasp, ctx: RunContext, label: str) -> StepOutcome:
+    """Close (to a width, a state, or a contact force), let it settle, check the object is held, attach it."""
+    cfg = ctx.resolved.robot.config.gripper
+    if cfg is None:
+        raise StepError("the robot has no gripper")
+    effort = step.max_effort or cfg.max_effort
+    if step.force is not None:
+        result = ctx.sim.move_gripper(0.0, min(step.force, effort))
+    elif step.width is not None:
+        result = ctx.sim.move_gripper(step.width, effort)
+    else:
+        result = ctx.sim.gripper_to_state(step.state or cfg.closed_state, effort)
+    ctx.sim.step(step.settle)
+    width = ctx.sim.gripper_width() or 0.0
+    if step.object is not None:
+        held = ctx.sim.held_objects()
+        if step.object not in held:
+            closed = "gripper fully closed: object missed or too small" if result.reached else "jaws stopped"
+            raise StepError(f"'{step.object}' is not between the fingers ({closed}, width {width * 1e3:.1f} mm)")
+        ctx.attach(step.object)
+        force = ctx.sim.gripper_force(step.object) or 0.0
+        msg = f"holding '{step.object}': width {width * 1e3:.1f} mm, grip force {force:.1f}"
+    else:
+        msg = f"closed to {width * 1e3:.1f} mm"
+    return StepOutcome(msg, 0.0, result.duration + step.settle)

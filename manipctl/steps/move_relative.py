@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from pydantic import Field, model_validator
 
 from manipctl.spec.base import Bool, Vec3
-from manipctl.steps.base import CartesianOptions, MotionOptions
+from manipctl.steps.base import CartesianOptions, MotionOptions, StepOutcome, fmt_xyz
+
+if TYPE_CHECKING:
+    from manipctl.runtime import RunContext
 
 
 class MoveRelative(MotionOptions, CartesianOptions):
@@ -23,3 +26,14 @@ class MoveRelative(MotionOptions, CartesianOptions):
         if not any(self.translation) and not any(self.rotation):
             raise ValueError("translation and rotation are both zero: nothing to move")
         return self
+
+
+def run(step: MoveRelative, ctx: RunContext, label: str) -> StepOutcome:
+    """Offset the current TCP pose (world or TCP axes), then a straight line (or a free motion) there."""
+    group = ctx.group(step.group)
+    T_goal = ctx.offset_tcp(step.translation, step.rotation, step.frame)
+    if step.cartesian:
+        result = ctx.move_line(label, [T_goal], group, step, step)
+    else:
+        result = ctx.move_pose(label, T_goal, group, step)
+    return result.outcome(f"TCP at {fmt_xyz(T_goal.translation)}")

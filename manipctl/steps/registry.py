@@ -3,35 +3,48 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol
 
-from manipctl.steps.add_object import AddObject
-from manipctl.steps.allow_collision import AllowCollision
-from manipctl.steps.approach import Approach
-from manipctl.steps.attach import Attach
-from manipctl.steps.base import MotionOptions, StepModel
-from manipctl.steps.cartesian import Cartesian
-from manipctl.steps.check import Check
-from manipctl.steps.descend import Descend
-from manipctl.steps.detach import Detach
-from manipctl.steps.detect_grasps import DetectGrasps
-from manipctl.steps.grasp import Grasp
-from manipctl.steps.gripper import Gripper
-from manipctl.steps.move import Move
-from manipctl.steps.move_relative import MoveRelative
-from manipctl.steps.pick import Pick
-from manipctl.steps.place import Place
-from manipctl.steps.release import Release
-from manipctl.steps.remove_object import RemoveObject
-from manipctl.steps.retreat import Retreat
-from manipctl.steps.wait import Wait
+from manipctl.steps import (
+    add_object,
+    allow_collision,
+    approach,
+    attach,
+    cartesian,
+    check,
+    descend,
+    detach,
+    detect_grasps,
+    grasp,
+    gripper,
+    move,
+    move_relative,
+    pick,
+    place,
+    release,
+    remove_object,
+    retreat,
+    wait,
+)
+from manipctl.steps.base import MotionOptions, StepModel, StepOutcome
+
+if TYPE_CHECKING:
+    from manipctl.runtime import RunContext
+
+
+class StepHandler(Protocol):
+    """Carry out one step on the run context; raise StepError when it cannot be done."""
+
+    def __call__(self, step: Any, ctx: RunContext, label: str, /) -> StepOutcome: ...
 
 
 @dataclass(frozen=True)
 class StepSpec:
-    """A registered step type."""
+    """A registered step type: its model and its handler (None: validated, not executable yet)."""
 
     name: str
     model: type[StepModel]
+    handler: StepHandler | None
 
     @property
     def summary(self) -> str:
@@ -39,31 +52,31 @@ class StepSpec:
         return doc.splitlines()[0] if doc else ""
 
 
-def _spec(name: str, model: type[StepModel]) -> tuple[str, StepSpec]:
-    return name, StepSpec(name, model)
+def _spec(name: str, model: type[StepModel], handler: StepHandler | None) -> tuple[str, StepSpec]:
+    return name, StepSpec(name, model, handler)
 
 
 STEPS: dict[str, StepSpec] = dict(
     [
-        _spec("move", Move),
-        _spec("move_relative", MoveRelative),
-        _spec("cartesian", Cartesian),
-        _spec("approach", Approach),
-        _spec("descend", Descend),
-        _spec("grasp", Grasp),
-        _spec("retreat", Retreat),
-        _spec("place", Place),
-        _spec("release", Release),
-        _spec("gripper", Gripper),
-        _spec("attach", Attach),
-        _spec("detach", Detach),
-        _spec("allow_collision", AllowCollision),
-        _spec("add_object", AddObject),
-        _spec("remove_object", RemoveObject),
-        _spec("wait", Wait),
-        _spec("check", Check),
-        _spec("detect_grasps", DetectGrasps),
-        _spec("pick", Pick),
+        _spec("move", move.Move, move.run),
+        _spec("move_relative", move_relative.MoveRelative, move_relative.run),
+        _spec("cartesian", cartesian.Cartesian, cartesian.run),
+        _spec("approach", approach.Approach, approach.run),
+        _spec("descend", descend.Descend, descend.run),
+        _spec("grasp", grasp.Grasp, grasp.run),
+        _spec("retreat", retreat.Retreat, retreat.run),
+        _spec("place", place.Place, place.run),
+        _spec("release", release.Release, release.run),
+        _spec("gripper", gripper.Gripper, gripper.run),
+        _spec("attach", attach.Attach, attach.run),
+        _spec("detach", detach.Detach, detach.run),
+        _spec("allow_collision", allow_collision.AllowCollision, allow_collision.run),
+        _spec("add_object", add_object.AddObject, add_object.run),
+        _spec("remove_object", remove_object.RemoveObject, remove_object.run),
+        _spec("wait", wait.Wait, wait.run),
+        _spec("check", check.Check, check.run),
+        _spec("detect_grasps", detect_grasps.DetectGrasps, None),
+        _spec("pick", pick.Pick, None),
     ]
 )
 

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 from pydantic import Field
 
 from manipctl.spec.base import Name
-from manipctl.steps.base import StepModel
+from manipctl.steps.base import StepModel, StepOutcome
+
+if TYPE_CHECKING:
+    from manipctl.runtime import RunContext
 
 
 class RemoveObject(StepModel):
@@ -16,3 +19,9 @@ class RemoveObject(StepModel):
     shorthand: ClassVar[str | None] = "object"
 
     object: Name = Field(description="The object.")
+
+
+def run(step: RemoveObject, ctx: RunContext, label: str) -> StepOutcome:
+    """Remove the object from the collision world and the simulation."""
+    ctx.remove_object(step.object)
+    return StepOutcome(f"removed '{step.object}'")

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 from pydantic import Field
 
 from manipctl.spec.base import NonNegFloat
-from manipctl.steps.base import StepModel
+from manipctl.steps.base import StepModel, StepOutcome
+
+if TYPE_CHECKING:
+    from manipctl.runtime import RunContext
 
 
 class Wait(StepModel):
@@ -16,3 +19,9 @@ class Wait(StepModel):
     shorthand: ClassVar[str | None] = "duration"
 
     duration: NonNegFloat = Field(description="Simulated time [s].")
+
+
+def run(step: Wait, ctx: RunContext, label: str) -> StepOutcome:
+    """Let simulated time pass with the current commands held."""
+    ctx.sim.step(step.duration)
+    return StepOutcome(f"waited {step.duration:.2f} s", 0.0, step.duration)

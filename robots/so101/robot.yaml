@@ -59,8 +59,6 @@ planning:
       kinematics_solver: trac_ik_kinematics_plugin/TRAC_IKKinematicsPlugin
       kinematics_solver_timeout: 0.2
       kinematics_solver_attempts: 3
-      # 5 DoF: the rotation about the approach axis is left free
-      free_axis: [0.0, 0.0, 1.0]
   plan_request_params:
     planning_attempts: 10
     planning_pipeline: ompl

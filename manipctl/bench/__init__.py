@@ -1,0 +1,1 @@
+"""Benchmarks: the code behind `manipctl bench ...` (JSON-able results, the same code users run)."""

@@ -1,0 +1,675 @@
+"""Joint-space motion planning with OMPL (nanobind bindings of OMPL 2.0), MoveIt-style.
+
+A query runs MoveIt's request adapters (start state within bounds, clamped when it is no more than
+`start_state_max_bounds_error` outside; start and goal collision-free and within bounds), an OMPL
+planner chosen by its MoveIt type name with its parameters, a budgeted shortcutting simplifier and a
+response check that re-validates the final path at `max_step` (0.01 rad) per joint. Pilz's `PTP` (a
+synchronized straight joint-space move) is available as a planner too.
+
+Collision checking goes through an edge checker (`manipctl.planning.spheres.SphereChecker`, exact
+verdicts, many states per call) behind an OMPL MotionValidator: each edge is cut so that consecutive
+states are at most `max_step` apart per joint (and no farther than MoveIt's
+`longest_valid_segment_fraction` of the space extent), the same cut the response check makes.
+
+Determinism: OMPL draws every random number from RNG objects seeded from one process-wide generator.
+`ou.RNG.setSeed` re-seeds that generator (the bindings print an error on the second call but do
+re-seed; the message is silenced here), so each query seeds it from the caller's seed right before it
+creates its OMPL objects, and the planner stops at its first exact solution. Same seed, same world, same
+request -> the same path, in the same process or another. A query that runs into its time limit is not
+reproducible (it fails either way). All OMPL objects live inside functions (no nanobind leaks at exit).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.types import FailureReason, JointPath, PlanFailure, PlanResult, PlanSuccess
+from manipctl.robot.model import Group, RobotModel
+from manipctl.spec.planning import PLANNER_PARAMETERS
+
+Array = np.ndarray
+ParamValue = float | int | bool | str
+
+DEFAULT_MAX_STEP = 0.01
+"""Collision-check resolution along a motion: the largest step of any joint between checked states [rad]."""
+
+OMPL_CLASSES: dict[str, str] = {
+    "geometric::RRTConnect": "RRTConnect",
+    "geometric::RRT": "RRT",
+    "geometric::RRTstar": "RRTstar",
+    "geometric::KPIECE": "KPIECE1",
+    "geometric::BKPIECE": "BKPIECE1",
+    "geometric::LBKPIECE": "LBKPIECE1",
+    "geometric::PRM": "PRM",
+    "geometric::PRMstar": "PRMstar",
+    "geometric::FMT": "FMT",
+    "geometric::BFMT": "BFMT",
+    "geometric::BITstar": "BITstar",
+}
+"""MoveIt planner type -> class name in `ompl.geometric` (the bindings expose no ParamSet, so parameters
+are set through each class's setters, see PARAMETER_SETTERS)."""
+
+PARAMETER_SETTERS: dict[str, str] = {
+    "range": "setRange",
+    "goal_bias": "setGoalBias",
+    "intermediate_states": "setIntermediateStates",
+    "delay_collision_checking": "setDelayCC",
+    "rewire_factor": "setRewireFactor",
+    "use_k_nearest": "setKNearest",
+    "tree_pruning": "setTreePruning",
+    "prune_threshold": "setPruneThreshold",
+    "pruned_measure": "setPrunedMeasure",
+    "focus_search": "setFocusSearch",
+    "number_sampling_attempts": "setNumSamplingAttempts",
+    "new_state_rejection": "setNewStateRejection",
+    "use_admissible_heuristic": "setAdmissibleCostToCome",
+    "sample_rejection": "setSampleRejection",
+    "informed_sampling": "setInformedSampling",
+    "ordered_sampling": "setOrderedSampling",
+    "ordering_batch_size": "setBatchSize",
+    "border_fraction": "setBorderFraction",
+    "failed_expansion_score_factor": "setFailedExpansionCellScoreFactor",
+    "min_valid_path_fraction": "setMinValidPathFraction",
+    "max_nearest_neighbors": "setMaxNearestNeighbors",
+    "num_samples": "setNumSamples",
+    "radius_multiplier": "setRadiusMultiplier",
+    "nearest_k": "setNearestK",
+    "cache_cc": "setCacheCC",
+    "heuristics": "setHeuristics",
+    "extended_fmt": "setExtendedFMT",
+    "samples_per_batch": "setSamplesPerBatch",
+    "use_graph_pruning": "setPruning",
+    "prune_threshold_as_fractional_cost_change": "setPruneThresholdFraction",
+    "delay_rewiring_to_first_solution": "setDelayRewiringUntilInitialSolution",
+    "use_just_in_time_sampling": "setJustInTimeSampling",
+    "drop_unconnected_samples_on_prune": "setDropSamplesOnPrune",
+    "stop_on_each_solution_improvement": "setStopOnSolnImprovement",
+    "use_strict_queue_ordering": "setStrictQueueOrdering",
+    "find_approximate_solutions": "setConsiderApproximateSolutions",
+}
+"""MoveIt's ompl_planning.yaml parameter name -> setter of the OMPL planner class (see SETTER_OVERRIDES)."""
+
+SETTER_OVERRIDES: dict[tuple[str, str], str] = {
+    ("geometric::BITstar", "use_k_nearest"): "setUseKNearest",
+}
+"""Planner classes whose setter for a parameter has another name."""
+
+
+def setter_name(planner_type: str, param: str) -> str:
+    """The method of the OMPL planner class that sets MoveIt parameter `param`."""
+    return SETTER_OVERRIDES.get((planner_type, param), PARAMETER_SETTERS[param])
+
+PTP = "PTP"
+_LAZY_STATE_PLANNERS = frozenset({"geometric::RRTConnect"})
+
+
+class StateChecker(Protocol):
+    """Collision checks of group configurations (rows of Qg) with exact verdicts."""
+
+    def valid(self, Qg: Array) -> bool: ...
+
+    def valid_states(self, Qg: Array) -> Array: ...
+
+    def full(self, Qg: Array) -> Array: ...
+
+
+class ExactChecker:
+    """The StateChecker that asks the CollisionWorld for every state (batched coal)."""
+
+    def __init__(self, world: CollisionWorld, group: Group, q_base: Array) -> None:
+        self.world = world
+        self.group = group
+        self.q_base = np.asarray(q_base, dtype=float).copy()
+
+    def full(self, Qg: Array) -> Array:
+        Q = np.repeat(self.q_base[None, :], len(Qg), axis=0)
+        Q[:, self.group.q_indices] = Qg
+        return Q
+
+    def valid(self, Qg: Array) -> bool:
+        Qg = np.atleast_2d(np.asarray(Qg, dtype=float))
+        return not bool(self.world.in_collision_batch(self.full(Qg), stop_at_first=True).any())
+
+    def valid_states(self, Qg: Array) -> Array:
+        Qg = np.atleast_2d(np.asarray(Qg, dtype=float))
+        return np.asarray(~self.world.in_collision_batch(self.full(Qg)))
+
+
+def make_checker(world: CollisionWorld, group: Group, q_base: Array) -> StateChecker:
+    """The fast sphere checker when the robot allows it, else the exact one."""
+    from manipctl.planning.spheres import SphereChecker, UnsupportedModel
+
+    try:
+        return SphereChecker(world, group, q_base)
+    except UnsupportedModel:
+        return ExactChecker(world, group, q_base)
+
+
+@dataclass(frozen=True)
+class JointPlanRequest:
+    """A joint-space planning query for one group. Start and goal hold the group's joints in its order."""
+
+    start: Array
+    goal: Array
+    planner: str = "geometric::RRTConnect"
+    """A MoveIt planner type (`geometric::RRTConnect`), its short name (`RRTConnect`) or `PTP`."""
+    params: Mapping[str, ParamValue] = field(default_factory=dict)
+    """Planner parameters by their MoveIt names (`range` [rad], `goal_bias`, ...)."""
+    planning_time: float = 5.0
+    """Time budget per attempt [s]."""
+    planning_attempts: int = 1
+    """Attempts (each with its own seed); the shortest valid path is kept."""
+    longest_valid_segment_fraction: float = 0.005
+    """MoveIt's check resolution as a fraction of the space extent (the finer of it and max_step wins)."""
+    max_step: float = DEFAULT_MAX_STEP
+    """Largest joint step between checked states, planning and response check [rad]."""
+    simplify: bool = True
+    simplify_checks: int = 12
+    """Budget of edge checks for shortcutting (a count, not a time, so results are reproducible)."""
+    start_state_max_bounds_error: float = 0.05
+    """A start state at most this far outside its bounds is clamped onto them [rad]."""
+    goal_tolerance: float = 1e-9
+    """How far outside its bounds a goal may be and still be clamped [rad] (MoveIt: none)."""
+    seed: int = 0
+
+
+def resolve_planner_type(name: str) -> str:
+    """`RRTConnect` or `geometric::RRTConnect` -> `geometric::RRTConnect`; `PTP` stays. ValueError if unknown."""
+    if name == PTP:
+        return PTP
+    full = name if name.startswith("geometric::") else f"geometric::{name}"
+    if full not in OMPL_CLASSES:
+        from manipctl.spec.suggest import closest
+
+        known = [*(t.removeprefix("geometric::") for t in OMPL_CLASSES), PTP]
+        hint = closest(name.removeprefix("geometric::"), known)
+        did = f" (did you mean '{hint}'?)" if hint else ""
+        raise ValueError(f"unknown planner '{name}'{did}; planners: {', '.join(known)}")
+    return full
+
+
+def _seed_ompl(seed: int) -> None:
+    """Re-seed OMPL's process-wide seed generator (see the module docstring)."""
+    from ompl import util as ou
+
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    try:
+        ou.RNG.setSeed(int(seed))
+    finally:
+        ou.setLogLevel(level)
+
+
+def _ompl_seed(seed: int, attempt: int) -> int:
+    # OMPL takes a positive 32-bit seed; mix the attempt in so attempts differ
+    return 1 + (int(np.random.default_rng([int(seed) & 0xFFFFFFFF, attempt]).integers(0, 2**31 - 2)))
+
+
+def _set_params(planner: object, planner_type: str, params: Mapping[str, ParamValue]) -> None:
+    allowed = PLANNER_PARAMETERS.get(planner_type, ())
+    for key, value in params.items():
+        if key not in allowed or key not in PARAMETER_SETTERS:
+            listing = ", ".join(allowed) or "(none)"
+            raise ValueError(f"unknown parameter '{key}' of {planner_type}; parameters: {listing}")
+        setter = getattr(planner, setter_name(planner_type, key))
+        if isinstance(value, str):
+            value = {"true": True, "false": False}.get(value.lower(), value)
+            if isinstance(value, str):
+                value = float(value)
+        if key == "range" and float(value) <= 0:
+            continue  # MoveIt's 0: let OMPL choose (0.2 x the space extent)
+        setter(value)
+
+
+class _Edges:
+    """Edge checks at the request's resolution, counted."""
+
+    def __init__(self, checker: StateChecker, max_step: float, segment_length: float) -> None:
+        self.checker = checker
+        self.max_step = max_step
+        self.segment_length = segment_length
+        self.calls = 0
+        self._valid: set[tuple[bytes, bytes]] = set()
+        """Edges found valid, cut at max_step (the response check's cut) or finer."""
+
+
+    def states(self, a: Array, b: Array, *, include_start: bool = False) -> Array:
+        d = b - a
+        n = max(1, math.ceil(float(np.max(np.abs(d))) / self.max_step - 1e-12),
+                math.ceil(float(np.linalg.norm(d)) / self.segment_length - 1e-12))
+        t = np.arange(0 if include_start else 1, n + 1, dtype=float) / n
+        return np.asarray(a + d * t[:, None])
+
+    def valid(self, a: Array, b: Array, *, include_start: bool = False) -> bool:
+        """Whether the motion a -> b is collision-free (b included; a too with include_start)."""
+        self.calls += 1
+        ok = self.checker.valid(self.states(a, b, include_start=include_start))
+        if ok:
+            self._valid.add((a.tobytes(), b.tobytes()))
+        return ok
+
+    def checked(self, a: Array, b: Array) -> bool:
+        """Whether the motion a -> b (either direction) was checked valid, at least as finely as the
+        response check cuts it (every edge is cut at max_step per joint or finer)."""
+        ka, kb = a.tobytes(), b.tobytes()
+        return (ka, kb) in self._valid or (kb, ka) in self._valid
+
+
+def _shortcut(path: Array, edges: _Edges, budget: int, rng: np.random.Generator) -> Array:
+    """Shorten a valid path with at most `budget` edge checks: the direct connection, greedy vertex
+    reduction, then random shortcuts between points on the path. Every kept edge was checked."""
+    P = np.asarray(path, dtype=float)
+    used = 0
+    # greedy: from each kept vertex jump to the farthest vertex it connects to (the first check from the
+    # start is the direct start-goal edge); out of budget, the original edges are kept
+    out = [P[0]]
+    i = 0
+    while i < len(P) - 1:
+        j = len(P) - 1
+        while j > i + 1:
+            if used >= budget:
+                j = i + 1
+                break
+            used += 1
+            if edges.valid(P[i], P[j]):
+                break
+            j -= 1
+        out.append(P[j])
+        i = j
+    P = np.asarray(out)
+    # random shortcuts between two points on different segments
+    while used < budget and len(P) > 2:
+        seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        total = float(s[-1])
+        if total <= 0:
+            break
+        u, v = np.sort(rng.uniform(0.0, total, size=2))
+        ia, ib = int(np.searchsorted(s, u, side="right") - 1), int(np.searchsorted(s, v, side="right") - 1)
+        ia, ib = min(ia, len(P) - 2), min(ib, len(P) - 2)
+        if ib <= ia:
+            used += 1
+            continue
+        a = P[ia] + (P[ia + 1] - P[ia]) * ((u - s[ia]) / max(seg[ia], 1e-12))
+        b = P[ib] + (P[ib + 1] - P[ib]) * ((v - s[ib]) / max(seg[ib], 1e-12))
+        used += 1
+        if edges.valid(a, b):
+            P = np.vstack([P[: ia + 1], a[None], b[None], P[ib + 1:]])
+    return _drop_duplicates(P)
+
+
+def _drop_duplicates(P: Array, eps: float = 1e-9) -> Array:
+    keep = [0]
+    for k in range(1, len(P)):
+        if np.max(np.abs(P[k] - P[keep[-1]])) > eps:
+            keep.append(k)
+    if keep[-1] != len(P) - 1:
+        keep[-1] = len(P) - 1
+    return P[keep] if len(keep) > 1 else P[[0, -1]]
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    start: Array
+    goal: Array
+    q_base: Array
+
+
+def _check_bounds(q: Array, group: Group, tolerance: float, what: str) -> tuple[Array, str | None]:
+    """Clamp q onto the group's bounds when within `tolerance` outside; else an error message."""
+    low = q < group.lower
+    high = q > group.upper
+    bad = [k for k in range(len(q)) if (low[k] and group.lower[k] - q[k] > tolerance)
+           or (high[k] and q[k] - group.upper[k] > tolerance)]
+    if bad:
+        parts = [f"{group.joint_names[k]} = {q[k]:.4f} outside [{group.lower[k]:.4f}, {group.upper[k]:.4f}]"
+                 for k in bad]
+        return q, f"{what} is out of bounds: " + "; ".join(parts)
+    return np.clip(q, group.lower, group.upper), None
+
+
+def prepare(world: CollisionWorld, group: Group, request: JointPlanRequest,
+            q_base: Array | None) -> _Prepared | PlanFailure:
+    """MoveIt's request adapters: bounds (clamp within tolerance) and collision of start and goal."""
+    robot = world.robot
+    base = robot.neutral() if q_base is None else np.asarray(q_base, dtype=float)
+    start = np.asarray(request.start, dtype=float).reshape(-1)
+    goal = np.asarray(request.goal, dtype=float).reshape(-1)
+    for name, q in (("start", start), ("goal", goal)):
+        if q.shape != (group.dof,):
+            raise ValueError(f"{name} must have {group.dof} values ({', '.join(group.joint_names)}), got {q.size}")
+        if not np.all(np.isfinite(q)):
+            raise ValueError(f"{name} has non-finite values")
+    start, message = _check_bounds(start, group, request.start_state_max_bounds_error, "start state")
+    if message is not None:
+        return PlanFailure(FailureReason.START_OUT_OF_BOUNDS, message)
+    goal, message = _check_bounds(goal, group, request.goal_tolerance, "goal state")
+    if message is not None:
+        return PlanFailure(FailureReason.GOAL_OUT_OF_BOUNDS, message)
+    for name, q, reason in (("start", start, FailureReason.START_IN_COLLISION),
+                            ("goal", goal, FailureReason.GOAL_IN_COLLISION)):
+        full = base.copy()
+        full[group.q_indices] = q
+        if world.in_collision(full):
+            return PlanFailure(reason, f"{name} state is in collision: {world.check(full).describe()}")
+    return _Prepared(start, goal, base)
+
+
+def _space_extent(group: Group) -> float:
+    return float(np.linalg.norm(group.upper - group.lower))
+
+
+def _solve_ompl(planner_type: str, params: Mapping[str, ParamValue], group: Group, start: Array, goal: Array,
+                edges: _Edges, planning_time: float, seed: int) -> Array | None:
+    """One OMPL solve; the raw path (n, dof) or None. All OMPL objects stay local."""
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LogLevel.LOG_ERROR)
+    _seed_ompl(seed)
+    dof = group.dof
+    space = ob.RealVectorStateSpace(dof)
+    bounds = ob.RealVectorBounds(dof)
+    for k in range(dof):
+        bounds.setLow(k, float(group.lower[k]))
+        bounds.setHigh(k, float(group.upper[k]))
+    space.setBounds(bounds)
+    setup = og.SimpleSetup(space)
+    checker = edges.checker
+
+    # RRTConnect checks a new goal-tree state with isValid and then the motion from it; checking that
+    # state inside the motion's batch instead saves a call per extension (every tree state still gets
+    # checked: it enters the tree only through a valid motion, start and goal were checked before)
+    lazy = planner_type in _LAZY_STATE_PLANNERS
+
+    def state_valid(state: object) -> bool:
+        return lazy or checker.valid(np.array(state[0:dof])[None, :])  # type: ignore[index]
+
+    class EdgeValidator(ob.MotionValidator):  # type: ignore[misc]
+        def checkMotion(self, s1: object, s2: object, *_: object) -> bool:
+            return edges.valid(np.array(s1[0:dof]), np.array(s2[0:dof]), include_start=lazy)  # type: ignore[index]
+
+    setup.setStateValidityChecker(state_valid)
+    si = setup.getSpaceInformation()
+    validator = EdgeValidator(si)
+    si.setMotionValidator(validator)
+    s0 = space.allocState()
+    s1 = space.allocState()
+    for k in range(dof):
+        s0[k] = float(start[k])
+        s1[k] = float(goal[k])
+    setup.setStartAndGoalStates(s0, s1)
+    planner = getattr(og, OMPL_CLASSES[planner_type])(si)
+    _set_params(planner, planner_type, params)
+    setup.setPlanner(planner)
+    # optimizing planners (RRTstar, BITstar, ...) stop at their first solution too: any cost satisfies
+    objective = ob.PathLengthOptimizationObjective(si)
+    objective.setCostThreshold(ob.Cost(math.inf))
+    setup.setOptimizationObjective(objective)
+    setup.setup()
+    ptc = ob.plannerOrTerminationCondition(
+        ob.timedPlannerTerminationCondition(float(planning_time)),
+        ob.exactSolnPlannerTerminationCondition(setup.getProblemDefinition()),
+    )
+    setup.solve(ptc)
+    if not setup.haveExactSolutionPath():
+        setup.clear()
+        return None
+    path = setup.getSolutionPath()
+    out = np.array([path.getState(i)[0:dof] for i in range(path.getStateCount())], dtype=float)
+    setup.clear()
+    del validator
+    return out
+
+
+def _validate(edges: _Edges, path: Array) -> tuple[bool, int]:
+    """The response check: every state at most max_step apart per joint along the path. Edges that
+    the planner or the shortcutter already found valid at this resolution are not checked again.
+    Returns the verdict and the number of edges checked."""
+    checker = edges.checker
+    parts = [path[:1]]
+    fresh = 0
+    for a, b in itertools.pairwise(path):
+        if edges.checked(a, b):
+            continue
+        fresh += 1
+        d = b - a
+        n = max(1, math.ceil(float(np.max(np.abs(d))) / edges.max_step - 1e-12))
+        t = np.arange(1, n + 1, dtype=float) / n
+        parts.append(a + d * t[:, None])
+    if fresh == 0:
+        return True, 0
+    return bool(np.all(checker.valid_states(np.vstack(parts)))), fresh
+
+
+def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *, q_base: Array | None = None,
+               checker: StateChecker | None = None) -> PlanResult:
+    """Plan a collision-free joint path for `group` from request.start to request.goal.
+
+    `q_base` holds the joints outside the group (default: the robot's neutral state); `checker` may be
+    passed to reuse one across queries in an unchanged world. Returns PlanSuccess (path waypoints, not
+    timed; `details`: attempts, edge checks, raw waypoint count, solve/simplify/validate time [s]) or
+    PlanFailure with a reason.
+    """
+    t0 = time.perf_counter()
+    planner_type = resolve_planner_type(request.planner)
+    if planner_type != PTP:
+        allowed = PLANNER_PARAMETERS.get(planner_type, ())
+        for key in request.params:
+            if key not in allowed:
+                raise ValueError(f"unknown parameter '{key}' of {planner_type}; parameters: "
+                                 f"{', '.join(allowed) or '(none)'}")
+    prepared = prepare(world, group, request, q_base)
+    if isinstance(prepared, PlanFailure):
+        return PlanFailure(prepared.reason, prepared.message, time.perf_counter() - t0)
+    if checker is None:
+        checker = make_checker(world, group, prepared.q_base)
+    segment = max(request.longest_valid_segment_fraction * _space_extent(group), 1e-6)
+    edges = _Edges(checker, request.max_step, segment)
+    start, goal = prepared.start, prepared.goal
+    name = request.planner
+    if planner_type == PTP:
+        if not edges.valid(start, goal):
+            return PlanFailure(FailureReason.COLLISION, _blocked_message(world, group, prepared, edges),
+                               time.perf_counter() - t0)
+        path = np.vstack([start, goal])
+        return PlanSuccess(JointPath(group.joint_names, path), name, time.perf_counter() - t0,
+                           {"edge_checks": float(edges.calls), "attempts": 1.0})
+    best: Array | None = None
+    raw_count = 0
+    invalid = 0
+    attempts = max(1, int(request.planning_attempts))
+    spent = {"solve_time": 0.0, "simplify_time": 0.0, "validate_time": 0.0}
+    for attempt in range(attempts):
+        t1 = time.perf_counter()
+        raw = _solve_ompl(planner_type, request.params, group, start, goal, edges, request.planning_time,
+                          _ompl_seed(request.seed, attempt))
+        t2 = time.perf_counter()
+        spent["solve_time"] += t2 - t1
+        if raw is None:
+            continue
+        raw_count = len(raw)
+        path = raw
+        if request.simplify:
+            rng = np.random.default_rng([int(request.seed) & 0xFFFFFFFF, attempt, 1])
+            path = _shortcut(raw, edges, request.simplify_checks, rng)
+        t3 = time.perf_counter()
+        spent["simplify_time"] += t3 - t2
+        ok, _ = _validate(edges, path)
+        spent["validate_time"] += time.perf_counter() - t3
+        if not ok:
+            invalid += 1
+            continue
+        if best is None or JointPath(group.joint_names, path).length() < JointPath(group.joint_names, best).length():
+            best = path
+    elapsed = time.perf_counter() - t0
+    if best is None:
+        if invalid:
+            return PlanFailure(FailureReason.INVALID_PATH,
+                               f"{invalid} path(s) failed the response check at {request.max_step} rad", elapsed)
+        return PlanFailure(FailureReason.NO_SOLUTION,
+                           f"{planner_type} found no path in {attempts} attempt(s) of {request.planning_time} s",
+                           elapsed)
+    details = {"edge_checks": float(edges.calls), "attempts": float(attempts), "raw_waypoints": float(raw_count),
+               **spent}
+    return PlanSuccess(JointPath(group.joint_names, best), name, elapsed, details)
+
+
+def _blocked_message(world: CollisionWorld, group: Group, prepared: _Prepared, edges: _Edges) -> str:
+    states = edges.states(prepared.start, prepared.goal)
+    ok = edges.checker.valid_states(states)
+    k = int(np.argmin(ok))
+    full = prepared.q_base.copy()
+    full[group.q_indices] = states[k]
+    return (f"straight joint-space move is blocked at {100.0 * (k + 1) / len(states):.0f}% of the way: "
+            f"{world.check(full).describe()}")
+
+
+def path_is_valid(world: CollisionWorld, group: Group, path: JointPath, q_base: Array,
+                  max_step: float = DEFAULT_MAX_STEP) -> bool:
+    """Exact re-check of a path (coal, every state at most `max_step` apart per joint)."""
+    full = np.repeat(np.asarray(q_base, dtype=float)[None, :], len(path.waypoints), axis=0)
+    full[:, group.q_indices] = path.waypoints
+    return world.check_path(full, max_step).valid
+
+
+def parse_joint_state(text: str, robot: RobotModel, group: Group, base: Array) -> Array:
+    """A full configuration from a named state or JSON `{"joint_names": [...], "positions": [...]}`:
+    `base` with the given joints set. The group's joints must all be given. Raises UserError."""
+    import json
+
+    from manipctl.errors import UserError
+
+    stripped = text.strip()
+    if stripped.startswith("{"):
+        try:
+            data = json.loads(stripped)
+        except json.JSONDecodeError as exc:
+            raise UserError(f"bad joint state JSON ({exc.msg} at column {exc.colno}): {stripped[:60]}") from None
+        names, positions = data.get("joint_names"), data.get("positions")
+        if not isinstance(data, dict) or not isinstance(names, list) or not isinstance(positions, list):
+            raise UserError('a joint state JSON needs "joint_names" and "positions" lists')
+        if len(names) != len(positions):
+            raise UserError(f"{len(names)} joint names but {len(positions)} positions")
+        values: dict[str, float] = {}
+        for n, v in zip(names, positions, strict=True):
+            if not isinstance(n, str) or isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise UserError(f"bad joint state entry {n!r}: {v!r}")
+            values[n] = float(v)
+        missing = [j for j in group.joint_names if j not in values]
+        if missing:
+            raise UserError(f"joint state lacks {', '.join(missing)} (group {group.name})")
+        try:
+            return robot.configuration(values, base)
+        except KeyError as exc:
+            raise UserError(str(exc.args[0])) from None
+    states = robot.description.named_states
+    if stripped in states and states[stripped].group != group.name:
+        raise UserError(f"named state '{stripped}' is for group '{states[stripped].group}', not '{group.name}'")
+    try:
+        return robot.named_configuration(stripped, base)
+    except KeyError as exc:
+        raise UserError(str(exc.args[0])) from None
+
+
+def plan_command(robot_ref: str, world_ref: str, start: str, goal: str, planner: str | None = None,
+                 seed: int = 0) -> dict[str, object]:
+    """`manipctl plan`: a timed, collision-free trajectory of the robot's arm group as a JSON-able dict.
+
+    Raises UserError / DiagnosticError for bad input and PlanningFailed when no trajectory is found.
+    """
+    from manipctl.errors import UserError
+    from manipctl.planning.collision import world_from_reference
+    from manipctl.planning.timing import TimingFailure, time_parameterize
+    from manipctl.robot.description import RobotNotFound, load_description
+    from manipctl.robot.model import RobotModel
+    from manipctl.spec.planning import PlanningConfig, PlanRequestParams
+
+    try:
+        description = load_description(robot_ref)
+    except RobotNotFound as exc:
+        raise UserError(str(exc)) from None
+    robot = RobotModel(description)
+    group = robot.group()
+    world = world_from_reference(robot, world_ref)
+    base = robot.neutral()
+    q_start = parse_joint_state(start, robot, group, base)
+    q_goal = parse_joint_state(goal, robot, group, q_start)
+    config = PlanningConfig.model_validate(description.config.planning)
+    params = config.plan_request_params or PlanRequestParams()
+    settings = config.groups.get(group.name)
+    name = planner or params.planner_id or (settings.default_planner_config if settings else None) or "RRTConnect"
+    if name in config.planner_configs:
+        planner_type, planner_params = config.planner_configs[name].type, dict(config.planner_configs[name].params)
+    else:
+        try:
+            planner_type, planner_params = resolve_planner_type(name), {}
+        except ValueError as exc:
+            known = ", ".join([*config.planner_configs, *(t.removeprefix("geometric::") for t in OMPL_CLASSES), PTP])
+            raise UserError(f"{exc.args[0].split(';')[0]}; planners: {known}") from None
+    lvsf = (settings.longest_valid_segment_fraction if settings else None) or config.longest_valid_segment_fraction
+    pipeline = config.ompl
+    request = JointPlanRequest(
+        start=q_start[group.q_indices], goal=q_goal[group.q_indices], planner=planner_type, params=planner_params,
+        planning_time=params.planning_time, planning_attempts=params.planning_attempts,
+        longest_valid_segment_fraction=lvsf or 0.005, seed=seed,
+        start_state_max_bounds_error=pipeline.start_state_max_bounds_error if pipeline else 0.05,
+    )
+    result = plan_joint(world, group, request, q_base=q_start)
+    if isinstance(result, PlanFailure):
+        raise PlanningFailed(result)
+    timed = time_parameterize(result.path, group, params.max_velocity_scaling_factor,
+                              params.max_acceleration_scaling_factor)
+    if isinstance(timed, TimingFailure):
+        raise PlanningFailed(PlanFailure(timed.reason, timed.message, result.planning_time))
+    # the timed path blends corners (within 1e-3 rad): check what will actually be executed
+    full = np.repeat(q_start[None, :], len(timed.q), axis=0)
+    full[:, group.q_indices] = timed.q
+    check = world.check_path(full, DEFAULT_MAX_STEP)
+    if not check.valid:
+        message = check.report.describe() if check.report else "collision"
+        raise PlanningFailed(PlanFailure(FailureReason.INVALID_PATH, f"timed trajectory collides: {message}",
+                                         result.planning_time))
+    out = timed.to_json()
+    out["planner"] = planner_type
+    out["planning_time"] = result.planning_time
+    out["seed"] = seed
+    return out
+
+
+class PlanningFailed(Exception):
+    """A planning query that found no valid trajectory (exit code 1 at the CLI)."""
+
+    def __init__(self, failure: PlanFailure) -> None:
+        self.failure = failure
+        super().__init__(f"planning failed ({failure.reason.value}): {failure.message}")
+
+
+__all__ = [
+    "DEFAULT_MAX_STEP",
+    "OMPL_CLASSES",
+    "PARAMETER_SETTERS",
+    "PTP",
+    "SETTER_OVERRIDES",
+    "ExactChecker",
+    "JointPlanRequest",
+    "PlanningFailed",
+    "StateChecker",
+    "make_checker",
+    "parse_joint_state",
+    "path_is_valid",
+    "plan_command",
+    "plan_joint",
+    "prepare",
+    "resolve_planner_type",
+    "setter_name",
+]

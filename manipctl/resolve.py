@@ -1,0 +1,166 @@
+"""From a task file to a ResolvedTask: robot + world + task merged, defaults applied (what a run logs)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from manipctl.robot.description import RobotDescription, load_description
+from manipctl.spec.diagnostics import DiagnosticError
+from manipctl.spec.loader import LoadedYaml, load_file
+from manipctl.spec.planning import (
+    PILZ_PLANNERS,
+    PLANNER_PARAMETERS,
+    KinematicsConfig,
+    PlannerConfig,
+    PlanningConfig,
+    PlanRequestParams,
+    merge_planning,
+)
+from manipctl.spec.scene import Camera, FrameSpec, MoveItScene, Region, SceneObject, World
+from manipctl.spec.task import Task
+from manipctl.spec.validate import check_file, world_path
+from manipctl.spec.validation import validate_model
+from manipctl.steps.base import MotionOptions
+
+
+@dataclass(frozen=True)
+class PlannerChoice:
+    """Which planner a motion uses: an OMPL type with parameters, or a Pilz planner id."""
+
+    name: str
+    """The config name (or type) the user gave."""
+    type: str
+    """`geometric::X`, or `PTP` / `LIN`."""
+    params: dict[str, float | int | bool | str]
+
+    @property
+    def is_pilz(self) -> bool:
+        return self.type in PILZ_PLANNERS
+
+
+@dataclass(frozen=True)
+class MotionSettings:
+    """Planning settings of one motion: request params with the step's overrides applied."""
+
+    planner: PlannerChoice
+    planning_time: float
+    planning_attempts: int
+    velocity_scaling: float
+    acceleration_scaling: float
+    longest_valid_segment_fraction: float
+
+
+@dataclass(frozen=True)
+class ResolvedTask:
+    """A validated task with its robot, world and planning configuration resolved."""
+
+    path: Path
+    task: Task
+    robot: RobotDescription
+    world: World
+    planning: PlanningConfig
+    objects: dict[str, SceneObject]
+    regions: dict[str, Region]
+    frames: dict[str, FrameSpec]
+    cameras: dict[str, Camera]
+
+    @property
+    def request_params(self) -> PlanRequestParams:
+        return self.planning.plan_request_params or PlanRequestParams()
+
+    def kinematics(self, group: str) -> KinematicsConfig:
+        return self.planning.kinematics.get(group, KinematicsConfig())
+
+    def planner(self, name: str | None, group: str) -> PlannerChoice:
+        """Resolve a planner name: a planner config, a Pilz id, an OMPL type or its short name."""
+        if name is None:
+            settings = self.planning.groups.get(group)
+            name = self.request_params.planner_id
+            if name is None and settings is not None:
+                name = settings.default_planner_config or (settings.planner_configs or [None])[0]
+            if name is None:
+                name = "geometric::RRTConnect"
+        if name in self.planning.planner_configs:
+            cfg: PlannerConfig = self.planning.planner_configs[name]
+            return PlannerChoice(name, cfg.type, dict(cfg.params))
+        if name in PILZ_PLANNERS:
+            return PlannerChoice(name, name, {})
+        full = name if name in PLANNER_PARAMETERS else f"geometric::{name}"
+        if full not in PLANNER_PARAMETERS:
+            raise ValueError(f"unknown planner '{name}' (validation should have caught this)")
+        return PlannerChoice(name, full, {})
+
+    def motion(self, step: MotionOptions | None, group: str) -> MotionSettings:
+        params = self.request_params
+        settings = self.planning.groups.get(group)
+        lvsf = (settings.longest_valid_segment_fraction if settings is not None else None) or (
+            self.planning.longest_valid_segment_fraction or 0.005
+        )
+        return MotionSettings(
+            planner=self.planner(step.planner if step is not None else None, group),
+            planning_time=(step.planning_time if step is not None and step.planning_time else None)
+            or params.planning_time,
+            planning_attempts=params.planning_attempts,
+            velocity_scaling=(step.max_velocity_scaling_factor if step is not None else None)
+            or params.max_velocity_scaling_factor,
+            acceleration_scaling=(step.max_acceleration_scaling_factor if step is not None else None)
+            or params.max_acceleration_scaling_factor,
+            longest_valid_segment_fraction=lvsf,
+        )
+
+    def to_json(self) -> dict[str, Any]:
+        """The resolved task as logged: task, world and planning after defaults and overrides."""
+        return {
+            "task": self.task.model_dump(mode="json", by_alias=True, exclude_none=True),
+            "robot": self.robot.name,
+            "world": self.world.model_dump(mode="json", exclude_none=True),
+            "planning": self.planning.model_dump(mode="json", exclude_none=True),
+        }
+
+
+def _load_world(task: Task, loaded: LoadedYaml, base_dir: Path) -> World:
+    ref = task.world
+    if isinstance(ref, World):
+        world = ref
+        scene_dir = base_dir
+    elif isinstance(ref, MoveItScene):
+        world = World(name=Path(ref.moveit_scene).stem, floor=False, moveit_scene=ref.moveit_scene)
+        scene_dir = base_dir
+    else:
+        path = world_path(ref, base_dir)
+        if path is None:
+            raise DiagnosticError([loaded.diagnostic(("world",), f"world '{ref}' not found")])
+        world = validate_model(World, load_file(path))
+        scene_dir = path.parent
+    if world.moveit_scene is not None:
+        from manipctl.spec.moveit_scene import load_planning_scene
+
+        imported = load_planning_scene(scene_dir / world.moveit_scene)
+        world = world.model_copy(update={"objects": {**imported, **world.objects}, "moveit_scene": None})
+    return world
+
+
+def resolve_task(path: Path) -> ResolvedTask:
+    """Validate a task file (schema and semantics) and resolve it. Raises DiagnosticError when invalid."""
+    diagnostics = check_file(path)
+    if diagnostics:
+        raise DiagnosticError(diagnostics)
+    loaded = load_file(path)
+    task = validate_model(Task, loaded)
+    base_dir = path.resolve().parent
+    robot = load_description(task.robot, relative_to=base_dir)
+    world = _load_world(task, loaded, base_dir)
+    planning = PlanningConfig.model_validate(merge_planning(robot.config.planning, loaded.data.get("planning") or {}))
+    return ResolvedTask(
+        path=path,
+        task=task,
+        robot=robot,
+        world=world,
+        planning=planning,
+        objects={**world.objects, **task.objects},
+        regions={**world.regions, **task.regions},
+        frames={**world.frames, **task.frames},
+        cameras={**world.cameras, **task.cameras},
+    )

@@ -1,0 +1,594 @@
+"""The run context: robot model, collision world, planners and simulator of one run, and the motions built on them.
+
+Step handlers receive a `RunContext` and call its methods; this is the only module of the interpreter that
+imports the heavy libraries (through the modules that wrap them). The planning start state of every motion is
+the simulated state at that moment, and the collision world follows the simulation before every step.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import pinocchio as pin
+
+from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, cartesian_path
+from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.joint import JointPlanRequest, plan_joint
+from manipctl.planning.timing import time_parameterize
+from manipctl.planning.types import JointPath, PlanFailure, Trajectory
+from manipctl.resolve import MotionSettings, ResolvedTask
+from manipctl.robot.kinematics import IkFailure, IkOptions, IkSolver, IkSuccess, solver_kind
+from manipctl.robot.model import Group, RobotModel
+from manipctl.sim.scene import RigidPose, build_scene
+from manipctl.sim.session import ExecutionFailure, ExecutionResult, Session
+from manipctl.spec.conditions import Condition
+from manipctl.spec.poses import Pose
+from manipctl.spec.scene import BoxObject, CylinderObject, SceneObject, SphereObject
+from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions, StepError, StepOutcome
+
+# Wall-clock IK timeouts would make runs depend on the machine's load; a run converts them into iteration
+# budgets instead (about 30 us per iteration here), so the same task and seed give the same motions.
+IK_SECONDS_PER_ITERATION = 3e-5
+
+
+@dataclass(frozen=True)
+class MotionResult:
+    """A planned and executed motion."""
+
+    trajectory: Trajectory
+    execution: ExecutionResult
+    planning_s: float
+    planner: str
+    fraction: float = 1.0
+
+    def outcome(self, what: str) -> StepOutcome:
+        e = self.execution
+        frac = f", {self.fraction:.0%} of the line" if self.fraction < 1.0 else ""
+        return StepOutcome(
+            f"{what} ({self.planner}{frac}, {self.trajectory.duration:.2f} s, TCP error {e.max_tcp_error * 1e3:.2f} mm)",
+            self.planning_s,
+            e.duration,
+        )
+
+
+@dataclass
+class RunEvents:
+    """Hooks a recorder can set (all optional)."""
+
+    on_trajectory: Callable[[str, Trajectory, str, float, float], None] | None = None
+    """(step label, trajectory, planner, planning time [s], Cartesian fraction)."""
+
+
+@dataclass
+class RunState:
+    """What the run remembers between steps."""
+
+    held: str | None = None
+    released: str | None = None
+    """The object just released: it may still touch the fingers until the gripper moves away."""
+    supports: list[tuple[str, str]] = field(default_factory=list)
+    """(held object, what it rested on): allowed to touch during the motion right after the grasp."""
+    initial_poses: dict[str, RigidPose] = field(default_factory=dict)
+    robot_world_contacts: list[tuple[str, str, str, float]] = field(default_factory=list)
+    """(step, robot body, other body, max force [N]) for every robot-world contact that was not planned."""
+    planning_s: float = 0.0
+    exec_s: float = 0.0
+
+
+def se3(pose: RigidPose) -> pin.SE3:
+    x, y, z, w = (float(v) for v in pose.quat_xyzw)
+    return pin.SE3(pin.Quaternion(w, x, y, z).normalized().toRotationMatrix(), np.asarray(pose.xyz, dtype=float))
+
+
+def rigid(T: pin.SE3) -> RigidPose:
+    q = pin.Quaternion(T.rotation)
+    return RigidPose(xyz=np.array(T.translation, dtype=float), quat_xyzw=np.array([q.x, q.y, q.z, q.w]))
+
+
+def rpy_matrix(rpy: Sequence[float]) -> np.ndarray:
+    return np.asarray(pin.rpy.rpyToMatrix(float(rpy[0]), float(rpy[1]), float(rpy[2])), dtype=float)
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def yaw_of(R: np.ndarray) -> float:
+    return math.atan2(float(R[1, 0]), float(R[0, 0]))
+
+
+class RunContext:
+    """Everything a step handler needs: one per run, built from the resolved task."""
+
+    def __init__(self, resolved: ResolvedTask, rng: np.random.Generator, events: RunEvents | None = None) -> None:
+        self.resolved = resolved
+        self.rng = rng
+        self.events = events or RunEvents()
+        self.robot = RobotModel(resolved.robot)
+        cfg = resolved.robot.config
+        base = resolved.world.robot_base
+        self.T_world_base = pin.SE3(rpy_matrix(base.rpy), np.asarray(base.xyz, dtype=float))
+        self.world = CollisionWorld(self.robot, padding=cfg.collision_padding, T_world_base=self.T_world_base)
+        base_dir = resolved.path.resolve().parent
+        self.world.add_objects(dict(resolved.objects), base_dir=base_dir)
+        self.scene = build_scene(
+            resolved.robot,
+            resolved.world,
+            dict(resolved.task.objects),
+            dict(resolved.cameras),
+            frames=dict(resolved.frames),
+            joint_names=self.robot.joint_names,
+            task_dir=base_dir,
+        )
+        self.sim = Session(self.scene)
+        q0 = self.robot.neutral()
+        if cfg.gripper is not None and cfg.gripper.open_state in resolved.robot.named_states:
+            q0 = self.robot.named_configuration(cfg.gripper.open_state, q0)
+        self.sim.reset(q0)
+        self.state = RunState(initial_poses=self.sim.object_poses())
+        self._ik: dict[str, IkSolver] = {}
+        self._extra_objects: dict[str, SceneObject] = {}
+        self._removed_objects: set[str] = set()
+        self._attempt = 0
+
+    # --- state ----------------------------------------------------------------------------------------
+    @property
+    def gripper_links(self) -> tuple[str, ...]:
+        g = self.resolved.robot.config.gripper
+        return tuple(g.finger_links) if g is not None else ()
+
+    def q(self) -> np.ndarray:
+        """The current simulated configuration (pinocchio order)."""
+        return np.array(self.sim.q, dtype=float)
+
+    def sync_world(self) -> None:
+        """Move the collision world's free objects to where the simulation has them."""
+        attached = self.world.attached_objects()
+        for name, pose in self.sim.object_poses().items():
+            if name not in attached and name in self.world.object_names:
+                self.world.set_object_pose(name, se3(pose))
+
+    def tcp_world(self, q: np.ndarray | None = None) -> pin.SE3:
+        """`T_world_tcp` at q (default: now)."""
+        return self.T_world_base * self.robot.fk(self.q() if q is None else q)
+
+    def next_seed(self) -> int:
+        """A fresh seed for one planning query, drawn from the run's generator."""
+        self._attempt += 1
+        return int(self.rng.integers(0, 2**31 - 1))
+
+    # --- targets --------------------------------------------------------------------------------------
+    def top_down(self, yaw: float = 0.0) -> np.ndarray:
+        """The TCP orientation of `orientation: top_down` in the world, rotated by `yaw` about world z."""
+        td = self.resolved.robot.config.tcp.top_down
+        if td is not None:
+            R_base = rpy_matrix(td.rpy) if td.rpy is not None else se3_from_quat(td.quat_xyzw)
+        else:
+            R_base = np.diag([1.0, -1.0, -1.0])
+        return rot_z(yaw) @ self.T_world_base.rotation @ R_base
+
+    def frame_pose(self, frame: str) -> pin.SE3:
+        """`T_world_frame` for `world`, a robot link, a task/world frame or an object."""
+        if frame == "world":
+            return pin.SE3.Identity()
+        if frame in self.resolved.frames:
+            spec = self.resolved.frames[frame]
+            t = spec.transform
+            R = se3_from_quat(t.quat_xyzw) if t.quat_xyzw is not None else rpy_matrix(t.rpy or (0.0, 0.0, 0.0))
+            return self.frame_pose(spec.parent) * pin.SE3(R, np.asarray(t.xyz, dtype=float))
+        if frame in self.sim.object_poses():
+            return se3(self.sim.object_pose(frame))
+        if frame == "tcp":
+            return self.tcp_world()
+        return self.T_world_base * self.robot.fk(self.q(), frame)
+
+    def pose_target(self, pose: Pose, default: np.ndarray | None = None) -> pin.SE3:
+        """`T_world_tcp` for a pose of the file format (orientation: the given one, else `default`, else top-down)."""
+        T_frame = self.frame_pose(pose.frame)
+        if pose.rpy is not None:
+            R = rpy_matrix(pose.rpy)
+        elif pose.quat_xyzw is not None:
+            R = se3_from_quat(pose.quat_xyzw)
+        elif pose.orientation == "identity":
+            R = np.eye(3)
+        elif pose.orientation == "top_down":
+            return pin.SE3(
+                self.top_down(pose.yaw or 0.0), T_frame.act(np.asarray(pose.xyz, dtype=float))
+            )
+        else:
+            return pin.SE3(
+                default if default is not None else self.top_down(), T_frame.act(np.asarray(pose.xyz, dtype=float))
+            )
+        return T_frame * pin.SE3(R, np.asarray(pose.xyz, dtype=float))
+
+    def offset_tcp(self, translation: Sequence[float], rotation_rpy: Sequence[float], frame: str,
+                   T_world_tcp: pin.SE3 | None = None) -> pin.SE3:
+        """The TCP pose moved by a translation [m] and rotation [rad], in world or TCP axes."""
+        T_now = self.tcp_world() if T_world_tcp is None else T_world_tcp
+        offset = pin.SE3(rpy_matrix(rotation_rpy), np.asarray(translation, dtype=float))
+        if frame == "tcp":
+            return T_now * offset
+        return pin.SE3(offset.rotation @ T_now.rotation, T_now.translation + offset.translation)
+
+    def object_width(self, obj: SceneObject, R_world_tcp: np.ndarray) -> float:
+        """Extent of `obj` along the TCP's closing axis at orientation R [m]."""
+        axis = R_world_tcp @ np.asarray(self.resolved.robot.config.tcp.closing_axis, dtype=float)
+        R_obj = se3(self.sim.object_pose(self._object_name(obj))).rotation
+        local = R_obj.T @ axis
+        if isinstance(obj, BoxObject):
+            return float(np.sum(np.abs(local) * np.asarray(obj.size)))
+        if isinstance(obj, CylinderObject):
+            radial = math.hypot(float(local[0]), float(local[1]))
+            return float(2 * obj.radius * radial + obj.length * abs(float(local[2])))
+        if isinstance(obj, SphereObject):
+            return 2 * obj.radius
+        return 0.0
+
+    def _object_name(self, obj: SceneObject) -> str:
+        for name, o in self.resolved.objects.items():
+            if o is obj:
+                return name
+        raise StepError("object not in the scene")
+
+    def grasp_target(self, name: str, geometry: GraspGeometry) -> pin.SE3:
+        """`T_world_tcp` that grasps object `name` from above (candidate yaws tried by the caller)."""
+        return self.grasp_candidates(name, geometry)[0]
+
+    def grasp_candidates(self, name: str, geometry: GraspGeometry) -> list[pin.SE3]:
+        """Top-down grasps of object `name`: yaws of the object's symmetry, closest to the current TCP first."""
+        if name not in self.resolved.objects:
+            raise StepError(f"unknown object '{name}'")
+        obj = self.resolved.objects[name]
+        T_obj = se3(self.sim.object_pose(name))
+        if geometry.yaw is not None:
+            yaws = [geometry.yaw]
+        else:
+            base = yaw_of(T_obj.rotation)
+            step = math.pi / 2 if isinstance(obj, BoxObject) else math.pi / 4
+            current = yaw_of(self.tcp_world().rotation @ np.linalg.inv(self.top_down()))
+            yaws = sorted((base + k * step for k in range(-4, 5)), key=lambda y: abs(_wrap(y - current)))
+            yaws = [y for i, y in enumerate(yaws) if all(abs(_wrap(y - o)) > 1e-6 for o in yaws[:i])]
+        cfg = self.resolved.robot.config
+        out = []
+        for yaw in yaws:
+            R = self.top_down(yaw)
+            offset = np.asarray(geometry.grasp_offset, dtype=float)
+            if not offset.any() and cfg.gripper is not None and cfg.gripper.jaw_center == "fixed_jaw":
+                offset = np.asarray(cfg.tcp.closing_axis, dtype=float) * 0.5 * self.object_width(obj, R)
+            p = T_obj.translation + np.array([0.0, 0.0, geometry.height]) - R @ offset
+            out.append(pin.SE3(R, p))
+        return out
+
+    def approach_axis_world(self, R_world_tcp: np.ndarray) -> np.ndarray:
+        return np.asarray(R_world_tcp @ np.asarray(self.resolved.robot.config.tcp.approach_axis, dtype=float))
+
+    def along_approach(self, T_world_tcp: pin.SE3, distance: float) -> pin.SE3:
+        """The TCP pose moved `distance` [m] along its approach axis (negative: back, away from the object)."""
+        axis = self.approach_axis_world(T_world_tcp.rotation)
+        return pin.SE3(T_world_tcp.rotation, T_world_tcp.translation + distance * axis)
+
+    def with_position(self, T_world_tcp: pin.SE3, xyz: Sequence[float]) -> pin.SE3:
+        return pin.SE3(T_world_tcp.rotation, np.asarray(xyz, dtype=float))
+
+    def place_target(self, at: Sequence[float], geometry: GraspGeometry, name: str | None) -> pin.SE3:
+        """`T_world_tcp` that puts the held object's center at `at`, top-down at the current grasp yaw."""
+        yaw = geometry.yaw
+        if yaw is None:
+            yaw = yaw_of(self.tcp_world().rotation @ np.linalg.inv(self.top_down()))
+        R = self.top_down(yaw)
+        held = name or self.state.held
+        if held is not None:
+            # keep the object where it sits in the hand
+            T_tcp_obj = self.tcp_world().actInv(se3(self.sim.object_pose(held)))
+            p_tcp = np.asarray(at, dtype=float) - R @ T_tcp_obj.translation
+        else:
+            p_tcp = np.asarray(at, dtype=float) - R @ np.asarray(geometry.grasp_offset, dtype=float)
+        return pin.SE3(R, p_tcp + np.array([0.0, 0.0, geometry.height]))
+
+    # --- kinematics -------------------------------------------------------------------------------------
+    def ik_options(self, group: str, *, position_only: bool | None = None) -> IkOptions:
+        k = self.resolved.kinematics(group)
+        budget = k.kinematics_solver_timeout * k.kinematics_solver_attempts
+        free_axis = tuple(k.free_axis) if k.free_axis is not None else None
+        pos_only = k.position_only_ik if position_only is None else position_only
+        return IkOptions(
+            solver=solver_kind(k.kinematics_solver),
+            timeout=None,
+            attempts=k.kinematics_solver_attempts,
+            max_iterations=max(50, int(budget / IK_SECONDS_PER_ITERATION)),
+            tolerance=k.tolerance,
+            position_only=pos_only,
+            free_axis=None if pos_only else (free_axis[0], free_axis[1], free_axis[2]) if free_axis else None,
+        )
+
+    def cartesian_ik_options(self, group: str) -> CartesianIkOptions:
+        k = self.resolved.kinematics(group)
+        return CartesianIkOptions.from_kinematics(k.position_only_ik, k.free_axis, min(k.tolerance, 1e-5))
+
+    def solve_ik(
+        self, T_world_target: pin.SE3, group: Group, *, seed: str | None = None, position_only: bool | None = None,
+        collision_free: bool = True,
+    ) -> IkSuccess | IkFailure:
+        solver = self._ik.get(group.name)
+        if solver is None:
+            solver = IkSolver(self.robot, group)
+            self._ik[group.name] = solver
+        q_now = self.q()
+        T_base_target = self.T_world_base.actInv(T_world_target)
+        options = self.ik_options(group.name, position_only=position_only)
+        valid = (lambda q: not self.world.in_collision(q)) if collision_free else None
+        seeds: list[str | np.ndarray | None] = [seed] if seed is not None else [q_now, self.resolved.robot.config.home]
+        result: IkSuccess | IkFailure | None = None
+        for s in seeds:
+            result = solver.solve(
+                T_base_target, q_now, np.random.default_rng(self.next_seed()), seed=s, is_valid=valid,
+                options=options,
+            )
+            if isinstance(result, IkSuccess):
+                return result
+        assert result is not None
+        return result
+
+    # --- planning and execution -----------------------------------------------------------------------
+    def group(self, name: str | None) -> Group:
+        return self.robot.group(name or self.resolved.robot.config.arm_group)
+
+    def settings(self, step: MotionOptions | None, group: Group) -> MotionSettings:
+        return self.resolved.motion(step, group.name)
+
+    def plan_to(self, q_goal: np.ndarray, group: Group, settings: MotionSettings) -> tuple[JointPath, float, str]:
+        """A collision-free joint path from the current state to `q_goal` (full configuration)."""
+        q_now = self.q()
+        planner = settings.planner
+        request = JointPlanRequest(
+            start=q_now[group.q_indices],
+            goal=np.asarray(q_goal, dtype=float)[group.q_indices],
+            planner=planner.type,
+            params=planner.params,
+            planning_time=settings.planning_time,
+            planning_attempts=settings.planning_attempts,
+            longest_valid_segment_fraction=settings.longest_valid_segment_fraction,
+            seed=self.next_seed(),
+        )
+        start = time.perf_counter()
+        result = plan_joint(self.world, group, request, q_base=q_now)
+        elapsed = time.perf_counter() - start
+        if isinstance(result, PlanFailure):
+            raise StepError(f"planning failed ({result.reason.value}): {result.message}")
+        return result.path, elapsed, planner.name
+
+    def cartesian_to(
+        self, waypoints: Sequence[pin.SE3], group: Group, options: CartesianOptions, *, avoid_collisions: bool = True
+    ) -> tuple[JointPath, float, float]:
+        """A straight-line path through `waypoints` (T_world_tcp); returns (path, fraction, planning time)."""
+        start = time.perf_counter()
+        result = cartesian_path(
+            self.robot,
+            group,
+            self.q(),
+            [self.T_world_base.actInv(T) for T in waypoints],
+            eef_step=options.eef_step,
+            jump_threshold=options.jump_threshold,
+            min_fraction=options.min_fraction,
+            is_valid=(lambda q: not self.world.in_collision(q)) if avoid_collisions else None,
+            ik_options=self.cartesian_ik_options(group.name),
+        )
+        elapsed = time.perf_counter() - start
+        if isinstance(result, CartesianFailure):
+            raise StepError(
+                f"Cartesian path only {result.fraction:.0%} feasible (min_fraction {options.min_fraction:.0%}): "
+                f"{result.message}"
+            )
+        return result.path, result.fraction, elapsed
+
+    def execute(self, label: str, path: JointPath, group: Group, settings: MotionSettings, planning_s: float,
+                planner: str, fraction: float = 1.0) -> MotionResult:
+        """Time-parameterize `path`, log it, run it in the simulation and record unplanned contacts."""
+        t0 = time.perf_counter()
+        traj = time_parameterize(path, group, settings.velocity_scaling, settings.acceleration_scaling)
+        planning_s += time.perf_counter() - t0
+        if not isinstance(traj, Trajectory):
+            raise StepError(f"time parameterization failed: {traj.message}")
+        if self.events.on_trajectory is not None:
+            self.events.on_trajectory(label, traj, planner, planning_s, fraction)
+        outcome = self.sim.execute(traj)
+        if isinstance(outcome, ExecutionFailure):
+            raise StepError(f"execution failed ({outcome.reason.value}): {outcome.message}")
+        self.note_contacts(label, outcome)
+        self.state.planning_s += planning_s
+        self.state.exec_s += outcome.duration
+        return MotionResult(traj, outcome, planning_s, planner, fraction)
+
+    def note_contacts(self, label: str, outcome: ExecutionResult) -> None:
+        """Keep robot-world contacts that no step allowed (the fingers may touch the held / released object)."""
+        allowed_objects = {n for n in (self.state.held, self.state.released) if n is not None}
+        links = set(self.scene.links)
+        fingers = set(self.gripper_links)
+        if self.scene.gripper is not None:
+            fingers |= {self.scene.body_name(b) for b in self.scene.gripper.jaw_body_ids}
+        for event in outcome.contacts:
+            pair = (event.body1, event.body2)
+            robot_side = [b for b in pair if b in links]
+            if len(robot_side) != 1:
+                continue
+            robot_body = robot_side[0]
+            other = pair[1] if pair[0] == robot_body else pair[0]
+            if other in allowed_objects and robot_body in fingers:
+                continue
+            self.state.robot_world_contacts.append((label, robot_body, other, event.max_force))
+
+    def move_joints(self, label: str, q_goal: np.ndarray, group: Group, step: MotionOptions | None) -> MotionResult:
+        settings = self.settings(step, group)
+        self.sync_world()
+        if settings.planner.type == "LIN":
+            T_goal = self.tcp_world(q_goal)
+            path, fraction, planning_s = self.cartesian_to([T_goal], group, CartesianOptions(min_fraction=1.0))
+            return self.execute(label, path, group, settings, planning_s, "LIN", fraction)
+        path, planning_s, planner = self.plan_to(q_goal, group, settings)
+        return self.execute(label, path, group, settings, planning_s, planner)
+
+    def move_pose(self, label: str, T_world_target: pin.SE3, group: Group, step: MotionOptions | None, *,
+                  seed: str | None = None, position_only: bool | None = None) -> MotionResult:
+        """IK to a joint goal (seeded from `seed` / the current state / home), then plan there."""
+        settings = self.settings(step, group)
+        self.sync_world()
+        if settings.planner.type == "LIN":
+            path, fraction, planning_s = self.cartesian_to([T_world_target], group, CartesianOptions(min_fraction=1.0))
+            return self.execute(label, path, group, settings, planning_s, "LIN", fraction)
+        t0 = time.perf_counter()
+        ik = self.solve_ik(T_world_target, group, seed=seed, position_only=position_only)
+        ik_s = time.perf_counter() - t0
+        if isinstance(ik, IkFailure):
+            raise StepError(f"IK has no solution: {ik.message}")
+        path, planning_s, planner = self.plan_to(ik.q, group, settings)
+        return self.execute(label, path, group, settings, planning_s + ik_s, planner)
+
+    def move_line(self, label: str, waypoints: Sequence[pin.SE3], group: Group, step: MotionOptions,
+                  options: CartesianOptions, *, avoid_collisions: bool = True) -> MotionResult:
+        settings = self.settings(step, group)
+        self.sync_world()
+        path, fraction, planning_s = self.cartesian_to(waypoints, group, options, avoid_collisions=avoid_collisions)
+        return self.execute(label, path, group, settings, planning_s, "cartesian", fraction)
+
+    # --- gripper and attachments --------------------------------------------------------------------------
+    def allow_fingers(self, name: str, allowed: bool = True) -> None:
+        for link in self.gripper_links:
+            self.world.allow(name, link, allowed)
+
+    def attach(self, name: str) -> None:
+        """Attach a grasped object; whatever it rests on may touch it until the next motion is done."""
+        cfg = self.resolved.robot.config
+        q = self.q()
+        self.sync_world()
+        self.world.attach(name, cfg.tcp.link, q, touch_links=self.gripper_links)
+        self.state.held = name
+        for pair in self.world.check(q).pairs:
+            if name in (pair.a, pair.b):
+                other = pair.b if pair.a == name else pair.a
+                self.world.allow(name, other, True)
+                self.state.supports.append((name, other))
+
+    def forbid_supports(self) -> None:
+        """End the allowance of `attach`: the held object must not touch its former support any more."""
+        for a, b in self.state.supports:
+            self.world.allow(a, b, False)
+        self.state.supports.clear()
+
+    def detach(self, name: str) -> None:
+        if name in self.world.attached_objects():
+            self.world.detach(name, self.q())
+        if self.state.held == name:
+            self.state.held = None
+
+    def add_object(self, name: str, obj: SceneObject) -> None:
+        """Add an object to the collision world and rebuild the simulation around the current state."""
+        self.world.add_object(name, obj, base_dir=self.resolved.path.resolve().parent)
+        self._extra_objects[name] = obj
+        self._rebuild_sim()
+
+    def remove_object(self, name: str) -> None:
+        if name in self.world.attached_objects():
+            self.detach(name)
+        self.world.remove_object(name)
+        self._removed_objects.add(name)
+        self._extra_objects.pop(name, None)
+        self._rebuild_sim()
+
+    def _sim_objects(self) -> dict[str, SceneObject]:
+        objects = {**self.resolved.task.objects, **self._extra_objects}
+        return {n: o for n, o in objects.items() if n not in self._removed_objects}
+
+    def _rebuild_sim(self) -> None:
+        """A new simulation with the current object set; robot and objects keep their simulated poses."""
+        q = self.q()
+        poses = self.sim.object_poses()
+        time_now = self.sim.time
+        width = self.sim.gripper_width()
+        world = self.resolved.world.model_copy(
+            update={"objects": {n: o for n, o in self.resolved.world.objects.items() if n not in self._removed_objects}}
+        )
+        self.scene = build_scene(
+            self.resolved.robot, world, self._sim_objects(), dict(self.resolved.cameras),
+            frames=dict(self.resolved.frames), joint_names=self.robot.joint_names,
+            task_dir=self.resolved.path.resolve().parent,
+        )
+        self.sim = Session(self.scene)
+        self.sim.reset(q)
+        self.sim.data.time = time_now
+        for name, pose in poses.items():
+            if name in self.scene.objects:
+                self.sim.set_object_pose(name, pose)
+        if width is not None:
+            self.sim.move_gripper(width)
+
+    def object_pose(self, name: str) -> RigidPose:
+        """The simulated pose of a free object, or the fixed pose of a static one."""
+        poses = self.sim.object_poses()
+        if name in poses:
+            return poses[name]
+        return rigid(self.pose_target(self.resolved.objects[name].pose, default=np.eye(3)))
+
+    # --- conditions ------------------------------------------------------------------------------------
+    def evaluate(self, cond: Condition) -> tuple[bool, str]:
+        """Whether `cond` holds on the simulated world now, and what was measured."""
+        p = cond.predicate
+        if p == "robot_at":
+            assert cond.robot_at is not None
+            target = self.robot.named_configuration(cond.robot_at, self.q())
+            state = self.resolved.robot.named_states[cond.robot_at]
+            idx = [self.robot.joint_index(j) for j in state.joints]
+            err = float(np.max(np.abs(self.q()[idx] - target[idx])))
+            return err <= cond.angle_tolerance, f"max joint error {err:.4f} rad"
+        assert cond.object is not None
+        pose = self.object_pose(cond.object)
+        xyz = np.asarray(pose.xyz, dtype=float)
+        start = self.state.initial_poses.get(cond.object, pose)
+        if p == "in_region":
+            assert cond.in_region is not None
+            region = self.resolved.regions[cond.in_region]
+            lo = np.asarray(region.center) - 0.5 * np.asarray(region.size)
+            hi = np.asarray(region.center) + 0.5 * np.asarray(region.size)
+            inside = bool(np.all(xyz >= lo) and np.all(xyz <= hi))
+            return inside, f"{cond.object} at {_fmt(xyz)}"
+        if p == "lifted":
+            assert cond.lifted is not None and start is not None
+            dz = float(xyz[2] - start.xyz[2])
+            return dz >= cond.lifted, f"lifted {dz:.3f} m"
+        if p == "held":
+            held = cond.object in self.sim.held_objects()
+            return held == cond.held, "held" if held else "not held"
+        if p == "near":
+            assert cond.near is not None
+            d = float(np.linalg.norm(xyz - np.asarray(cond.near)))
+            return d <= cond.tolerance, f"{d:.4f} m away"
+        if p == "unmoved":
+            assert start is not None
+            d = float(np.linalg.norm(xyz - np.asarray(start.xyz)))
+            return (d <= cond.tolerance) == bool(cond.unmoved), f"moved {d:.4f} m"
+        R = se3(pose).rotation
+        angle = math.acos(max(-1.0, min(1.0, float(R[2, 2]))))
+        return (angle <= cond.angle_tolerance) == bool(cond.upright), f"tilted {angle:.3f} rad"
+
+
+def se3_from_quat(q: Sequence[float] | None) -> np.ndarray:
+    if q is None:
+        return np.eye(3)
+    x, y, z, w = (float(v) for v in q)
+    return np.asarray(pin.Quaternion(w, x, y, z).normalized().toRotationMatrix(), dtype=float)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _fmt(v: np.ndarray) -> str:
+    return "(" + ", ".join(f"{x:.3f}" for x in v) + ")"
+
+
+Direction = Literal["up", "back"]

@@ -1,0 +1,1 @@
+"""The simulated world: MuJoCo scene composition (`scene`) and the stateful simulator session (`session`)."""

@@ -1,0 +1,7 @@
+name: bad_case
+robot: panda
+world: tabletop
+steps:
+  - move:
+      named: ready
+     planner: PRM

@@ -1,0 +1,4 @@
+name: 'my task!'
+robot: panda
+steps:
+  - move: ready

@@ -1,0 +1,5 @@
+name: first
+robot: panda
+name: second
+steps:
+  - move: ready

@@ -1,0 +1,4 @@
+name: bad_case
+robot: ''
+steps:
+  - move: ready

@@ -1,0 +1,4 @@
+name: bad_case
+robot: 5
+steps:
+  - move: ready

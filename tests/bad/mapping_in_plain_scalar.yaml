@@ -1,0 +1,6 @@
+name: bad_case
+robot: panda
+world: tabletop
+description: a: b
+steps:
+  - move: ready

@@ -1,0 +1,4 @@
+robot: panda
+world: tabletop
+steps:
+  - move: ready

@@ -1,0 +1,7 @@
+name: bad_case
+robot: panda
+world: tabletop
+objects:
+  cube: {shape: sphere, radius: .nan, pose: {xyz: [0.5, 0.0, 0.02]}}
+steps:
+  - move: ready

@@ -1,0 +1,4 @@
+name: bad_case
+robot: panda
+world: tabletop
+steps: []

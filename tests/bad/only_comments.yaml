@@ -1,0 +1,2 @@
+# a task file with nothing in it
+# but comments

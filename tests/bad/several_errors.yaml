@@ -1,0 +1,7 @@
+name: bad_case
+robot: panda
+world: tabletop
+steps:
+  - move: readdy
+  - approach: {object: tabel}
+  - gripper: half_open

@@ -1,0 +1,6 @@
+name: bad_case
+robot: panda
+world: tabletop
+steps:
+  - move: ready
+    gripper: open

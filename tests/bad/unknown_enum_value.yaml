@@ -1,0 +1,5 @@
+name: bad_case
+robot: panda
+world: tabletop
+steps:
+  - retreat: {direction: sideways}

@@ -1,0 +1,7 @@
+name: bad_case
+robot: panda
+world: tabletop
+planning:
+  arm: {planner_configs: [RRTConect]}
+steps:
+  - move: ready

@@ -1,0 +1,7 @@
+name: bad_case
+robot: panda
+world: tabletop
+planning:
+  amr: {default_planner_config: RRTConnect}
+steps:
+  - move: ready

@@ -1,0 +1,4 @@
+name: bad_case
+robot: pandaa
+steps:
+  - move: ready

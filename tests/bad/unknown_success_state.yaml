@@ -1,0 +1,7 @@
+name: bad_case
+robot: panda
+world: tabletop
+steps:
+  - move: ready
+success:
+  - {robot_at: hom}

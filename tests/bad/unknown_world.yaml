@@ -1,0 +1,5 @@
+name: bad_case
+robot: panda
+world: tabeltop
+steps:
+  - move: ready

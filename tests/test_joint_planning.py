@@ -1,0 +1,199 @@
+"""OMPL joint-space planning: the planner table against the bindings, request adapters, determinism,
+exact re-checks of returned paths, Pilz-style PTP, and the `plan` / `bench mbm` commands."""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from manipctl.cli import app
+from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.joint import (
+    OMPL_CLASSES,
+    PARAMETER_SETTERS,
+    JointPlanRequest,
+    make_checker,
+    path_is_valid,
+    plan_joint,
+    setter_name,
+)
+from manipctl.planning.types import FailureReason, PlanFailure, PlanSuccess
+from manipctl.robot.description import load_description
+from manipctl.robot.model import RobotModel
+from manipctl.spec.moveit_scene import load_planning_scene, read_motion_plan_request
+from manipctl.spec.planning import PLANNER_PARAMETERS
+from manipctl.spec.poses import Pose
+from manipctl.spec.scene import BoxObject
+
+FIXTURES = Path(__file__).parent / "fixtures" / "mbm"
+
+
+@pytest.fixture(scope="module")
+def panda() -> RobotModel:
+    return RobotModel(load_description("panda"))
+
+
+def _mbm(robot: RobotModel, name: str) -> tuple[CollisionWorld, np.ndarray, np.ndarray, np.ndarray]:
+    set_name, index = name.rsplit("_", 1)
+    world = CollisionWorld(robot)
+    world.add_objects(load_planning_scene(FIXTURES / f"{set_name}_panda" / f"scene{index}.yaml"))
+    request = read_motion_plan_request(FIXTURES / f"{set_name}_panda" / f"request{index}.yaml")
+    group = robot.group()
+    start = np.array([request.start[j] for j in group.joint_names])
+    goal = np.array([request.goal[j].position for j in group.joint_names])
+    q_base = robot.neutral()
+    q_base[robot.joint_index("panda_finger_joint1")] = 0.04
+    return world, start, goal, q_base
+
+
+def _states(robot: RobotModel, *names: str) -> list[np.ndarray]:
+    group = robot.group()
+    return [robot.named_configuration(n)[group.q_indices] for n in names]
+
+
+def test_planner_table_matches_the_bindings() -> None:
+    from ompl import base as ob
+    from ompl import geometric as og
+
+    assert set(OMPL_CLASSES) == set(PLANNER_PARAMETERS)
+    space = ob.RealVectorStateSpace(2)
+    bounds = ob.RealVectorBounds(2)
+    bounds.setLow(-1.0)
+    bounds.setHigh(1.0)
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(lambda state: True)
+    si.setup()
+    for planner_type, params in PLANNER_PARAMETERS.items():
+        planner = getattr(og, OMPL_CLASSES[planner_type])(si)
+        for param in params:
+            assert param in PARAMETER_SETTERS, (planner_type, param)
+            assert hasattr(planner, setter_name(planner_type, param)), (planner_type, param)
+        del planner
+
+
+def test_rrtconnect_on_an_mbm_problem_is_valid_and_deterministic(panda: RobotModel) -> None:
+    world, start, goal, q_base = _mbm(panda, "box_0002")
+    group = panda.group()
+    checker = make_checker(world, group, q_base)
+    request = JointPlanRequest(start, goal, params={"range": 1.0}, planning_time=10.0, seed=11)
+    first = plan_joint(world, group, request, q_base=q_base, checker=checker)
+    second = plan_joint(world, group, request, q_base=q_base)
+    assert isinstance(first, PlanSuccess) and isinstance(second, PlanSuccess)
+    assert np.array_equal(first.path.waypoints, second.path.waypoints)
+    assert np.allclose(first.path.start, start) and np.allclose(first.path.goal, goal)
+    assert path_is_valid(world, group, first.path, q_base, max_step=0.01)
+    other = plan_joint(world, group, JointPlanRequest(start, goal, seed=12, planning_time=10.0), q_base=q_base,
+                       checker=checker)
+    assert isinstance(other, PlanSuccess)
+    assert path_is_valid(world, group, other.path, q_base, max_step=0.01)
+
+
+def test_narrow_shelf_problem(panda: RobotModel) -> None:
+    world, start, goal, q_base = _mbm(panda, "bookshelf_thin_0004")
+    group = panda.group()
+    result = plan_joint(world, group, JointPlanRequest(start, goal, params={"range": 1.0}, seed=2,
+                                                       planning_time=20.0), q_base=q_base)
+    assert isinstance(result, PlanSuccess), result
+    assert path_is_valid(world, group, result.path, q_base, max_step=0.01)
+
+
+@pytest.mark.parametrize("planner", ["RRT", "KPIECE", "BKPIECE", "LBKPIECE", "PRM", "RRTstar", "BITstar"])
+def test_other_planners_in_a_tabletop_world(panda: RobotModel, planner: str) -> None:
+    world = CollisionWorld(panda)
+    world.add_object("table", BoxObject(shape="box", size=(1.2, 1.2, 0.04), pose=Pose(xyz=(0.3, 0.0, -0.02)),
+                                        static=True))
+    start, goal = _states(panda, "home", "ready")
+    goal = goal.copy()
+    goal[0] = 1.2
+    result = plan_joint(world, panda.group(), JointPlanRequest(start, goal, planner=planner, planning_time=5.0,
+                                                               seed=1))
+    assert isinstance(result, PlanSuccess), result
+    assert path_is_valid(world, panda.group(), result.path, panda.neutral())
+
+
+def test_ptp_free_and_blocked(panda: RobotModel) -> None:
+    group = panda.group()
+    start, goal = _states(panda, "home", "ready")
+    world = CollisionWorld(panda)
+    free = plan_joint(world, group, JointPlanRequest(start, goal, planner="PTP"))
+    assert isinstance(free, PlanSuccess)
+    assert np.array_equal(free.path.waypoints, np.vstack([start, goal]))
+    q_mid = panda.neutral()
+    q_mid[group.q_indices] = 0.5 * (start + goal)
+    p = panda.fk(q_mid).translation
+    world.add_object("block", BoxObject(shape="box", size=(0.05, 0.05, 0.05), pose=Pose(xyz=tuple(p)), static=True))
+    blocked = plan_joint(world, group, JointPlanRequest(start, goal, planner="PTP"))
+    assert isinstance(blocked, PlanFailure)
+    assert blocked.reason is FailureReason.COLLISION
+    assert "blocked" in blocked.message and "block" in blocked.message
+
+
+def test_request_adapters(panda: RobotModel) -> None:
+    group = panda.group()
+    world = CollisionWorld(panda)
+    start, goal = _states(panda, "home", "ready")
+    k = group.joint_names.index("panda_joint4")
+    nudged = start.copy()
+    nudged[k] = group.upper[k] + 0.01
+    fixed = plan_joint(world, group, JointPlanRequest(nudged, goal, seed=1))
+    assert isinstance(fixed, PlanSuccess)
+    assert fixed.path.start[k] == group.upper[k]
+    far = start.copy()
+    far[k] = group.upper[k] + 0.2
+    out = plan_joint(world, group, JointPlanRequest(far, goal))
+    assert isinstance(out, PlanFailure) and out.reason is FailureReason.START_OUT_OF_BOUNDS
+    assert "panda_joint4" in out.message
+    bad_goal = goal.copy()
+    bad_goal[k] = group.upper[k] + 0.001
+    out = plan_joint(world, group, JointPlanRequest(start, bad_goal))
+    assert isinstance(out, PlanFailure) and out.reason is FailureReason.GOAL_OUT_OF_BOUNDS
+    q = panda.neutral()
+    q[group.q_indices] = goal
+    tcp = tuple(panda.fk(q).translation)
+    world.add_object("block", BoxObject(shape="box", size=(0.05, 0.05, 0.05), pose=Pose(xyz=tcp), static=True))
+    out = plan_joint(world, group, JointPlanRequest(start, goal))
+    assert isinstance(out, PlanFailure) and out.reason is FailureReason.GOAL_IN_COLLISION
+    assert "block" in out.message
+    out = plan_joint(world, group, JointPlanRequest(goal, start))
+    assert isinstance(out, PlanFailure) and out.reason is FailureReason.START_IN_COLLISION
+    with pytest.raises(ValueError, match="did you mean 'RRTConnect'"):
+        plan_joint(world, group, JointPlanRequest(start, goal, planner="RRTConect"))
+    with pytest.raises(ValueError, match="unknown parameter 'rang'"):
+        plan_joint(world, group, JointPlanRequest(start, goal, params={"rang": 1.0}))
+
+
+def test_plan_command_prints_a_timed_trajectory() -> None:
+    result = CliRunner().invoke(app, ["plan", "--robot", "panda", "--world", "tabletop", "--start", "home",
+                                      "--goal", "ready", "--seed", "1"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert data["joint_names"][0] == "panda_joint1"
+    t = [p["t"] for p in data["points"]]
+    assert t[0] == 0.0 and all(b > a for a, b in itertools.pairwise(t))
+    assert all(set(p) == {"t", "q", "qd", "qdd"} for p in data["points"][:3])
+    bad = CliRunner().invoke(app, ["plan", "--robot", "panda", "--world", "tabletop", "--start", "{oops",
+                                   "--goal", "ready"])
+    assert bad.exit_code == 2
+    assert "bad joint state JSON" in bad.output
+    assert "Traceback" not in bad.output
+
+
+def test_bench_mbm_on_the_fixtures() -> None:
+    result = CliRunner().invoke(app, ["bench", "mbm", "--archive", str(FIXTURES), "--sets", "table_pick,cage",
+                                      "--param", "range=1.0", "--format", "json"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert data["planner"] == "geometric::RRTConnect"
+    table, cage = data["sets"]["table_pick"], data["sets"]["cage"]
+    assert (table["problems"], table["valid"], table["solved"], table["invalid_paths"]) == (1, 1, 1, 0)
+    assert (cage["problems"], cage["valid"]) == (1, 0)
+    assert cage["invalid"] == {"goal_in_collision": 1}
+    assert data["total"]["solved"] == 1 and data["total"]["median_ms"] > 0
+    bad = CliRunner().invoke(app, ["bench", "mbm", "--archive", str(FIXTURES), "--sets", "boxes"])
+    assert bad.exit_code == 2 and "unknown MBM set(s) boxes" in bad.output
