@@ -262,7 +262,8 @@ def test_bad_case_text(runner: CliRunner, name: str) -> None:
     assert lines[-1] == f"{len(expected)} error(s) in 1 of 1 file(s)"
     for line, col, path, frag in expected:
         head = f"{rel}:{line}:{col}: {path}: " if path else f"{rel}:{line}:{col}: "
-        at = next(i for i, text in enumerate(lines) if text.startswith(head))
+        at = next((i for i, text in enumerate(lines) if text.startswith(head)), None)
+        assert at is not None, (head, result.stderr)
         for words in fragments(frag):
             assert words in lines[at]
         if name in NO_SOURCE_LINE:

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import coal
@@ -145,8 +145,8 @@ class _Built:
     gdata: pin.GeometryData
     owners: list[str]
     pairs: list[tuple[int, int]]
+    data: pin.Data
     pool: pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager | None = None
-    data: pin.Data = field(default_factory=pin.Data)
 
 
 def coal_geometry(obj: SceneObject, base_dir: Path | None = None) -> coal.CollisionGeometry:

@@ -172,7 +172,7 @@ class JointPlanRequest:
     max_step: float = DEFAULT_MAX_STEP
     """Largest joint step between checked states, planning and response check [rad]."""
     simplify: bool = True
-    simplify_checks: int = 12
+    simplify_checks: int = 8
     """Budget of edge checks for shortcutting (a count, not a time, so results are reproducible)."""
     start_state_max_bounds_error: float = 0.05
     """A start state at most this far outside its bounds is clamped onto them [rad]."""

@@ -249,10 +249,10 @@ class DistanceGrid:
         inv = 1.0 / self.step
         U = X * inv
         U += (0.5 - self.origin * inv).reshape((3,) + (1,) * (X.ndim - 1))
-        dims = self.values.shape
-        # coordinates are non-negative inside the grid, so truncation is the floor
+        # coordinates are non-negative inside the grid, so truncation is the floor; ravel_multi_index
+        # raises on a node outside the grid (the reach bound makes that impossible)
         idx = U.astype(np.intp)
-        flat = idx[0] * (dims[1] * dims[2]) + idx[1] * dims[2] + idx[2]
+        flat = np.ravel_multi_index((idx[0], idx[1], idx[2]), self.values.shape)
         return np.asarray(self.values.ravel().take(flat))
 
     def threshold(self, clearance: Array) -> Array:
@@ -373,7 +373,10 @@ class SphereChecker:
         G = len(joint_ids)
         self._C = np.asarray(C)
         self._C16 = self._C.reshape(G, 1, 16)
-        self._K = np.stack([np.asarray(K1), np.asarray(K2), np.asarray(K3)], axis=1).reshape(G, 3, 16)
+        self._prismatic = bool(np.any(np.asarray(K3)))
+        K = [np.asarray(K1), np.asarray(K2)] + ([np.asarray(K3)] if self._prismatic else [])
+        self._K = np.stack(K, axis=1).reshape(G, len(K), 16)
+        self._slot_identity = bool(np.array_equal(self._slot_cols, np.arange(G)))
         # spheres of every geometry that moves with the group (robot links and attached objects)
         frames: list[list[tuple[Array, float, int]]] = [[] for _ in range(G + 1)]
         geom_frame: dict[int, int] = {}
@@ -567,8 +570,11 @@ class SphereChecker:
         """Sphere slot centers, shape (3, m, F * smax) (xyz first), in the base frame."""
         m = len(Qg)
         # joints (and frames) lead the arrays: numpy's stacked matmul is fastest with few, larger matrices
-        Qt = Qg[:, self._slot_cols].T
-        feats = np.stack([np.sin(Qt), 1.0 - np.cos(Qt), Qt], axis=-1)  # (G, m, 3)
+        Qt = (Qg if self._slot_identity else Qg[:, self._slot_cols]).T
+        if self._prismatic:
+            feats = np.stack([np.sin(Qt), 1.0 - np.cos(Qt), Qt], axis=-1)  # (G, m, 3)
+        else:
+            feats = np.stack([np.sin(Qt), 1.0 - np.cos(Qt)], axis=-1)
         A = (feats @ self._K + self._C16).reshape(len(Qt), m, 4, 4)
         T = np.empty((len(Qt) + 1, m, 4, 4))
         if self._uses_base_frame:

@@ -297,6 +297,13 @@ class IkSolver:
             dtype=np.intp,
         )
         self._database: dict[tuple[str, bytes], tuple[FloatArray, cKDTree]] = {}
+        # Work arrays of the hot loop by number of task rows (3: position only, 6: pose or 5-DoF): the pose
+        # error (and its position and rotation views), J J^T (and a view of its diagonal), the clipped step.
+        self._buffers: dict[int, tuple[FloatArray, ...]] = {}
+        for rows in (3, 6):
+            e = np.zeros(rows)
+            A = np.zeros((rows, rows))
+            self._buffers[rows] = (e, e[:3], e[3:], A, np.einsum("ii->i", A), np.zeros(self.group.dof))
         self._reach: dict[bytes, tuple[FloatArray, float]] = {}
 
     # --- geometry -----------------------------------------------------------------------------------------
@@ -541,11 +548,7 @@ class IkSolver:
         R_target_T = np.ascontiguousarray(R_target.T)
         ax, ay, az = (R_target @ axis).tolist()
         axis_target = (float(ax), float(ay), float(az))
-        e = np.empty(n_rows)
-        e_p, e_r = e[:3], e[3:]
-        A = np.empty((n_rows, n_rows))
-        A_diag = np.einsum("ii->i", A)
-        qc = np.empty(self.group.dof)
+        e, e_p, e_r, A, A_diag, qc = self._buffers[n_rows]
         q = q_base.copy()
         for attempt, q_seed in enumerate(seeds):
             if attempt:

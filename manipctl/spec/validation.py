@@ -25,10 +25,16 @@ def data_path(data: Any, loc: Sequence[str | int]) -> tuple[FieldPath, list[str 
     Components that name no key of the data at hand (discriminator tags, union branch names, a model's
     internal field after a `mode="before"` reshaping) are skipped, as rendercv does.
     """
+    path, skipped = _walk(data, loc)
+    return path, [loc[k] for k in skipped]
+
+
+def _walk(data: Any, loc: Sequence[str | int]) -> tuple[FieldPath, tuple[int, ...]]:
+    """The components of `loc` that are keys (indices) of `data`, and the indices of those that are not."""
     path: list[str | int] = []
-    skipped: list[str | int] = []
+    skipped: list[int] = []
     node = data
-    for part in loc:
+    for i, part in enumerate(loc):
         if isinstance(node, dict) and isinstance(part, str) and part in node:
             path.append(part)
             node = node[part]
@@ -36,8 +42,8 @@ def data_path(data: Any, loc: Sequence[str | int]) -> tuple[FieldPath, list[str 
             path.append(part)
             node = node[part]
         else:
-            skipped.append(part)
-    return tuple(path), skipped
+            skipped.append(i)
+    return tuple(path), tuple(skipped)
 
 
 def _unwrap(tp: Any) -> list[Any]:
@@ -237,19 +243,8 @@ class _Located:
 
 def _locate(data: Any, err: ErrorDetails) -> _Located:
     loc = tuple(err["loc"])
-    path: list[str | int] = []
-    skipped: list[int] = []
-    node = data
-    for i, part in enumerate(loc):
-        if isinstance(node, dict) and isinstance(part, str) and part in node:
-            path.append(part)
-            node = node[part]
-        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
-            path.append(part)
-            node = node[part]
-        else:
-            skipped.append(i)
-    return _Located(err, loc, tuple(path), tuple(skipped))
+    path, skipped = _walk(data, loc)
+    return _Located(err, loc, path, skipped)
 
 
 def _branch_points(item: _Located) -> tuple[int, ...]:
