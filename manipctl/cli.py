@@ -60,8 +60,16 @@ def validate(
         typer.Argument(help="Task, robot or world files or directories (default: tasks/ robots/ worlds/)."),
     ] = None,
     fmt: Annotated[str, typer.Option("--format", help="Output format: text, json or github (annotations).")] = "text",
+    deep: Annotated[
+        bool,
+        typer.Option("--deep", help="Also dry-run the kinematics of valid tasks: IK, joint goals, lines, grasps."),
+    ] = False,
 ) -> None:
     """Check task, robot and world files; report every error as file:line:col.
+
+    With --deep, valid task files also get a kinematic dry run (robot model and collision world, no
+    simulation): named states and joint goals collision-free, pose targets and grasps with a collision-free
+    IK solution, straight lines reaching their min_fraction.
 
     Example: manipctl validate tasks/pick_cube.yaml --format github
     """
@@ -71,7 +79,7 @@ def validate(
         raise fail(f"unknown format '{fmt}': use text, json or github")
 
     def body() -> int:
-        report = validate_paths(paths or [])
+        report = validate_paths(paths or [], deep=deep)
         if fmt == "json":
             print_json([d.as_dict() for d in report.diagnostics])
         elif report.diagnostics:
@@ -262,6 +270,18 @@ def plan(
     raise typer.Exit(guarded(body))
 
 
+def _param_value(text: str) -> float | int | bool | str:
+    """`true`/`false`, an integer, a number, else the text."""
+    if text.lower() in ("true", "false"):
+        return text.lower() == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
 @bench_app.command("mbm")
 def bench_mbm(
     archive: Annotated[Path, typer.Option("--archive", help="MotionBenchMaker problems (.tar.bz2 or directory).")],
@@ -293,7 +313,7 @@ def bench_mbm(
             key, sep, value = item.partition("=")
             if not sep or not key:
                 raise UserError(f"--param expects NAME=VALUE, got '{item}'")
-            params[key] = value
+            params[key] = _param_value(value)
         try:
             result = run_mbm(archive, sets=chosen, per_set=per_set, planner=planner, params=params, seed=seed,
                              planning_time=planning_time, finger_opening=finger,
@@ -368,6 +388,12 @@ def bench_ik(
     timeout_ms: Annotated[float, typer.Option("--timeout-ms", min=0.001, help="Time budget per query [ms].")] = 5.0,
     solver: Annotated[str, typer.Option("--solver", help="dls, trac or a MoveIt plugin name.")] = "trac",
     group: Annotated[str | None, typer.Option("--group", help="Planning group (default: the arm group).")] = None,
+    clock: Annotated[
+        str, typer.Option("--clock", help="wall, or cpu: the timeout counts this thread's CPU time (shared machines).")
+    ] = "wall",
+    mode: Annotated[
+        str, typer.Option("--mode", help="pose, axis (5-DoF: free rotation about the TCP z axis) or position.")
+    ] = "pose",
     fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
 ) -> None:
     """The TRAC-IK protocol: FK of random configurations, solved from the mid-limits seed (1e-5 tolerance).
@@ -377,8 +403,14 @@ def bench_ik(
     from manipctl.bench.ik import format_ik_bench, run_ik_bench
 
     def body() -> int:
+        if clock not in ("wall", "cpu"):
+            raise UserError(f"unknown clock '{clock}': use wall or cpu")
+        if mode not in ("pose", "axis", "position"):
+            raise UserError(f"unknown mode '{mode}': use pose, axis or position")
         try:
-            result = run_ik_bench(robot, samples, seed, timeout_ms, solver, group)
+            result = run_ik_bench(robot, samples, seed, timeout_ms, solver, group,
+                                  clock="cpu" if clock == "cpu" else "wall",
+                                  mode="axis" if mode == "axis" else "position" if mode == "position" else "pose")
         except (KeyError, ValueError) as exc:
             raise UserError(str(exc).strip("'\"")) from None
         if fmt == "json":
@@ -394,18 +426,28 @@ def bench_ik(
 def run(
     task: Annotated[Path, typer.Argument(help="The task file.")],
     seed: Annotated[int | None, typer.Option("--seed", help="Override the task's seed.")] = None,
-    log: Annotated[Path | None, typer.Option("--log", help="Where to write the MCAP log.")] = None,
+    log: Annotated[
+        Path | None, typer.Option("--log", help="Where to write the MCAP log (default: runs/<task>-<time>.mcap).")
+    ] = None,
     fmt: Annotated[str, typer.Option("--format", help="text (a summary table) or json (one object).")] = "text",
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No per-step progress lines.")] = False,
+    no_log: Annotated[bool, typer.Option("--no-log", help="Write no log.")] = False,
+    log_timing: Annotated[
+        bool, typer.Option("--log-timing", help="Also log wall-clock planning times (logs then differ run to run).")
+    ] = False,
+    video: Annotated[Path | None, typer.Option("--video", help="Also render the run to this MP4.")] = None,
 ) -> None:
-    """Plan every step with the real planners and execute it in the MuJoCo simulation.
+    """Plan every step with the real planners and execute it in the MuJoCo simulation; log it to MCAP.
 
-    Exit code 0 when every step and success condition passed, 1 when the task failed, 2 for an invalid file.
+    Exit code 0 when every step and success condition passed, 1 when the task failed, 2 for an invalid file,
+    130 / 143 when interrupted (the log is finished and says where).
 
-    Example: manipctl run tasks/pick_cube.yaml --format json
+    Example: manipctl run tasks/pick_cube.yaml --format json --log pick.mcap
     """
     if fmt not in ("text", "json"):
         raise fail(f"unknown format '{fmt}': use text or json")
+    if no_log and (log is not None or video is not None):
+        raise fail("--no-log excludes --log and --video")
 
     def body() -> int:
         from manipctl.interpreter import RunOptions, run_task
@@ -417,13 +459,111 @@ def run(
             else:
                 typer.echo(f"   {report.status}: {report.message}", err=True)
 
-        report, _ = run_task(task, RunOptions(seed=seed), progress=None if no_progress else progress)
+        if no_log:
+            report, _ = run_task(task, RunOptions(seed=seed), progress=None if no_progress else progress)
+        else:
+            from manipctl.record.commands import default_log_path
+            from manipctl.record.recorder import RecordOptions, record_run
+
+            log_path = log or default_log_path(task)
+            try:
+                report, _ = record_run(task, log_path, RunOptions(seed=seed),
+                                       RecordOptions(wall_clock=log_timing, command_line=tuple(sys.argv)),
+                                       progress=None if no_progress else progress)
+            finally:
+                if log_path.exists():
+                    typer.echo(f"log: {log_path}", err=True)
+            if video is not None:
+                from manipctl.record.commands import ReplayRequest, replay_log
+
+                outcome = replay_log(log_path, ReplayRequest(video=video))
+                typer.echo(outcome.error or f"video: {video}", err=True)
         if fmt == "json":
             print_json(report.to_json())
         else:
             for line in report.summary_lines():
                 typer.echo(line)
         return int(ExitCode.OK if report.status == "succeeded" else ExitCode.TASK_FAILED)
+
+    raise typer.Exit(guarded(body))
+
+
+@bench_app.command("validate")
+def bench_validate(
+    paths: Annotated[
+        list[Path] | None,
+        typer.Argument(help="Files or directories to validate (default: the shipped tasks/ robots/ worlds/)."),
+    ] = None,
+    repeat: Annotated[int, typer.Option("--repeat", min=1, help="Timed passes of plain validate.")] = 20,
+    deep_repeat: Annotated[
+        int, typer.Option("--deep-repeat", min=0, help="Timed passes of validate --deep (0: skip).")
+    ] = 1,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Validate speed in files/s, without and with --deep (after one untimed warm-up pass).
+
+    Example: manipctl bench validate --repeat 50 --format json
+    """
+    from manipctl.bench.validate import format_validate_bench, run_validate_bench
+
+    def body() -> int:
+        if fmt not in ("text", "json"):
+            raise UserError(f"unknown format '{fmt}': use text or json")
+        result = run_validate_bench(paths or [], repeat, deep_repeat)
+        if fmt == "json":
+            print_json(result)
+        else:
+            typer.echo(format_validate_bench(result))
+        return 0
+
+    raise typer.Exit(guarded(body))
+
+
+@app.command()
+def replay(
+    log: Annotated[Path, typer.Argument(help="A run log (.mcap, or an interrupted run's .mcap.part).")],
+    verify: Annotated[
+        bool, typer.Option("--verify", help="Re-simulate the logged commands and compare with the logged states.")
+    ] = False,
+    tolerance: Annotated[
+        float | None, typer.Option("--tolerance", min=0.0, help="Largest --verify deviation [rad or m].")
+    ] = None,
+    video: Annotated[Path | None, typer.Option("--video", help="Render the run to this MP4.")] = None,
+    png: Annotated[Path | None, typer.Option("--png", help="Render the final state to this PNG.")] = None,
+    plot: Annotated[
+        Path | None, typer.Option("--plot", help="Plot joint positions, velocities, accelerations and limits.")
+    ] = None,
+    camera: Annotated[str | None, typer.Option("--camera", help="World camera to render from.")] = None,
+    fps: Annotated[float, typer.Option("--fps", min=0.1, help="Video frames per simulated second.")] = 30.0,
+    fmt: Annotated[str, typer.Option("--format", help="text or json (as manipctl run --format json).")] = "text",
+    strict: Annotated[bool, typer.Option("--strict", help="Exit 3 for a damaged or incomplete log.")] = False,
+) -> None:
+    """Summarize a run log (steps, times, final object poses); verify it by re-simulation; render it.
+
+    Exit code 0 (a damaged log too, with warnings), 1 when --verify deviates, 2 for a file that is not a
+    manipctl log, 3 for a damaged log with --strict.
+
+    Example: manipctl replay runs/pick_cube.mcap --verify --video pick.mp4
+    """
+    if fmt not in ("text", "json"):
+        raise fail(f"unknown format '{fmt}': use text or json")
+
+    def body() -> int:
+        from manipctl.record.commands import ReplayRequest, replay_log
+
+        outcome = replay_log(log, ReplayRequest(verify=verify, tolerance=tolerance, video=video, png=png, plot=plot,
+                                                strict=strict, camera=camera, fps=fps))
+        for line in outcome.warnings:
+            typer.secho(f"warning: {line}", fg=typer.colors.YELLOW, err=True)
+        if outcome.error is not None:
+            typer.secho(f"error: {outcome.error}", fg=typer.colors.RED, err=True)
+        if outcome.json or outcome.lines:
+            if fmt == "json":
+                print_json(outcome.json)
+            else:
+                for line in outcome.lines:
+                    typer.echo(line)
+        return outcome.code
 
     raise typer.Exit(guarded(body))
 

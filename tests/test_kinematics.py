@@ -179,6 +179,14 @@ def test_seed_from_a_named_state_and_the_result_stays_near_it(panda: RobotModel,
     assert np.max(np.abs(result.q_group - q_near[group.q_indices])) < 0.2
 
 
+def test_a_cpu_time_budget_also_solves(panda: RobotModel, panda_ik: IkSolver) -> None:
+    targets, _ = random_targets(panda, 3, seed=14)
+    options = IkOptions(timeout=0.5, clock="cpu")
+    for target in targets:
+        result = panda_ik.solve(target, panda.neutral(), np.random.default_rng(0), options=options)
+        assert_solution(panda, result, target, panda.neutral())
+
+
 def test_another_frame(panda: RobotModel) -> None:
     ik = IkSolver(panda, frame="panda_link8", options=BUDGET)
     _, configs = random_targets(panda, 3, seed=8)
@@ -223,7 +231,11 @@ def test_target_reachable_only_outside_the_limits(panda: RobotModel) -> None:
     result = ik.solve(panda.fk(q_far), q_home, np.random.default_rng(0))
     assert isinstance(result, IkFailure)
     assert result.reason is FailureReason.JOINT_LIMITS
-    assert "panda_joint1" in result.message and "outside the joint limits" in result.message
+    assert result.message.startswith("no solution within the joint limits in 200 iterations")
+    assert "ignoring the limits there is one with panda_joint1" in result.message
+    quick = ik.solve(panda.fk(q_far), q_home, np.random.default_rng(0),
+                     options=IkOptions(timeout=None, max_iterations=200, diagnose=False))
+    assert isinstance(quick, IkFailure) and quick.reason is FailureReason.TIMEOUT  # no diagnosis asked for
 
 
 def test_iteration_budget_exhausted_is_a_timeout(panda: RobotModel) -> None:
@@ -232,7 +244,7 @@ def test_iteration_budget_exhausted_is_a_timeout(panda: RobotModel) -> None:
                       options=IkOptions(timeout=None, max_iterations=2))
     assert isinstance(result, IkFailure)
     assert result.reason is FailureReason.TIMEOUT
-    assert result.message.startswith("no solution within 2 iterations")
+    assert result.message.startswith("no solution within 2 iterations (")
     assert result.best_q is not None and math.isfinite(result.best_error)
 
 
@@ -246,6 +258,9 @@ def test_so101_five_dof_and_position_only(mode: str) -> None:
     options = (dataclasses.replace(BUDGET, free_axis=(0.0, 0.0, 1.0)) if mode == "axis"
                else dataclasses.replace(BUDGET, position_only=True))
     ik = IkSolver(robot, options=options)
+    _, configs = random_targets(robot, 500, seed=15)
+    shoulder = ik.shoulder(robot.neutral())
+    assert max(np.linalg.norm(robot.fk(q).translation - shoulder) for q in configs) <= ik.reach()
     targets, _ = random_targets(robot, 10, seed=11)
     rng = np.random.default_rng(12)
     for target in targets:

@@ -244,6 +244,7 @@ class KinematicsLocalIk:
             solver="dls", timeout=None, max_iterations=DLS_CHECK_EVERY, tolerance=opts.tolerance,
             position_only=opts.orientation == "none",
             free_axis=opts.free_axis if opts.orientation == "axis" else None,
+            diagnose=False,
         )
         self._rounds = max(1, math.ceil(opts.max_iterations / DLS_CHECK_EVERY))
         self._group = group

@@ -9,7 +9,8 @@ active set: joints that a step would push past a limit are clamped and the step 
 joints, so the others compensate instead of losing the clamped motion (plain clipping stalls far more often).
 
 - "dls" (selected by `kdl_kinematics_plugin/KDLKinematicsPlugin`): KDL's Newton-Raphson with joint limits, i.e.
-  a fixed small damping, plain clipping at the limits, and a random restart after `DLS_RESTART_ITERATIONS`.
+  a fixed small damping, plain clipping at the limits, and a uniform random restart after
+  `DLS_RESTART_ITERATIONS` iterations or when the error stops halving.
 - "trac" (selected by `trac_ik_kinematics_plugin/TRAC_IKKinematicsPlugin`): TRAC-IK's idea of not trusting one
   local solver: error-adaptive damping (Sugihara's LM, `lambda = c |e|^2 + b`), the active-set limits, early stall
   detection, and restarts from a seed database (the stored configurations whose frame poses are nearest the
@@ -19,7 +20,13 @@ joints, so the others compensate instead of losing the clamped motion (plain cli
 Budget: a solve stops at `timeout * attempts` [s] of wall time or after `max_iterations` iterations in total
 (one iteration = one forward kinematics + Jacobian), whichever comes first. With `timeout=None` only the
 iteration budget governs, and the result is a pure function of (target, configuration, seed, Generator state),
-independent of CPU speed. With a timeout, a slow machine may stop earlier (fewer restarts) than a fast one.
+independent of CPU speed. With a timeout, a slow (or loaded) machine may stop earlier, after fewer restarts.
+A failed search then spends at most `_PROBE_ITERATIONS` more iterations (and a quarter of the budget) finding
+out whether the joint limits are to blame. A target farther from the shoulder than the arm reaches fails at
+once, without a search.
+
+Cost on this 2-core machine (pinocchio 4.1, numpy 2.4): ~11 us per iteration, ~20 us per query on top;
+`manipctl bench ik` measures the whole.
 """
 
 from __future__ import annotations
@@ -57,11 +64,14 @@ TRAC_SCHEDULES: tuple[tuple[float, float, int, int], ...] = ((0.05, 1e-9, 4, 60)
 """The "trac" damping schedules, alternating between restarts: (c, b, check_every, max_iterations) with the
 damping `lambda = c |e|^2 + b` [m^2], a stall check every `check_every` iterations, and a restart after
 `max_iterations` iterations."""
+STALL_RATIO = 0.5
+"""An attempt is restarted when its squared error has not fallen below this fraction of its value
+`check_every` iterations earlier..."""
 PATIENT_BELOW = 1e-6
-"""Below this squared error [m^2] an attempt is not restarted for slow progress: near-singular targets crawl
-the last millimetre, and a restart there throws the nearly finished work away."""
+"""... unless it is below this squared error [m^2]: near-singular targets crawl the last millimetre, and a
+restart there throws the nearly finished work away."""
 SEED_DATABASE_SIZE_PER_DOF = 1500
-"""Configurations in the "trac" seed database per group joint (10,500 for the Panda arm, built in ~40 ms)."""
+"""Configurations in the "trac" seed database per group joint (10,500 for the Panda arm, built in ~50 ms)."""
 SEED_DATABASE_ORIENTATION_WEIGHT = 0.15
 """How many metres one unit of rotation-matrix difference counts for in the seed database's pose metric [m]."""
 SEED_DATABASE_NEIGHBOURS = 16
@@ -70,6 +80,16 @@ _SEED_DATABASE_RNG_SEED = 20240611
 """The seed database is a fixed sample (its own local Generator), so results do not depend on call order."""
 
 _dposv = lapack.dposv
+_PROBE_ITERATIONS = 60
+"""After a failed search, a search without limits of at most this many iterations (and a quarter of the time
+budget) tells a joint-limit failure from a plain timeout."""
+_ZERO3 = np.zeros(3)
+_ZERO3.flags.writeable = False
+
+
+def _clock(kind: str) -> Callable[[], float]:
+    """The clock of `IkOptions.clock` [s]."""
+    return time.thread_time if kind == "cpu" else time.perf_counter
 
 
 def solver_kind(name: str) -> SolverKind:
@@ -97,8 +117,16 @@ class IkOptions:
     """Convergence tolerance: position error [m] and rotation error [rad], each as a norm."""
     position_only: bool = False
     """Solve for the frame's position only (MoveIt's `position_only_ik`)."""
+    diagnose: bool = True
+    """After a failed search, spend up to `_PROBE_ITERATIONS` iterations (and a quarter of the time budget) on a
+    search without limits, to report JOINT_LIMITS instead of TIMEOUT when the limits are to blame. False: report
+    at once (for callers that retry in short rounds)."""
+    clock: Literal["wall", "cpu"] = "wall"
+    """What the timeout and the reported times measure: wall time, or the calling thread's CPU time (which other
+    processes on a shared machine do not eat into; for benchmarks)."""
     free_axis: tuple[float, float, float] | None = None
-    """5-DoF mode: the axis, in the target frame, whose rotation is left free (e.g. (0, 0, 1), the approach axis)."""
+    """5-DoF mode: an axis of the frame (e.g. (0, 0, 1), the approach axis) that must point along the same axis
+    of the target; the rotation about it is free (the orientation error about it is ignored)."""
 
     def __post_init__(self) -> None:
         if self.timeout is None and self.max_iterations is None:
@@ -150,7 +178,7 @@ class IkSuccess:
     iterations: int
     restarts: int
     time_s: float
-    """Wall time [s]."""
+    """Time spent [s] (wall or CPU time, as `IkOptions.clock` says)."""
     position_error: float
     """[m]"""
     rotation_error: float
@@ -171,7 +199,7 @@ class IkFailure:
     reason: FailureReason
     message: str
     time_s: float
-    """Wall time [s]."""
+    """Time spent [s] (wall or CPU time, as `IkOptions.clock` says)."""
     iterations: int
     best_position_error: float
     """Position error of the best iterate [m] (inf if the search did not run)."""
@@ -179,6 +207,7 @@ class IkFailure:
     """Rotation error of the best iterate [rad]."""
     best_q: FloatArray | None = None
     """The full configuration of the best iterate (None if the search did not run)."""
+    restarts: int = 0
 
     success: Literal[False] = field(default=False, init=False)
 
@@ -220,6 +249,14 @@ def _axis_error(u: FloatArray, v: tuple[float, float, float], out: FloatArray) -
         out[:] = math.pi * _any_perpendicular(u)  # opposite: any perpendicular axis, by pi
 
 
+def _outside(values: list[float], lower: list[float], upper: list[float]) -> bool:
+    """Whether any value is outside its bounds (plain floats: cheaper than numpy for a handful of joints)."""
+    for v, lo, hi in zip(values, lower, upper, strict=True):  # noqa: SIM110 (any() with a generator is slower)
+        if v < lo or v > hi:
+            return True
+    return False
+
+
 class _SearchState:
     """Counters and the best iterate of one solve (mutable, local to the solve)."""
 
@@ -246,8 +283,9 @@ class _SearchState:
 class IkSolver:
     """IK for one group and frame of a robot; keeps its own pinocchio Data and (lazily) a seed database.
 
-    Reuse one solver for many queries: construction is cheap, the "trac" seed database (~40 ms for 7 DoF) is
-    built on the first query that needs a restart and rebuilt only if locked joints that move the frame change.
+    Reuse one solver for many queries: construction is cheap; the reach estimate (~15 ms) and the "trac" seed
+    database (~50 ms for 7 DoF) are built on first use (or by `prepare`), again only if locked joints that move
+    the frame change. Not thread-safe: one solver per thread.
     """
 
     def __init__(
@@ -281,6 +319,8 @@ class IkSolver:
         self._v_sel: slice | npt.NDArray[np.intp] = slice(int(vi[0]), int(vi[-1]) + 1) if contiguous else vi
         self._lower = np.asarray(self.group.lower, dtype=float).copy()
         self._upper = np.asarray(self.group.upper, dtype=float).copy()
+        self._lower_list: list[float] = self._lower.tolist()
+        self._upper_list: list[float] = self._upper.tolist()
         # Sampling needs finite bounds; an unbounded joint is sampled over one turn.
         self._sample_lower = np.where(np.isfinite(self._lower), self._lower, -math.pi)
         self._sample_upper = np.where(np.isfinite(self._upper), self._upper, math.pi)
@@ -443,15 +483,15 @@ class IkSolver:
         restarts. `is_valid(q_full) -> bool` (e.g. collision-free) rejects solutions; the search then goes on.
         """
         opts = options if options is not None else self.options
-        t0 = time.perf_counter()
+        clock = _clock(opts.clock)
+        t0 = clock()
         q_full = np.array(q, dtype=float)
         if q_full.shape != (self._model.nq,):
             raise ValueError(f"q must have {self._model.nq} values (the full configuration), got {q_full.shape}")
         q_start = q_full.copy()
         if seed is not None:
-            if isinstance(seed, str):
-                q_start = self.robot.named_configuration(seed, q_full)
-                q_start[self._locked_q] = q_full[self._locked_q]
+            if isinstance(seed, str):  # only the group's joints of the named state: the others stay as given
+                q_start[self._q_sel] = self.robot.named_configuration(seed, q_full)[self._q_sel]
             else:
                 s = np.asarray(seed, dtype=float)
                 if s.shape == (self.group.dof,):
@@ -460,21 +500,24 @@ class IkSolver:
                     q_start[self._q_sel] = s[self._q_sel]
                 else:
                     raise ValueError(f"seed must have {self.group.dof} or {self._model.nq} values, got {s.shape}")
-        q_start[self._q_sel] = np.clip(q_start[self._q_sel], self._lower, self._upper)
+        q_seed = q_start[self._q_sel]
+        if _outside(q_seed.tolist(), self._lower_list, self._upper_list):
+            q_start[self._q_sel] = np.minimum(np.maximum(q_seed, self._lower), self._upper)
 
         mode = opts.mode
-        axis = _unit(opts.free_axis) if opts.free_axis is not None else np.zeros(3)
+        axis = _unit(opts.free_axis) if opts.free_axis is not None else _ZERO3
         p_target = np.array(T_base_target.translation, dtype=float)
         R_target = np.array(T_base_target.rotation, dtype=float)
 
         center, reach = self._geometry(q_full)
-        distance = float(np.linalg.norm(p_target - center))
+        offset = p_target - center
+        distance = math.sqrt(float(offset @ offset))
         if distance > reach * 1.002 + 1e-4:
             where = "the shoulder" if self._second_joint is not None else "the first joint"
             return IkFailure(
                 FailureReason.OUT_OF_REACH,
                 f"target {distance:.3f} m from {where} of group '{self.group.name}', reach {reach:.3f} m",
-                time.perf_counter() - t0, 0, math.inf, math.inf,
+                clock() - t0, 0, math.inf, math.inf,
             )
 
         budget_s = opts.timeout * opts.attempts if opts.timeout is not None else math.inf
@@ -491,7 +534,7 @@ class IkSolver:
             qf, ep, er = found
             return IkSuccess(
                 q=qf, q_group=qf[self._q_sel].copy(), iterations=state.iterations, restarts=state.restarts,
-                time_s=time.perf_counter() - t0, position_error=ep, rotation_error=er,
+                time_s=clock() - t0, position_error=ep, rotation_error=er,
             )
         return self._failure(t0, state, p_target, R_target, mode, axis, opts, q_start, deadline)
 
@@ -505,7 +548,7 @@ class IkSolver:
             samples, tree = self._seed_database(q_start, mode, axis)
             feature = self._features(R_target, p_target, mode, axis)
             _, idx = tree.query(feature, k=SEED_DATABASE_NEIGHBOURS)
-            for i in np.atleast_1d(idx):
+            for i in np.atleast_1d(idx).tolist():
                 yield samples[int(i)].copy()
         while True:
             yield rng.uniform(self._sample_lower, self._sample_upper)
@@ -536,9 +579,10 @@ class IkSolver:
         cfj, lwa, log3, dposv = pin.computeFrameJacobian, pin.LOCAL_WORLD_ALIGNED, pin.log3, _dposv
         subtract, negative, matmul, add, dot = np.subtract, np.negative, np.matmul, np.add, np.dot
         minimum, maximum = np.minimum, np.maximum  # ufuncs: np.clip's Python wrapper costs ~1 us
-        perf = time.perf_counter
+        perf = _clock(opts.clock)
         qsel, vsel = self._q_sel, self._v_sel
         lower, upper = self._lower, self._upper
+        lower_list, upper_list = self._lower_list, self._upper_list
         tol2 = opts.tolerance * opts.tolerance
         tol2x2 = 2.0 * tol2
         trac = opts.solver == "trac"
@@ -550,6 +594,7 @@ class IkSolver:
         axis_target = (float(ax), float(ay), float(az))
         e, e_p, e_r, A, A_diag, qc = self._buffers[n_rows]
         q = q_base.copy()
+        it = state.iterations  # a local counter: attribute updates cost in the hot loop
         for attempt, q_seed in enumerate(seeds):
             if attempt:
                 state.restarts += 1
@@ -559,7 +604,7 @@ class IkSolver:
             e_check = math.inf
             local = 0
             while True:
-                state.iterations += 1
+                it += 1
                 local += 1
                 J = cfj(model, data, q, fid, lwa)
                 M = oMf[fid]
@@ -582,16 +627,18 @@ class IkSolver:
                     er2 = err2 - ep2
                     if ep2 <= tol2 and er2 <= tol2:
                         if is_valid is None or is_valid(q.copy()):
+                            state.iterations = it
                             return q.copy(), math.sqrt(ep2), math.sqrt(max(er2, 0.0))
                         state.collisions += 1
                         state.note(q, e_p, err2)
                         break  # a solution in collision: look elsewhere
-                if state.iterations >= max_iterations or ((state.iterations & 3) == 0 and perf() > deadline):
+                if it >= max_iterations or ((it & 3) == 0 and perf() > deadline):
+                    state.iterations = it
                     state.note(q, e_p, err2)
                     return None
-                if local % check_every == 0:
-                    # Not halving the error: a local minimum (often at a limit) or a slow crawl; restart.
-                    if (err2 > 0.5 * e_check and err2 > PATIENT_BELOW) or local >= max_local:
+                if local % check_every == 0 or local >= max_local:
+                    # Too little progress: a local minimum (often at a limit) or a slow crawl; restart.
+                    if (err2 > STALL_RATIO * e_check and err2 > PATIENT_BELOW) or local >= max_local:
                         state.note(q, e_p, err2)
                         break
                     e_check = err2
@@ -599,13 +646,12 @@ class IkSolver:
                 matmul(Jg, Jg.T, out=A)
                 add(A_diag, damping, out=A_diag)
                 qn = qg + Jg.T @ dposv(A, e)[1]
-                if limits:
+                if limits and _outside(qn.tolist(), lower_list, upper_list):
                     minimum(maximum(qn, lower, out=qc), upper, out=qc)
-                    d = qn - qc
-                    if dot(d, d) > 0.0:
-                        qn = self._limit_step(qg, qn, qc, Jg, e, damping) if trac else qc.copy()
+                    qn = self._limit_step(qg, qn, qc, Jg, e, damping) if trac else qc.copy()
                 q[qsel] = qn
                 qg = qn
+        state.iterations = it
         return None
 
     def _limit_step(
@@ -629,7 +675,7 @@ class IkSolver:
         self,
         t0: float,
         state: _SearchState,
-                p_target: FloatArray,
+        p_target: FloatArray,
         R_target: FloatArray,
         mode: str,
         axis: FloatArray,
@@ -637,6 +683,7 @@ class IkSolver:
         q_start: FloatArray,
         deadline: float,
     ) -> IkFailure:
+        clock = _clock(opts.clock)
         ep, er, q_best = state.best_position_error, state.best_rotation_error, state.best_q
         err = f"best error {ep * 1000:.2f} mm" + ("" if mode == "position" else f", {er:.4f} rad")
         iterations = state.iterations
@@ -644,15 +691,22 @@ class IkSolver:
             return IkFailure(
                 FailureReason.COLLISION,
                 f"{state.collisions} solution(s) found, all rejected as invalid (in collision)",
-                time.perf_counter() - t0, iterations, ep, er, q_best,
+                clock() - t0, iterations, ep, er, q_best, state.restarts,
             )
-        # Diagnosis: does the target become reachable once the limits are ignored? (a bounded extra search)
-        probe = _SearchState()
-        probe_opts = IkOptions(solver="trac", timeout=None, max_iterations=60, tolerance=opts.tolerance,
-                               position_only=opts.position_only, free_axis=opts.free_axis)
+        if iterations >= (opts.max_iterations or 1 << 62):
+            spent = f"{iterations} iterations ({state.restarts} restarts)"
+        else:
+            spent = f"{(deadline - t0) * 1000:.1f} ms ({iterations} iterations, {state.restarts} restarts)"
+        message = f"no solution within {spent}; {err}"
+        if not opts.diagnose:
+            return IkFailure(FailureReason.TIMEOUT, message, clock() - t0, iterations, ep, er, q_best, state.restarts)
+        # Diagnosis: a short search that ignores the limits. If it converges outside them, blame the limits.
+        probe_deadline = clock() + 0.25 * (deadline - t0) if math.isfinite(deadline) else math.inf
+        probe_opts = IkOptions(solver="trac", timeout=None, max_iterations=_PROBE_ITERATIONS,
+                               tolerance=opts.tolerance, position_only=opts.position_only, free_axis=opts.free_axis)
         seeds = iter([q_start[self._q_sel].copy()] + ([q_best[self._q_sel].copy()] if q_best is not None else []))
-        unlimited = self._search(seeds, p_target, R_target, mode, axis, probe_opts, math.inf, 60, probe,
-                                 None, q_base=q_start, limits=False)
+        unlimited = self._search(seeds, p_target, R_target, mode, axis, probe_opts, probe_deadline,
+                                 _PROBE_ITERATIONS, _SearchState(), None, q_base=q_start, limits=False)
         if unlimited is not None:
             qg = unlimited[0][self._q_sel]
             outside = [
@@ -663,15 +717,12 @@ class IkSolver:
             if outside:
                 return IkFailure(
                     FailureReason.JOINT_LIMITS,
-                    f"target reachable only outside the joint limits ({'; '.join(outside)}); {err}",
-                    time.perf_counter() - t0, iterations, ep, er, q_best,
+                    f"no solution within the joint limits in {spent}; ignoring the limits there is one with "
+                    f"{'; '.join(outside)}; {err}",
+                    clock() - t0, iterations, ep, er, q_best, state.restarts,
                 )
-        if iterations >= (opts.max_iterations or 1 << 62):
-            message = f"no solution within {iterations} iterations ({state.restarts} restarts); {err}"
-        else:
-            message = (f"no solution within {(deadline - t0) * 1000:.1f} ms ({iterations} iterations, "
-                       f"{state.restarts} restarts); {err}")
-        return IkFailure(FailureReason.TIMEOUT, message, time.perf_counter() - t0, iterations, ep, er, q_best)
+        return IkFailure(FailureReason.TIMEOUT, message, clock() - t0, iterations, ep, er, q_best,
+                         state.restarts)
 
 
 def solve_ik(
