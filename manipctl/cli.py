@@ -526,7 +526,7 @@ def replay(
         bool, typer.Option("--verify", help="Re-simulate the logged commands and compare with the logged states.")
     ] = False,
     tolerance: Annotated[
-        float | None, typer.Option("--tolerance", min=0.0, help="Largest --verify deviation [rad or m].")
+        float | None, typer.Option("--tolerance", min=0.0, help="Largest --verify deviation (rad or m).")
     ] = None,
     video: Annotated[Path | None, typer.Option("--video", help="Render the run to this MP4.")] = None,
     png: Annotated[Path | None, typer.Option("--png", help="Render the final state to this PNG.")] = None,
@@ -540,8 +540,7 @@ def replay(
 ) -> None:
     """Summarize a run log (steps, times, final object poses); verify it by re-simulation; render it.
 
-    Exit code 0 (a damaged log too, with warnings), 1 when --verify deviates, 2 for a file that is not a
-    manipctl log, 3 for a damaged log with --strict.
+    Exit code 0 (also for a damaged log), 1 when --verify deviates, 2 for a bad file, 3 for damage with --strict.
 
     Example: manipctl replay runs/pick_cube.mcap --verify --video pick.mp4
     """
@@ -564,6 +563,29 @@ def replay(
                 for line in outcome.lines:
                     typer.echo(line)
         return outcome.code
+
+    raise typer.Exit(guarded(body))
+
+
+@bench_app.command("record")
+def bench_record(
+    task: Annotated[Path, typer.Argument(help="The task file.")],
+    repeat: Annotated[int, typer.Option("--repeat", min=1, help="Runs without and with a log.")] = 3,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Logging cost (wall time and bytes against an unlogged run), byte-identity and --verify deviation.
+
+    Example: manipctl bench record tasks/panda_pick_place.yaml --repeat 3 --format json
+    """
+    from manipctl.record.bench import format_record_bench, run_record_bench
+
+    def body() -> int:
+        result = run_record_bench(task, repeat)
+        if fmt == "json":
+            print_json(result)
+        else:
+            typer.echo(format_record_bench(result))
+        return 0
 
     raise typer.Exit(guarded(body))
 

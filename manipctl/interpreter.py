@@ -63,6 +63,8 @@ def run_task(
     refuse_unexecutable(resolved)
     seed = resolved.task.seed if options.seed is None else options.seed
     ctx = RunContext(resolved, np.random.default_rng(seed), events)
+    if ctx.events.on_start is not None:
+        ctx.events.on_start(ctx)
     reports: list[StepReport] = []
     aborted: str | None = None
     abort_message = ""
@@ -84,20 +86,20 @@ def run_task(
         try:
             outcome = handler(entry.body, ctx, label)
         except StepError as exc:
-            report = StepReport(label, entry.kind, "failed", time.perf_counter() - wall_t0, ctx.sim.time - sim_t0,
-                                str(exc))
+            report = StepReport(
+                label, entry.kind, "failed", time.perf_counter() - wall_t0, ctx.sim.time - sim_t0, str(exc)
+            )
             aborted, abort_message = label, str(exc)
         else:
-            report = StepReport(label, entry.kind, "succeeded", outcome.planning_s, ctx.sim.time - sim_t0,
-                                outcome.message)
+            report = StepReport(
+                label, entry.kind, "succeeded", outcome.planning_s, ctx.sim.time - sim_t0, outcome.message
+            )
             if ctx.state.supports and entry.kind in _MOTIONS:
                 ctx.forbid_supports()
         reports.append(report)
         if progress is not None:
             progress(label, entry.kind, report)
-    checks = tuple(
-        CheckReport(cond.describe(), *ctx.evaluate(cond)) for cond in resolved.task.success
-    )
+    checks = tuple(CheckReport(cond.describe(), *ctx.evaluate(cond)) for cond in resolved.task.success)
     objects = {
         name: ObjectPose(
             tuple(float(v) for v in pose.xyz),  # type: ignore[arg-type]
@@ -105,7 +107,7 @@ def run_task(
         )
         for name, pose in ctx.sim.object_poses().items()
     }
-    report = RunReport(
+    run_report = RunReport(
         task=resolved.task.name,
         seed=seed,
         log=log,
@@ -116,4 +118,4 @@ def run_task(
         abort_message=abort_message,
         robot_world_contacts=tuple(ctx.state.robot_world_contacts),
     )
-    return report, ctx
+    return run_report, ctx

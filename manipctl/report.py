@@ -92,15 +92,15 @@ class RunReport:
     def summary_lines(self) -> list[str]:
         """A plain-text summary table."""
         rows = [("step", "type", "status", "plan [s]", "exec [s]", "message")]
-        rows += [
-            (s.name, s.type, s.status, f"{s.planning_s:.3f}", f"{s.exec_s:.2f}", s.message) for s in self.steps
-        ]
+        rows += [(s.name, s.type, s.status, f"{s.planning_s:.3f}", f"{s.exec_s:.2f}", s.message) for s in self.steps]
         widths = [max(len(r[i]) for r in rows) for i in range(5)]
         lines = ["  ".join(r[i].ljust(widths[i]) for i in range(5)) + "  " + r[5] for r in rows]
         for step, link, other, force in self.robot_world_contacts:
             lines.append(f"unplanned contact in step '{step}': {link} touched {other} ({force:.1f} N)")
         for c in self.checks:
-            lines.append(f"check {'PASS' if c.passed else 'FAIL'}: {c.description}" + (f" ({c.detail})" if c.detail else ""))
+            lines.append(
+                f"check {'PASS' if c.passed else 'FAIL'}: {c.description}" + (f" ({c.detail})" if c.detail else "")
+            )
         if self.aborted_at is not None:
             lines.append(f"aborted at step '{self.aborted_at}': {self.abort_message}")
         lines.append(f"task {self.task}: {self.status}" + (f", log {self.log}" if self.log else ""))

@@ -18,7 +18,8 @@ from manipctl.spec.planning import (
     PlanRequestParams,
     merge_planning,
 )
-from manipctl.spec.scene import Camera, FrameSpec, MoveItScene, Region, SceneObject, World
+from manipctl.spec.poses import Pose
+from manipctl.spec.scene import BoxObject, Camera, FrameSpec, MoveItScene, Region, SceneObject, World
 from manipctl.spec.task import Task
 from manipctl.spec.validate import check_file, world_path
 from manipctl.spec.validation import validate_model
@@ -79,7 +80,8 @@ class ResolvedTask:
             settings = self.planning.groups.get(group)
             name = self.request_params.planner_id
             if name is None and settings is not None:
-                name = settings.default_planner_config or (settings.planner_configs or [None])[0]
+                configs = settings.planner_configs
+                name = settings.default_planner_config or (configs[0] if configs else None)
             if name is None:
                 name = "geometric::RRTConnect"
         if name in self.planning.planner_configs:
@@ -109,6 +111,15 @@ class ResolvedTask:
             or params.max_acceleration_scaling_factor,
             longest_valid_segment_fraction=lvsf,
         )
+
+    def collision_objects(self) -> dict[str, SceneObject]:
+        """The objects of the collision world: the scene's, plus the floor as a thin slab below z = 0."""
+        objects = dict(self.objects)
+        if self.world.floor and "floor" not in objects:
+            objects["floor"] = BoxObject(
+                shape="box", size=(20.0, 20.0, 0.02), pose=Pose(xyz=(0.0, 0.0, -0.01)), static=True
+            )
+        return objects
 
     def to_json(self) -> dict[str, Any]:
         """The resolved task as logged: task, world and planning after defaults and overrides."""

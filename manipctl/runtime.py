@@ -49,8 +49,9 @@ class MotionResult:
     def outcome(self, what: str) -> StepOutcome:
         e = self.execution
         frac = f", {self.fraction:.0%} of the line" if self.fraction < 1.0 else ""
+        error = f"TCP error {e.max_tcp_error * 1e3:.2f} mm"
         return StepOutcome(
-            f"{what} ({self.planner}{frac}, {self.trajectory.duration:.2f} s, TCP error {e.max_tcp_error * 1e3:.2f} mm)",
+            f"{what} ({self.planner}{frac}, {self.trajectory.duration:.2f} s, {error})",
             self.planning_s,
             e.duration,
         )
@@ -62,6 +63,8 @@ class RunEvents:
 
     on_trajectory: Callable[[str, Trajectory, str, float, float], None] | None = None
     """(step label, trajectory, planner, planning time [s], Cartesian fraction)."""
+    on_start: Callable[[RunContext], None] | None = None
+    """The run context is built and the robot is at its start state; no step has run yet."""
 
 
 @dataclass
@@ -116,7 +119,7 @@ class RunContext:
         self.T_world_base = pin.SE3(rpy_matrix(base.rpy), np.asarray(base.xyz, dtype=float))
         self.world = CollisionWorld(self.robot, padding=cfg.collision_padding, T_world_base=self.T_world_base)
         base_dir = resolved.path.resolve().parent
-        self.world.add_objects(dict(resolved.objects), base_dir=base_dir)
+        self.world.add_objects(resolved.collision_objects(), base_dir=base_dir)
         self.scene = build_scene(
             resolved.robot,
             resolved.world,
@@ -171,7 +174,7 @@ class RunContext:
             R_base = rpy_matrix(td.rpy) if td.rpy is not None else se3_from_quat(td.quat_xyzw)
         else:
             R_base = np.diag([1.0, -1.0, -1.0])
-        return rot_z(yaw) @ self.T_world_base.rotation @ R_base
+        return np.asarray(rot_z(yaw) @ self.T_world_base.rotation @ R_base, dtype=float)
 
     def frame_pose(self, frame: str) -> pin.SE3:
         """`T_world_frame` for `world`, a robot link, a task/world frame or an object."""
@@ -182,8 +185,8 @@ class RunContext:
             t = spec.transform
             R = se3_from_quat(t.quat_xyzw) if t.quat_xyzw is not None else rpy_matrix(t.rpy or (0.0, 0.0, 0.0))
             return self.frame_pose(spec.parent) * pin.SE3(R, np.asarray(t.xyz, dtype=float))
-        if frame in self.sim.object_poses():
-            return se3(self.sim.object_pose(frame))
+        if frame in self.resolved.objects:
+            return se3(self.object_pose(frame))
         if frame == "tcp":
             return self.tcp_world()
         return self.T_world_base * self.robot.fk(self.q(), frame)
@@ -198,17 +201,20 @@ class RunContext:
         elif pose.orientation == "identity":
             R = np.eye(3)
         elif pose.orientation == "top_down":
-            return pin.SE3(
-                self.top_down(pose.yaw or 0.0), T_frame.act(np.asarray(pose.xyz, dtype=float))
-            )
+            return pin.SE3(self.top_down(pose.yaw or 0.0), T_frame.act(np.asarray(pose.xyz, dtype=float)))
         else:
             return pin.SE3(
                 default if default is not None else self.top_down(), T_frame.act(np.asarray(pose.xyz, dtype=float))
             )
         return T_frame * pin.SE3(R, np.asarray(pose.xyz, dtype=float))
 
-    def offset_tcp(self, translation: Sequence[float], rotation_rpy: Sequence[float], frame: str,
-                   T_world_tcp: pin.SE3 | None = None) -> pin.SE3:
+    def offset_tcp(
+        self,
+        translation: Sequence[float],
+        rotation_rpy: Sequence[float],
+        frame: str,
+        T_world_tcp: pin.SE3 | None = None,
+    ) -> pin.SE3:
         """The TCP pose moved by a translation [m] and rotation [rad], in world or TCP axes."""
         T_now = self.tcp_world() if T_world_tcp is None else T_world_tcp
         offset = pin.SE3(rpy_matrix(rotation_rpy), np.asarray(translation, dtype=float))
@@ -312,7 +318,12 @@ class RunContext:
         return CartesianIkOptions.from_kinematics(k.position_only_ik, k.free_axis, min(k.tolerance, 1e-5))
 
     def solve_ik(
-        self, T_world_target: pin.SE3, group: Group, *, seed: str | None = None, position_only: bool | None = None,
+        self,
+        T_world_target: pin.SE3,
+        group: Group,
+        *,
+        seed: str | None = None,
+        position_only: bool | None = None,
         collision_free: bool = True,
     ) -> IkSuccess | IkFailure:
         solver = self._ik.get(group.name)
@@ -327,7 +338,11 @@ class RunContext:
         result: IkSuccess | IkFailure | None = None
         for s in seeds:
             result = solver.solve(
-                T_base_target, q_now, np.random.default_rng(self.next_seed()), seed=s, is_valid=valid,
+                T_base_target,
+                q_now,
+                np.random.default_rng(self.next_seed()),
+                seed=s,
+                is_valid=valid,
                 options=options,
             )
             if isinstance(result, IkSuccess):
@@ -387,8 +402,16 @@ class RunContext:
             )
         return result.path, result.fraction, elapsed
 
-    def execute(self, label: str, path: JointPath, group: Group, settings: MotionSettings, planning_s: float,
-                planner: str, fraction: float = 1.0) -> MotionResult:
+    def execute(
+        self,
+        label: str,
+        path: JointPath,
+        group: Group,
+        settings: MotionSettings,
+        planning_s: float,
+        planner: str,
+        fraction: float = 1.0,
+    ) -> MotionResult:
         """Time-parameterize `path`, log it, run it in the simulation and record unplanned contacts."""
         t0 = time.perf_counter()
         traj = time_parameterize(path, group, settings.velocity_scaling, settings.acceleration_scaling)
@@ -433,8 +456,16 @@ class RunContext:
         path, planning_s, planner = self.plan_to(q_goal, group, settings)
         return self.execute(label, path, group, settings, planning_s, planner)
 
-    def move_pose(self, label: str, T_world_target: pin.SE3, group: Group, step: MotionOptions | None, *,
-                  seed: str | None = None, position_only: bool | None = None) -> MotionResult:
+    def move_pose(
+        self,
+        label: str,
+        T_world_target: pin.SE3,
+        group: Group,
+        step: MotionOptions | None,
+        *,
+        seed: str | None = None,
+        position_only: bool | None = None,
+    ) -> MotionResult:
         """IK to a joint goal (seeded from `seed` / the current state / home), then plan there."""
         settings = self.settings(step, group)
         self.sync_world()
@@ -449,8 +480,16 @@ class RunContext:
         path, planning_s, planner = self.plan_to(ik.q, group, settings)
         return self.execute(label, path, group, settings, planning_s + ik_s, planner)
 
-    def move_line(self, label: str, waypoints: Sequence[pin.SE3], group: Group, step: MotionOptions,
-                  options: CartesianOptions, *, avoid_collisions: bool = True) -> MotionResult:
+    def move_line(
+        self,
+        label: str,
+        waypoints: Sequence[pin.SE3],
+        group: Group,
+        step: MotionOptions,
+        options: CartesianOptions,
+        *,
+        avoid_collisions: bool = True,
+    ) -> MotionResult:
         settings = self.settings(step, group)
         self.sync_world()
         path, fraction, planning_s = self.cartesian_to(waypoints, group, options, avoid_collisions=avoid_collisions)
@@ -514,8 +553,12 @@ class RunContext:
             update={"objects": {n: o for n, o in self.resolved.world.objects.items() if n not in self._removed_objects}}
         )
         self.scene = build_scene(
-            self.resolved.robot, world, self._sim_objects(), dict(self.resolved.cameras),
-            frames=dict(self.resolved.frames), joint_names=self.robot.joint_names,
+            self.resolved.robot,
+            world,
+            self._sim_objects(),
+            dict(self.resolved.cameras),
+            frames=dict(self.resolved.frames),
+            joint_names=self.robot.joint_names,
             task_dir=self.resolved.path.resolve().parent,
         )
         self.sim = Session(self.scene)

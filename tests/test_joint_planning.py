@@ -197,3 +197,15 @@ def test_bench_mbm_on_the_fixtures() -> None:
     assert data["total"]["solved"] == 1 and data["total"]["median_ms"] > 0
     bad = CliRunner().invoke(app, ["bench", "mbm", "--archive", str(FIXTURES), "--sets", "boxes"])
     assert bad.exit_code == 2 and "unknown MBM set(s) boxes" in bad.output
+
+
+def test_mimic_followers_fall_back_to_the_exact_checker(panda: RobotModel) -> None:
+    from manipctl.planning.joint import ExactChecker
+    from manipctl.planning.spheres import SphereChecker
+
+    world = CollisionWorld(panda)
+    assert isinstance(make_checker(world, panda.group("hand"), panda.neutral()), ExactChecker)
+    assert isinstance(make_checker(world, panda.group(), panda.neutral()), SphereChecker)
+    hand = panda.group("hand")
+    result = plan_joint(world, hand, JointPlanRequest(np.array([0.0]), np.array([0.04]), planner="PTP"))
+    assert isinstance(result, PlanSuccess)

@@ -62,8 +62,11 @@ def test_panda_pick_place_goes_around_the_obstacle(runs: dict[str, tuple[RunRepo
     assert _in_region(ctx, "cube", "bin")
     assert report.robot_world_contacts == ()
     # the obstacle is static and the table untouched: nothing but the cube moved
-    moved = {n for n, p in ctx.sim.object_poses().items()
-             if np.linalg.norm(np.asarray(p.xyz) - np.asarray(ctx.state.initial_poses[n].xyz)) > 1e-3}
+    moved = {
+        n
+        for n, p in ctx.sim.object_poses().items()
+        if np.linalg.norm(np.asarray(p.xyz) - np.asarray(ctx.state.initial_poses[n].xyz)) > 1e-3
+    }
     assert moved == {"cube"}
 
 
@@ -95,7 +98,7 @@ def test_unreachable_pose_aborts_with_exit_1(tmp_path: Path) -> None:
         "  - move: home\n",
         encoding="utf-8",
     )
-    result = CliRunner().invoke(app, ["run", str(task), "--format", "json", "--no-progress"])
+    result = CliRunner().invoke(app, ["run", str(task), "--format", "json", "--no-progress", "--no-log"])
     assert result.exit_code == 1, result.output
     out = json.loads(result.stdout)
     assert out["status"] == "failed"
@@ -106,7 +109,9 @@ def test_unreachable_pose_aborts_with_exit_1(tmp_path: Path) -> None:
 
 
 def test_run_json_shape() -> None:
-    result = CliRunner().invoke(app, ["run", str(TASKS / "joint_goal.yaml"), "--format", "json", "--no-progress"])
+    result = CliRunner().invoke(
+        app, ["run", str(TASKS / "joint_goal.yaml"), "--format", "json", "--no-progress", "--no-log"]
+    )
     assert result.exit_code == 0, result.output
     out = json.loads(result.stdout)
     assert set(out) >= {"task", "status", "seed", "log", "steps", "checks", "objects"}
@@ -118,7 +123,7 @@ def test_run_json_shape() -> None:
 def test_invalid_task_exits_2_without_traceback(tmp_path: Path) -> None:
     task = tmp_path / "bad.yaml"
     task.write_text("name: bad\nrobot: panda\nsteps:\n  - move: {named: nowhere}\n", encoding="utf-8")
-    result = CliRunner().invoke(app, ["run", str(task)])
+    result = CliRunner().invoke(app, ["run", str(task), "--no-log"])
     assert result.exit_code == 2
     assert "4:19" in result.output and "unknown named state 'nowhere'" in result.output
     assert "Traceback" not in result.output

@@ -21,9 +21,10 @@ SRDF's `disable_collisions` pairs start out allowed; `allow(a, b, False)` checks
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 import coal
 import numpy as np
@@ -35,6 +36,8 @@ from manipctl.spec.scene import BoxObject, CylinderObject, MeshObject, SceneObje
 from manipctl.spec.suggest import closest
 
 Array = np.ndarray
+T = TypeVar("T")
+_MAX_DERIVED = 4
 
 
 @dataclass(frozen=True)
@@ -212,6 +215,7 @@ class CollisionWorld:
             self._acm[frozenset((a, b))] = True
         self._version = 0
         self._built: _Built | None = None
+        self._derived: dict[object, object] = {}
 
     # --- state -----------------------------------------------------------------------------------------
     @property
@@ -245,6 +249,15 @@ class CollisionWorld:
 
     def _changed(self) -> None:
         self._version += 1
+        self._derived.clear()
+
+    def derived(self, key: object, build: Callable[[], T]) -> T:
+        """A value computed from the current world (e.g. a fast checker), kept until the world changes."""
+        if key not in self._derived:
+            if len(self._derived) >= _MAX_DERIVED:
+                self._derived.pop(next(iter(self._derived)))
+            self._derived[key] = build()
+        return self._derived[key]  # type: ignore[return-value]
 
     def _known(self, name: str) -> None:
         if name in self._objects or name in self._links:

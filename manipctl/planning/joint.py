@@ -144,13 +144,19 @@ class ExactChecker:
 
 
 def make_checker(world: CollisionWorld, group: Group, q_base: Array) -> StateChecker:
-    """The fast sphere checker when the robot allows it, else the exact one."""
+    """The fast sphere checker when the robot allows it, else the exact one. Kept by the world until
+    it changes, so queries in an unchanged world share it."""
     from manipctl.planning.spheres import SphereChecker, UnsupportedModel
 
-    try:
-        return SphereChecker(world, group, q_base)
-    except UnsupportedModel:
-        return ExactChecker(world, group, q_base)
+    base = np.asarray(q_base, dtype=float)
+
+    def build() -> StateChecker:
+        try:
+            return SphereChecker(world, group, base)
+        except UnsupportedModel:
+            return ExactChecker(world, group, base)
+
+    return world.derived(("checker", group.name, base.tobytes()), build)
 
 
 @dataclass(frozen=True)
@@ -505,6 +511,11 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
         t3 = time.perf_counter()
         spent["simplify_time"] += t3 - t2
         ok, _ = _validate(edges, path)
+        if not ok and path is not raw:
+            # a shortcut splice cuts a checked edge at new points, so its states differ from the ones that
+            # were checked: a grazing contact can show up there. The planner's own path is all checked edges.
+            path = raw
+            ok, _ = _validate(edges, path)
         spent["validate_time"] += time.perf_counter() - t3
         if not ok:
             invalid += 1

@@ -341,6 +341,10 @@ class SphereChecker:
         model = robot.model
         data = model.createData()
         pin.forwardKinematics(model, data, self.q_base)
+        # joints that mimic a group joint move with it: the locked-joint model below would be wrong
+        followers = [j.name for j in robot.description.joints.values() if j.mimic in group.joint_names]
+        if followers:
+            raise UnsupportedModel(f"mimic joints {', '.join(followers)} follow joints of group {group.name}")
         # group joints in pinocchio (topological) order
         joint_ids = sorted(int(model.getJointId(n)) for n in group.joint_names)
         # column of Qg (group order) that drives each slot (pinocchio order)

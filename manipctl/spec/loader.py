@@ -229,15 +229,25 @@ def _offset_mark(text: str, offset: int) -> Mark:
     return Mark(len(lines), len(last) + 1)
 
 
-def loads(text: str, name: str = "<string>") -> LoadedYaml:
-    """Parse one YAML document of `text` strictly. Raises DiagnosticError on any problem."""
-    source = SourceText.from_text(name, text)
-    if len(text.encode("utf-8")) > MAX_BYTES:
-        raise DiagnosticError([Diagnostic(name, 1, 1, "", f"file is larger than {MAX_BYTES // 1024} KiB")])
-    if not text.strip() or all(not ln.strip() or ln.lstrip().startswith("#") for ln in source.lines):
-        raise DiagnosticError([Diagnostic(name, 1, 1, "", "file is empty: expected a YAML mapping")])
-    _check_tabs(source)
-    builder = _Builder(yaml.parse(text, Loader=yaml.SafeLoader), source)
+_FAST_LOADER: type[yaml.CSafeLoader] | None = getattr(yaml, "CSafeLoader", None)
+"""libyaml's parser (when PyYAML was built with it): ~10x faster, same events and marks on valid input
+(tests/test_deep_validate.py compares both on every YAML file of the project)."""
+
+
+def _events(text: str, loader: type[yaml.SafeLoader] | type[yaml.CSafeLoader]) -> Iterator[yaml.Event]:
+    """The event stream; libyaml marks plain scalars with style '' where PyYAML has None."""
+    if loader is yaml.SafeLoader:
+        yield from yaml.parse(text, Loader=loader)
+        return
+    for event in yaml.parse(text, Loader=loader):
+        if isinstance(event, yaml.ScalarEvent) and event.style == "":
+            event.style = None
+        yield event
+
+
+def _parse(text: str, source: SourceText, loader: type[yaml.SafeLoader] | type[yaml.CSafeLoader]) -> LoadedYaml:
+    name = source.name
+    builder = _Builder(_events(text, loader), source)
     try:
         ev = builder._next()
         assert isinstance(ev, yaml.StreamStartEvent)
@@ -279,6 +289,22 @@ def loads(text: str, name: str = "<string>") -> LoadedYaml:
             [source.diagnostic(builder.positions[()].value, (), f"top level is {kind}: expected a mapping of keys")]
         )
     return LoadedYaml(data, source, builder.positions)
+
+
+def loads(text: str, name: str = "<string>") -> LoadedYaml:
+    """Parse one YAML document of `text` strictly. Raises DiagnosticError on any problem."""
+    source = SourceText.from_text(name, text)
+    if len(text.encode("utf-8")) > MAX_BYTES:
+        raise DiagnosticError([Diagnostic(name, 1, 1, "", f"file is larger than {MAX_BYTES // 1024} KiB")])
+    if not text.strip() or all(not ln.strip() or ln.lstrip().startswith("#") for ln in source.lines):
+        raise DiagnosticError([Diagnostic(name, 1, 1, "", "file is empty: expected a YAML mapping")])
+    _check_tabs(source)
+    if _FAST_LOADER is not None:
+        try:
+            return _parse(text, source, _FAST_LOADER)
+        except DiagnosticError:
+            pass  # report exactly what the pure-Python parser says: its messages and marks are the documented ones
+    return _parse(text, source, yaml.SafeLoader)
 
 
 def load_file(path: Path) -> LoadedYaml:

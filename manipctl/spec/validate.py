@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from pydantic import ValidationError
 
@@ -33,6 +33,9 @@ from manipctl.steps.gripper import Gripper as GripperStep
 from manipctl.steps.move import Move
 from manipctl.steps.release import Release
 from manipctl.steps.remove_object import RemoveObject
+
+if TYPE_CHECKING:
+    from manipctl.spec.deep import DeepSession
 
 FileKind = Literal["task", "robot", "world"]
 
@@ -431,8 +434,13 @@ def world_path(ref: str, base_dir: Path) -> Path | None:
     return p if p.exists() else None
 
 
-def check_file(path: Path) -> list[Diagnostic]:
-    """All diagnostics for one file (empty when it is valid)."""
+def check_file(path: Path, deep: bool = False, *, session: DeepSession | None = None) -> list[Diagnostic]:
+    """All diagnostics for one file (empty when it is valid).
+
+    `deep`: a task file without schema or semantic errors then also gets the kinematic dry run of
+    `manipctl.spec.deep` (robot model and collision world, no simulation); `session` shares its robot models
+    between files.
+    """
     try:
         loaded = load_file(path)
     except DiagnosticError as exc:
@@ -453,16 +461,25 @@ def check_file(path: Path) -> list[Diagnostic]:
         else:
             task = validate_model(Task, loaded)
             checker.task(task, path.parent)
+            if deep and not checker.errors:
+                from manipctl.spec.deep import DeepSession  # pinocchio and coal: only for --deep
+
+                return (session or DeepSession()).check(path, loaded)
     except DiagnosticError as exc:
         return list(exc.diagnostics)
     return checker.errors
 
 
-def validate_paths(paths: Sequence[Path]) -> Report:
+def validate_paths(paths: Sequence[Path], deep: bool = False) -> Report:
     report = Report()
+    session: DeepSession | None = None
+    if deep:
+        from manipctl.spec.deep import DeepSession
+
+        session = DeepSession()
     for path in collect(paths):
         report.files.append(path)
-        diags = check_file(path)
+        diags = check_file(path, deep, session=session)
         if diags:
             report.failed_files += 1
             report.diagnostics += diags

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 from pydantic import Field
 
 from manipctl.spec.base import Bool, Name
-from manipctl.steps.base import StepModel, StepOutcome
+from manipctl.steps.base import StepError, StepModel, StepOutcome
 
 if TYPE_CHECKING:
     from manipctl.runtime import RunContext
@@ -24,6 +24,9 @@ class AllowCollision(StepModel):
 def run(step: AllowCollision, ctx: RunContext, label: str) -> StepOutcome:
     """Change the allowed-collision matrix of the collision world."""
     for other in step.with_:
-        ctx.world.allow(step.object, other, step.allowed)
+        try:
+            ctx.world.allow(step.object, other, step.allowed)
+        except KeyError as exc:
+            raise StepError(f"cannot change contacts of '{step.object}' and '{other}': {exc.args[0]}") from None
     verb = "allowed" if step.allowed else "forbidden"
     return StepOutcome(f"contact {verb}: {step.object} with {', '.join(step.with_)}")

@@ -1,0 +1,112 @@
+"""The bodies of `manipctl replay` and of `manipctl run`'s logging options, as typed results for cli.py.
+
+Exit codes of `replay`: 0 shown (a damaged or cut log too, with warnings), 1 `--verify` found deviations
+beyond the tolerance, 2 not an MCAP file / not a manipctl log / a bad option, 3 a damaged or incomplete log
+with `--strict` (or one too damaged for what was asked, e.g. `--verify` without the attachments).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from manipctl.errors import ExitCode
+
+DEFAULT_LOG_DIR = Path("runs")
+
+
+def default_log_path(task: Path, now: float | None = None) -> Path:
+    """`runs/<task file stem>-<UTC date-time>.mcap` (with `-2`, `-3`, ... if that exists)."""
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime(time.time() if now is None else now))
+    base = DEFAULT_LOG_DIR / f"{task.stem}-{stamp}"
+    path = base.with_name(base.name + ".mcap")
+    n = 2
+    while path.exists() or path.with_name(path.name + ".part").exists():
+        path = base.with_name(f"{base.name}-{n}.mcap")
+        n += 1
+    return path
+
+
+@dataclass(frozen=True)
+class ReplayRequest:
+    verify: bool = False
+    tolerance: float | None = None
+    """[rad or m]; None: replay.DEFAULT_TOLERANCE."""
+    video: Path | None = None
+    png: Path | None = None
+    plot: Path | None = None
+    strict: bool = False
+    camera: str | None = None
+    fps: float = 30.0
+    width: int = 640
+    height: int = 480
+
+
+@dataclass(frozen=True)
+class ReplayOutcome:
+    code: int
+    json: dict[str, object] = field(default_factory=dict)
+    lines: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    """For stderr."""
+    error: str | None = None
+    """For stderr, when the replay stopped."""
+
+
+def replay_log(path: Path, request: ReplayRequest) -> ReplayOutcome:
+    """Read, summarize and (as requested) verify and render a log. Never raises for a bad file."""
+    from manipctl.record.reader import LogError, read_log
+    from manipctl.record.replay import summarize
+
+    try:
+        log = read_log(path)
+    except LogError as exc:
+        return ReplayOutcome(int(ExitCode.INVALID_INPUT), error=str(exc))
+    summary = summarize(log)
+    warnings = [f"damaged log: {w}" for w in summary.warnings]
+    if warnings and request.strict:
+        return ReplayOutcome(int(ExitCode.DAMAGED_LOG), warnings=warnings,
+                             error=f"{path}: the log is damaged or incomplete (--strict)")
+    out = summary.to_json()
+    lines = summary.lines()
+    code = int(ExitCode.OK)
+    wrote: dict[str, str] = {}
+    try:
+        if request.verify:
+            from manipctl.record.replay import DEFAULT_TOLERANCE, verify
+
+            result = verify(log, DEFAULT_TOLERANCE if request.tolerance is None else request.tolerance)
+            out["verify"] = result.to_json()
+            lines += result.lines()
+            if not result.passed:
+                code = int(ExitCode.TASK_FAILED)
+        if request.png or request.video or request.plot:
+            from manipctl.record.render import RenderOptions, write_plot, write_png, write_video
+
+            options = RenderOptions(width=request.width, height=request.height, fps=request.fps,
+                                    camera=request.camera)
+            if request.png is not None:
+                wrote["png"] = str(write_png(log, request.png, options))
+            if request.video is not None:
+                frames = write_video(log, request.video, options)
+                wrote["video"] = str(request.video)
+                lines.append(f"video: {frames} frames at {request.fps:g} fps")
+            if request.plot is not None:
+                wrote["plot"] = str(write_plot(log, request.plot))
+    except Exception as exc:
+        # a log that passed its CRCs can still lack what is asked (cut before the attachments, ...)
+        from manipctl.record.replay import ReplayError
+
+        if isinstance(exc, ReplayError) or warnings:
+            return ReplayOutcome(int(ExitCode.DAMAGED_LOG), out, lines, warnings,
+                                 error=f"{path}: {exc}")
+        raise
+    for kind, file in wrote.items():
+        lines.append(f"wrote {kind}: {file}")
+    if wrote:
+        out["wrote"] = wrote
+    return ReplayOutcome(code, out, lines, warnings)
+
+
+__all__ = ["DEFAULT_LOG_DIR", "ReplayOutcome", "ReplayRequest", "default_log_path", "replay_log"]

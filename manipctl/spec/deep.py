@@ -1,0 +1,902 @@
+"""`manipctl validate --deep`: a kinematic dry run of a task file, before anything moves.
+
+The robot model and the collision world of the run are built (the simulation is not), then the steps are
+walked in order and every motion that can be judged without simulating is checked:
+
+- `move` to a named state or a joint goal: within the joint limits and collision-free;
+- `move` to a pose in a fixed frame (world, robot base, a task frame, an object at its initial pose): a
+  collision-free IK solution with the step's solver settings (the group's kinematics config, `position_only`,
+  `ik_seed`);
+- `approach` to an object at its initial pose: a collision-free IK solution of one of the pre-grasp poses
+  (the fingers may touch the object, as in a run);
+- straight lines (`cartesian`, `descend`, `retreat`, `move_relative`, the Pilz `LIN` planner) that start from a
+  known configuration: reach their `min_fraction`; a `descend` to an object from an unknown configuration
+  still needs a collision-free IK solution of the grasp pose, and absolute `cartesian` waypoints one each.
+
+The known configuration: the run starts at the robot's home state with the gripper open. After a move to a
+named state, a joint goal or a solved pose target the group's joints are known; after a motion whose end
+depends on the simulation (placing a held object, `pick`) or on an earlier unchecked step they are not, and
+checks relative to the current state are skipped, not guessed. The gripper joints keep a best guess when a
+grasp closes them on an object.
+
+Objects stay at their initial poses until the robot takes them (`grasp` of the object, `attach`, `pick`); from
+then on their pose comes from the simulation, so they leave the dry run's collision world. That can only make
+later checks more lenient, never report a collision the run will not meet. `allow_collision`, `add_object`
+and `remove_object` edit the world as in a run.
+
+Targets are computed as `manipctl.runtime.RunContext` computes them (named orientations, grasp yaws, grasp
+offsets), with the same iteration budget instead of a wall-clock IK timeout, and IK draws its seeds from a
+Generator seeded with the task's seed in the order of a run: the same file gives the same answers on any
+machine. This module imports pinocchio and coal; `manipctl.spec.validate` imports it only for `--deep`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import pinocchio as pin
+
+from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, CartesianResult, cartesian_path
+from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.types import FailureReason
+from manipctl.resolve import ResolvedTask, resolve_task
+from manipctl.robot.description import RobotDescription
+from manipctl.robot.kinematics import IkFailure, IkOptions, IkSolver, IkSuccess, solver_kind
+from manipctl.robot.model import Group, RobotModel
+from manipctl.spec.diagnostics import Diagnostic, FieldPath, format_path
+from manipctl.spec.loader import LoadedYaml, load_file
+from manipctl.spec.poses import Pose
+from manipctl.spec.scene import BoxObject, CylinderObject, SceneObject, SphereObject
+from manipctl.steps.add_object import AddObject
+from manipctl.steps.allow_collision import AllowCollision
+from manipctl.steps.approach import Approach
+from manipctl.steps.attach import Attach
+from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions
+from manipctl.steps.cartesian import Cartesian
+from manipctl.steps.descend import Descend
+from manipctl.steps.grasp import Grasp
+from manipctl.steps.gripper import Gripper
+from manipctl.steps.move import Move
+from manipctl.steps.move_relative import MoveRelative
+from manipctl.steps.pick import Pick
+from manipctl.steps.place import Place
+from manipctl.steps.release import Release
+from manipctl.steps.remove_object import RemoveObject
+from manipctl.steps.retreat import Retreat
+
+FloatArray = np.ndarray
+
+IK_SECONDS_PER_ITERATION = 3e-5
+"""The run's conversion of a wall-clock IK budget into iterations [s per iteration]
+(`manipctl.runtime.IK_SECONDS_PER_ITERATION`; a test keeps the two equal)."""
+ROTATION_STEP = 0.05
+"""`cartesian_path`'s default rotation step [rad] (the run leaves it at the default): used only to tell which
+waypoint a Cartesian path stopped before."""
+
+
+CheckStatus = Literal["passed", "failed", "skipped"]
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One problem the dry run found: where in the task file, and what."""
+
+    path: FieldPath
+    message: str
+
+
+@dataclass(frozen=True)
+class Check:
+    """One check the dry run made (or skipped), for reports and tests: `steps[3].move`, `ik`, `passed`."""
+
+    at: str
+    check: str
+    """`start`, `joint_goal`, `ik` (a collision-free IK solution), `line` (a Cartesian path), or why it was skipped."""
+    status: CheckStatus
+
+
+@dataclass(frozen=True)
+class DryRunReport:
+    """What a dry run found, and every check it made or skipped, in step order."""
+
+    findings: tuple[Finding, ...]
+    checks: tuple[Check, ...]
+
+
+class DeepSession:
+    """What the deep checks of several files share in one `validate` call: robot models and IK solvers.
+
+    Building a robot model costs ~10 ms for the Panda and ~1.4 s for the SO-101 (its 16 MB of meshes), a
+    "trac" seed database ~60 ms; neither depends on the task, and IK answers do not depend on call order.
+    """
+
+    def __init__(self) -> None:
+        self._models: dict[tuple[Path, Path], tuple[RobotDescription, RobotModel]] = {}
+        self._solvers: dict[tuple[int, str], IkSolver] = {}
+
+    def model(self, description: RobotDescription) -> RobotModel:
+        key = (description.directory, description.urdf_path)
+        cached = self._models.get(key)
+        if cached is None or cached[0] is not description:
+            cached = (description, RobotModel(description))
+            self._models[key] = cached
+        return cached[1]
+
+    def solver(self, model: RobotModel, group: Group) -> IkSolver:
+        key = (id(model), group.name)
+        solver = self._solvers.get(key)
+        if solver is None:
+            solver = IkSolver(model, group)
+            self._solvers[key] = solver
+        return solver
+
+    def check(self, path: Path, loaded: LoadedYaml | None = None) -> list[Diagnostic]:
+        """The deep diagnostics of a task file that passed the schema and semantic checks."""
+        loaded = loaded if loaded is not None else load_file(path)
+        report = dry_run(resolve_task(path), self)
+        return [loaded.diagnostic(f.path, f.message) for f in report.findings]
+
+
+def check_task(path: Path, session: DeepSession | None = None) -> list[Diagnostic]:
+    """`manipctl validate --deep` of one valid task file (a fresh session unless one is given)."""
+    return (session or DeepSession()).check(path)
+
+
+def dry_run(resolved: ResolvedTask, session: DeepSession | None = None) -> DryRunReport:
+    """Walk the steps of a resolved task without simulating: every problem found and every check made."""
+    run = _DryRun(resolved, session or DeepSession())
+    run.run()
+    return DryRunReport(tuple(run.findings), tuple(run.checks))
+
+
+def _rpy(rpy: Sequence[float]) -> FloatArray:
+    return np.asarray(pin.rpy.rpyToMatrix(float(rpy[0]), float(rpy[1]), float(rpy[2])), dtype=float)
+
+
+def _quat(q: Sequence[float] | None) -> FloatArray:
+    if q is None:
+        return np.eye(3)
+    x, y, z, w = (float(v) for v in q)
+    return np.asarray(pin.Quaternion(w, x, y, z).normalized().toRotationMatrix(), dtype=float)
+
+
+def _rot_z(yaw: float) -> FloatArray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _yaw_of(R: FloatArray) -> float:
+    return math.atan2(float(R[1, 0]), float(R[0, 0]))
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _fmt(v: FloatArray) -> str:
+    return "(" + ", ".join(f"{float(x):.3f}" for x in v) + ")"
+
+
+class _DryRun:
+    """One dry run: the collision world and the known configuration, advanced step by step."""
+
+    def __init__(self, resolved: ResolvedTask, session: DeepSession) -> None:
+        self.resolved = resolved
+        self.session = session
+        self.findings: list[Finding] = []
+        self.checks: list[Check] = []
+        self.at: FieldPath = ()
+        """The step being checked."""
+        self.robot = session.model(resolved.robot)
+        cfg = resolved.robot.config
+        self.cfg = cfg
+        base = resolved.world.robot_base
+        self.T_world_base = pin.SE3(_rpy(base.rpy), np.asarray(base.xyz, dtype=float))
+        self.world = CollisionWorld(self.robot, padding=cfg.collision_padding, T_world_base=self.T_world_base)
+        # as in a run: the seed of every IK query and plan is drawn from one Generator seeded by the task
+        self.rng = np.random.default_rng(resolved.task.seed)
+        # IK queries a run does not make (reachability of a LIN goal, say) draw from their own Generator,
+        # so that they do not shift the run's sequence
+        self.side_rng = np.random.default_rng(np.random.SeedSequence(resolved.task.seed).spawn(1)[0])
+        q = self.robot.neutral()
+        if cfg.gripper is not None and cfg.gripper.open_state in resolved.robot.named_states:
+            q = self.robot.named_configuration(cfg.gripper.open_state, q)
+        self.q: FloatArray = q
+        self.known = np.ones(self.robot.nq, dtype=bool)
+        """Which joints of `q` are statically known (the others hold a guess)."""
+        self.lost: set[str] = set()
+        """Objects whose pose now comes from the simulation: no longer in the dry run's world."""
+        self.held: str | None = None
+        self.initial_poses: dict[str, pin.SE3] = {}
+        self.finger_q: np.ndarray = (
+            self.robot.group(cfg.gripper.group).q_indices if cfg.gripper is not None else np.zeros(0, dtype=int)
+        )
+
+    # --- bookkeeping ----------------------------------------------------------------------------------------
+    def error(self, path: FieldPath, message: str) -> None:
+        self.findings.append(Finding(path, message))
+
+    def record(self, check: str, ok: bool | None) -> None:
+        status: CheckStatus = "skipped" if ok is None else "passed" if ok else "failed"
+        self.checks.append(Check(format_path(self.at), check, status))
+
+    def skip(self, group: Group, why: str) -> None:
+        """Nothing to check statically: the group's joints are unknown after this step."""
+        self.record(why, None)
+        self.forget(group)
+
+    def draw(self) -> int:
+        """A seed for one planning query, as `RunContext.next_seed` draws it."""
+        return int(self.rng.integers(0, 2**31 - 1))
+
+    def arm_known(self, group: Group) -> bool:
+        return bool(np.all(self.known[group.q_indices]))
+
+    def forget(self, group: Group) -> None:
+        self.known[group.q_indices] = False
+
+    def lose(self, name: str) -> None:
+        """Object `name` now moves with the simulation: take it out of the checks."""
+        if name in self.lost or name not in self.world.object_names:
+            return
+        self.world.remove_object(name)
+        self.lost.add(name)
+
+    # --- the world ------------------------------------------------------------------------------------------
+    def build_world(self) -> bool:
+        base_dir = self.resolved.path.resolve().parent
+        ok = True
+        for name, obj in self.resolved.collision_objects().items():
+            try:
+                self.world.add_object(name, obj, base_dir=base_dir)
+            except ValueError as exc:
+                where: FieldPath = ("objects", name, "pose") if name in self.resolved.task.objects else ("world",)
+                self.error(where, f"object '{name}' cannot be placed in the collision world: {exc}")
+                ok = False
+                continue
+            self.initial_poses[name] = self.world.object_pose(name)
+        return ok
+
+    def collision_path(self, pairs: Sequence[tuple[str, str]]) -> FieldPath:
+        """Where to point for a collision of the start configuration: a task object, else the world / robot."""
+        for a, b in pairs:
+            for name in (a, b):
+                if name in self.resolved.task.objects:
+                    return ("objects", name, "pose")
+        if any(a in self.world.object_names or b in self.world.object_names for a, b in pairs):
+            return ("world",)
+        return ("robot",)
+
+    # --- frames and targets (as RunContext computes them) -----------------------------------------------------
+    def frame_known(self, frame: str) -> bool:
+        """Whether the pose of robot frame `frame` is statically known (every joint that moves it is known)."""
+        model = self.robot.model
+        joint = int(model.frames[self.robot.frame_id(frame)].parentJoint)
+        while joint > 0:
+            j = model.joints[joint]
+            if j.nq > 0 and not bool(np.all(self.known[j.idx_q : j.idx_q + j.nq])):
+                return False
+            joint = int(model.parents[joint])
+        return True
+
+    def tcp_world(self, q: FloatArray | None = None) -> pin.SE3:
+        return self.T_world_base * self.robot.fk(self.q if q is None else q)
+
+    def top_down(self, yaw: float = 0.0) -> FloatArray:
+        td = self.cfg.tcp.top_down
+        if td is not None:
+            R_base = _rpy(td.rpy) if td.rpy is not None else _quat(td.quat_xyzw)
+        else:
+            R_base = np.diag([1.0, -1.0, -1.0])
+        return np.asarray(_rot_z(yaw) @ self.T_world_base.rotation @ R_base, dtype=float)
+
+    def frame_pose(self, frame: str, depth: int = 0) -> pin.SE3 | None:
+        """`T_world_frame`, or None when it is not statically known (a moving link, a taken object)."""
+        if frame == "world":
+            return pin.SE3.Identity()
+        if frame in self.resolved.frames:
+            if depth > len(self.resolved.frames):
+                return None  # a cycle of frames: the run's scene refuses it
+            spec = self.resolved.frames[frame]
+            t = spec.transform
+            R = _quat(t.quat_xyzw) if t.quat_xyzw is not None else _rpy(t.rpy or (0.0, 0.0, 0.0))
+            parent = self.frame_pose(spec.parent, depth + 1)
+            return None if parent is None else parent * pin.SE3(R, np.asarray(t.xyz, dtype=float))
+        if frame in self.resolved.objects:
+            return None if frame in self.lost or frame not in self.initial_poses else self.initial_poses[frame]
+        if frame == "tcp":
+            return self.tcp_world() if self.frame_known("tcp") else None
+        if not self.frame_known(frame):
+            return None
+        return self.T_world_base * self.robot.fk(self.q, frame)
+
+    def pose_target(self, pose: Pose, default: FloatArray | None = None) -> pin.SE3 | None:
+        """`T_world_tcp` of a file-format pose (RunContext.pose_target), None if its frame is not known."""
+        T_frame = self.frame_pose(pose.frame)
+        if T_frame is None:
+            return None
+        xyz = np.asarray(pose.xyz, dtype=float)
+        if pose.rpy is not None:
+            R = _rpy(pose.rpy)
+        elif pose.quat_xyzw is not None:
+            R = _quat(pose.quat_xyzw)
+        elif pose.orientation == "identity":
+            R = np.eye(3)
+        elif pose.orientation == "top_down":
+            return pin.SE3(self.top_down(pose.yaw or 0.0), T_frame.act(xyz))
+        else:
+            return pin.SE3(default if default is not None else self.top_down(), T_frame.act(xyz))
+        return T_frame * pin.SE3(R, xyz)
+
+    def offset_tcp(
+        self, translation: Sequence[float], rotation_rpy: Sequence[float], frame: str, T_now: pin.SE3
+    ) -> pin.SE3:
+        offset = pin.SE3(_rpy(rotation_rpy), np.asarray(translation, dtype=float))
+        if frame == "tcp":
+            return T_now * offset
+        return pin.SE3(offset.rotation @ T_now.rotation, T_now.translation + offset.translation)
+
+    def along_approach(self, T_world_tcp: pin.SE3, distance: float) -> pin.SE3:
+        axis = T_world_tcp.rotation @ np.asarray(self.cfg.tcp.approach_axis, dtype=float)
+        return pin.SE3(T_world_tcp.rotation, T_world_tcp.translation + distance * axis)
+
+    def object_width(self, name: str, obj: SceneObject, R_world_tcp: FloatArray) -> float:
+        axis = R_world_tcp @ np.asarray(self.cfg.tcp.closing_axis, dtype=float)
+        local = self.initial_poses[name].rotation.T @ axis
+        if isinstance(obj, BoxObject):
+            return float(np.sum(np.abs(local) * np.asarray(obj.size)))
+        if isinstance(obj, CylinderObject):
+            radial = math.hypot(float(local[0]), float(local[1]))
+            return float(2 * obj.radius * radial + obj.length * abs(float(local[2])))
+        if isinstance(obj, SphereObject):
+            return 2 * obj.radius
+        return 0.0
+
+    def grasp_candidates(self, name: str, geometry: GraspGeometry) -> list[pin.SE3] | None:
+        """Top-down grasps of an object at its initial pose, closest yaw to the current TCP first (as a run)."""
+        if name in self.lost or name not in self.initial_poses:
+            return None
+        obj = self.resolved.objects[name]
+        T_obj = self.initial_poses[name]
+        if geometry.yaw is not None:
+            yaws = [geometry.yaw]
+        else:
+            base = _yaw_of(T_obj.rotation)
+            step = math.pi / 2 if isinstance(obj, BoxObject) else math.pi / 4
+            current = _yaw_of(self.tcp_world().rotation @ np.linalg.inv(self.top_down()))
+            yaws = sorted((base + k * step for k in range(-4, 5)), key=lambda y: abs(_wrap(y - current)))
+            yaws = [y for i, y in enumerate(yaws) if all(abs(_wrap(y - o)) > 1e-6 for o in yaws[:i])]
+        gripper = self.cfg.gripper
+        out = []
+        for yaw in yaws:
+            R = self.top_down(yaw)
+            offset = np.asarray(geometry.grasp_offset, dtype=float)
+            if not offset.any() and gripper is not None and gripper.jaw_center == "fixed_jaw":
+                offset = np.asarray(self.cfg.tcp.closing_axis, dtype=float) * 0.5 * self.object_width(name, obj, R)
+            p = T_obj.translation + np.array([0.0, 0.0, geometry.height]) - R @ offset
+            out.append(pin.SE3(R, p))
+        return out
+
+    # --- kinematics -----------------------------------------------------------------------------------------
+    def ik_options(self, group: Group, position_only: bool | None) -> IkOptions:
+        """RunContext.ik_options: the group's kinematics config with an iteration budget."""
+        k = self.resolved.kinematics(group.name)
+        budget = k.kinematics_solver_timeout * k.kinematics_solver_attempts
+        pos_only = k.position_only_ik if position_only is None else position_only
+        axis = k.free_axis
+        return IkOptions(
+            solver=solver_kind(k.kinematics_solver),
+            timeout=None,
+            attempts=k.kinematics_solver_attempts,
+            max_iterations=max(50, int(budget / IK_SECONDS_PER_ITERATION)),
+            tolerance=k.tolerance,
+            position_only=pos_only,
+            free_axis=None if pos_only or axis is None else (float(axis[0]), float(axis[1]), float(axis[2])),
+        )
+
+    def valid(self, q: FloatArray) -> bool:
+        return not self.world.in_collision(q)
+
+    def solve_ik(
+        self,
+        T_world: pin.SE3,
+        group: Group,
+        *,
+        seed: str | None = None,
+        position_only: bool | None = None,
+        side: bool = False,
+    ) -> IkSuccess | IkFailure:
+        """RunContext.solve_ik: seeded from `seed`, else the current state then home; collision-free."""
+        try:
+            solver = self.session.solver(self.robot, group)
+        except ValueError as exc:  # a group that does not move the TCP: a run fails the same way
+            return IkFailure(FailureReason.NO_SOLUTION, str(exc), 0.0, 0, math.inf, math.inf)
+        options = self.ik_options(group, position_only)
+        T_base = self.T_world_base.actInv(T_world)
+        seeds: list[str | FloatArray] = [seed] if seed is not None else [self.q, self.cfg.home]
+        result: IkSuccess | IkFailure | None = None
+        for s in seeds:
+            rng = self.side_rng if side else np.random.default_rng(self.draw())
+            result = solver.solve(T_base, self.q, rng, seed=s, is_valid=self.valid, options=options)
+            if isinstance(result, IkSuccess):
+                return result
+        assert result is not None
+        return result
+
+    def ik_message(self, result: IkFailure) -> str:
+        if result.reason == FailureReason.COLLISION:
+            detail = ""
+            if result.best_q is not None:
+                report = self.world.check(result.best_q)
+                if report.in_collision:
+                    detail = "; e.g. " + ", ".join(p.describe() for p in report.pairs[:3])
+            return f"no collision-free IK solution: {result.message}{detail}"
+        return f"no IK solution: {result.message}"
+
+    def line(
+        self, targets: Sequence[pin.SE3], group: Group, options: CartesianOptions, avoid_collisions: bool = True
+    ) -> CartesianResult:
+        """RunContext.cartesian_to from the known configuration (targets are T_world_tcp)."""
+        k = self.resolved.kinematics(group.name)
+        return cartesian_path(
+            self.robot,
+            group,
+            self.q,
+            [self.T_world_base.actInv(T) for T in targets],
+            eef_step=options.eef_step,
+            jump_threshold=options.jump_threshold,
+            min_fraction=options.min_fraction,
+            is_valid=self.valid if avoid_collisions else None,
+            ik_options=CartesianIkOptions.from_kinematics(k.position_only_ik, k.free_axis, min(k.tolerance, 1e-5)),
+        )
+
+    def follow(
+        self,
+        targets: Sequence[pin.SE3],
+        group: Group,
+        options: CartesianOptions,
+        at: FieldPath,
+        avoid_collisions: bool = True,
+    ) -> CartesianResult | None:
+        """A straight-line motion from the known configuration: checked and followed (None: not checkable)."""
+        if not self.arm_known(group):
+            self.skip(group, "line from an unknown configuration")
+            return None
+        result = self.line(targets, group, options, avoid_collisions)
+        self.record("line", not isinstance(result, CartesianFailure))
+        if isinstance(result, CartesianFailure):
+            self.error(at, result.message)
+            self.forget(group)
+            return result
+        self.q = self.q.copy()
+        self.q[group.q_indices] = result.path.goal
+        return result
+
+    # --- motions --------------------------------------------------------------------------------------------
+    def move_pose(
+        self,
+        T_world: pin.SE3,
+        group: Group,
+        step: MotionOptions,
+        *,
+        seed: str | None = None,
+        position_only: bool | None = None,
+    ) -> str | None:
+        """RunContext.move_pose without planning: the error message, or None (the configuration moves on)."""
+        if self.resolved.motion(step, group.name).planner.type == "LIN":
+            if self.arm_known(group):
+                result = self.line([T_world], group, CartesianOptions(min_fraction=1.0))
+                self.record("line", not isinstance(result, CartesianFailure))
+                if isinstance(result, CartesianFailure):
+                    self.forget(group)
+                    return result.message
+                self.q = self.q.copy()
+                self.q[group.q_indices] = result.path.goal
+                return None
+            # from an unknown start, the goal must at least be reachable
+            ik = self.solve_ik(T_world, group, seed=seed, position_only=position_only, side=True)
+            self.record("ik", isinstance(ik, IkSuccess))
+            self.forget(group)
+            return None if isinstance(ik, IkSuccess) else self.ik_message(ik)
+        ik = self.solve_ik(T_world, group, seed=seed, position_only=position_only)
+        self.record("ik", isinstance(ik, IkSuccess))
+        if isinstance(ik, IkFailure):
+            self.forget(group)
+            return self.ik_message(ik)
+        self.draw()  # the joint-space plan's seed
+        self.q = np.array(ik.q, dtype=float)
+        self.known[group.q_indices] = True
+        return None
+
+    def move_joints(
+        self, q_goal: FloatArray, joints: Sequence[int], group: Group, step: MotionOptions, what: str
+    ) -> str | None:
+        """A joint goal (named state or values): within limits and collision-free; then the plan's draw."""
+        message: str | None = None
+        if not group.within_limits(q_goal[group.q_indices]):
+            message = f"{what} is outside the joint limits"
+        else:
+            report = self.world.check(q_goal)
+            if report.in_collision:
+                message = f"{what} is {report.describe()}"
+        if message is None and self.resolved.motion(step, group.name).planner.type == "LIN":
+            if self.arm_known(group):
+                result = self.line([self.tcp_world(q_goal)], group, CartesianOptions(min_fraction=1.0))
+                self.record("line", not isinstance(result, CartesianFailure))
+                if isinstance(result, CartesianFailure):
+                    message = result.message
+        elif message is None:
+            self.draw()
+        self.record("joint_goal", message is None)
+        self.q = np.array(q_goal, dtype=float)
+        self.known[list(joints)] = message is None
+        return message
+
+    # --- steps ----------------------------------------------------------------------------------------------
+    def run(self) -> list[Finding]:
+        if not self.build_world():
+            return self.findings
+        start = self.world.check(self.q)
+        self.record("start", not start.in_collision)
+        if start.in_collision:
+            gripper = self.cfg.gripper
+            hand = f", gripper '{gripper.open_state}'" if gripper is not None else ""
+            self.error(
+                self.collision_path([(p.a, p.b) for p in start.pairs]),
+                f"the start configuration (home '{self.cfg.home}'{hand}) is {start.describe()}",
+            )
+            return self.findings
+        for i, entry in enumerate(self.resolved.task.steps):
+            self.at = ("steps", i, entry.kind)
+            self.step(self.at, entry.body)
+        return self.findings
+
+    def group_of(self, body: MotionOptions) -> Group:
+        return self.robot.group(body.group or self.cfg.arm_group)
+
+    def step(self, at: FieldPath, body: object) -> None:
+        if isinstance(body, Move):
+            self.move(at, body)
+        elif isinstance(body, MoveRelative):
+            self.move_relative(at, body)
+        elif isinstance(body, Cartesian):
+            self.cartesian(at, body)
+        elif isinstance(body, Approach):
+            self.approach(at, body)
+        elif isinstance(body, Descend):
+            self.descend(at, body)
+        elif isinstance(body, Retreat):
+            self.retreat(at, body)
+        elif isinstance(body, Place):
+            self.place(at, body)
+        elif isinstance(body, Grasp):
+            self.grasp(body)
+        elif isinstance(body, Release):
+            self.release(body)
+        elif isinstance(body, Gripper):
+            self.gripper(body)
+        elif isinstance(body, Attach):
+            self.lose(body.object)
+        elif isinstance(body, AllowCollision):
+            self.allow_collision(at, body)
+        elif isinstance(body, AddObject):
+            self.add_object(at, body)
+        elif isinstance(body, RemoveObject):
+            self.lose(body.object)
+        elif isinstance(body, Pick):
+            self.pick(body)
+        # detach, wait, check, detect_grasps: the arm holds still and nothing statically known changes
+
+    def move(self, at: FieldPath, body: Move) -> None:
+        group = self.group_of(body)
+        if body.named is not None:
+            q_goal = self.robot.named_configuration(body.named, self.q)
+            joints = [
+                self.robot.model.joints[self.robot.model.getJointId(j)].idx_q
+                for j in self.resolved.robot.named_states[body.named].joints
+            ]
+            message = self.move_joints(q_goal, joints, group, body, f"named state '{body.named}'")
+            if message is not None:
+                self.error((*at, "named"), message)
+            return
+        if body.joints is not None:
+            values = (
+                body.joints if isinstance(body.joints, dict) else dict(zip(group.joint_names, body.joints, strict=True))
+            )
+            q_goal = self.robot.configuration(values, self.q)
+            joints = [self.robot.model.joints[self.robot.model.getJointId(j)].idx_q for j in values]
+            message = self.move_joints(q_goal, joints, group, body, "the joint goal")
+            if message is not None:
+                self.error((*at, "joints"), message)
+            return
+        assert body.pose is not None
+        if body.tcp is not None:
+            # the run refuses it (RunContext has no IK for other frames yet)
+            self.error((*at, "tcp"), "moving a frame other than the TCP to a pose is not supported yet: drop `tcp`")
+            self.forget(group)
+            return
+        T = self.pose_target(body.pose)
+        if T is None:
+            self.skip(group, "pose in a moving frame")
+            return
+        message = self.move_pose(T, group, body, seed=body.ik_seed, position_only=body.position_only)
+        if message is not None:
+            self.error((*at, "pose"), message)
+
+    def move_relative(self, at: FieldPath, body: MoveRelative) -> None:
+        group = self.group_of(body)
+        key = "translation" if any(body.translation) else "rotation"
+        if not self.arm_known(group):
+            self.skip(group, "offset from an unknown configuration")
+            return
+        T_goal = self.offset_tcp(body.translation, body.rotation, body.frame, self.tcp_world())
+        if body.cartesian:
+            self.follow([T_goal], group, body, (*at, key))
+            return
+        message = self.move_pose(T_goal, group, body)
+        if message is not None:
+            self.error((*at, key), message)
+
+    def cartesian(self, at: FieldPath, body: Cartesian) -> None:
+        group = self.group_of(body)
+        if not self.arm_known(group):
+            if not body.relative:
+                self.reachable_waypoints(at, body, group)
+            self.skip(group, "line from an unknown configuration")
+            return
+        T_start = self.tcp_world()
+        targets: list[pin.SE3] = []
+        for wp in body.waypoints:
+            if body.relative:
+                frame = "tcp" if wp.frame == "tcp" else "world"
+                targets.append(self.offset_tcp(wp.xyz, wp.rpy or (0.0, 0.0, 0.0), frame, T_start))
+                continue
+            T = self.pose_target(wp, default=T_start.rotation)
+            if T is None:
+                self.skip(group, "waypoint in a moving frame")
+                return
+            targets.append(T)
+        result = self.line(targets, group, body, body.avoid_collisions)
+        self.record("line", not isinstance(result, CartesianFailure))
+        if isinstance(result, CartesianFailure):
+            j = self.stopped_before(T_start, targets, result.fraction, body.eef_step, group)
+            self.error((*at, "waypoints", j), result.message)
+            self.forget(group)
+            return
+        self.q = self.q.copy()
+        self.q[group.q_indices] = result.path.goal
+
+    def reachable_waypoints(self, at: FieldPath, body: Cartesian, group: Group) -> None:
+        """From an unknown start, absolute waypoints with an orientation in known frames need an IK solution."""
+        for j, wp in enumerate(body.waypoints):
+            if not wp.has_orientation:
+                continue  # "keep the current orientation": unknown
+            T = self.pose_target(wp)
+            if T is None:
+                continue
+            ik = self.solve_ik(T, group, side=True)
+            self.record("ik", isinstance(ik, IkSuccess))
+            if isinstance(ik, IkFailure):
+                self.error((*at, "waypoints", j), self.ik_message(ik))
+
+    def stopped_before(
+        self, T_start: pin.SE3, targets: Sequence[pin.SE3], fraction: float, eef_step: float, group: Group
+    ) -> int:
+        """The waypoint whose segment the path stopped on, counting IK steps as `cartesian_path` does."""
+        position_only = self.resolved.kinematics(group.name).position_only_ik
+        counts: list[int] = []
+        T_prev = T_start
+        for T in targets:
+            trans = float(np.linalg.norm(T.translation - T_prev.translation))
+            rot = 0.0 if position_only else float(np.linalg.norm(pin.log3(T_prev.rotation.T @ T.rotation)))
+            if trans < 1e-9 and rot < 1e-9:
+                counts.append(0)
+                continue
+            counts.append(max(math.ceil(trans / eef_step - 1e-9), math.ceil(rot / ROTATION_STEP - 1e-9), 1))
+            T_prev = T
+        done = fraction * sum(counts)
+        total = 0
+        for j, n in enumerate(counts):
+            total += n
+            if n and total > done + 1e-9:
+                return j
+        return len(targets) - 1
+
+    def approach(self, at: FieldPath, body: Approach) -> None:
+        group = self.group_of(body)
+        was_known = self.arm_known(group)
+        if body.object is not None:
+            candidates = self.grasp_candidates(body.object, body)
+            if candidates is None:
+                self.skip(group, "object moved by the simulation")
+                return
+            self.allow_fingers(body.object)
+            key = "object"
+        else:
+            assert body.pose is not None
+            T = self.pose_target(body.pose)
+            if T is None:
+                self.skip(group, "pose in a moving frame")
+                return
+            candidates, key = [T], "pose"
+        errors: list[str] = []
+        known = self.known.copy()
+        for T_grasp in candidates:
+            self.known = known.copy()  # a failed candidate leaves the arm where it was (a run tries the next)
+            T_pre = self.along_approach(T_grasp, -body.distance)
+            message = self.move_pose(T_pre, group, body)
+            if message is None:
+                if not was_known and len(candidates) > 1:
+                    self.forget(group)  # which grasp yaw a run takes first depends on the unknown TCP yaw
+                return
+            errors.append(message)
+        self.forget(group)
+        what = f" above '{body.object}'" if body.object is not None else ""
+        tried = f" ({len(candidates)} grasp orientations tried)" if len(candidates) > 1 else ""
+        self.error((*at, key), f"pre-grasp{what}: {errors[0]}{tried}")
+
+    def descend(self, at: FieldPath, body: Descend) -> None:
+        group = self.group_of(body)
+        if body.object is not None:
+            candidates = self.grasp_candidates(body.object, body)
+            if candidates is None:
+                self.skip(group, "object moved by the simulation")
+                return
+            self.allow_fingers(body.object)
+            if self.arm_known(group):
+                self.follow([candidates[0]], group, body, (*at, "object"))
+                return
+            # from an unknown configuration: some grasp pose must at least have a collision-free IK solution
+            errors = []
+            for T in candidates:
+                ik = self.solve_ik(T, group, side=True)
+                if isinstance(ik, IkSuccess):
+                    self.record("ik", True)
+                    break
+                errors.append(self.ik_message(ik))
+            else:
+                self.record("ik", False)
+                tried = f" ({len(candidates)} grasp orientations tried)" if len(candidates) > 1 else ""
+                self.error((*at, "object"), f"grasp of '{body.object}': {errors[0]}{tried}")
+            self.forget(group)
+            return
+        if not self.arm_known(group):
+            self.skip(group, "line from an unknown configuration")
+            return
+        T_now = self.tcp_world()
+        if body.to is not None:
+            T_goal = pin.SE3(T_now.rotation, np.asarray(body.to, dtype=float))
+            key = "to"
+        else:
+            assert body.distance is not None
+            T_goal = self.along_approach(T_now, body.distance)
+            key = "distance"
+        self.follow([T_goal], group, body, (*at, key))
+
+    def retreat(self, at: FieldPath, body: Retreat) -> None:
+        group = self.group_of(body)
+        if not self.arm_known(group):
+            self.skip(group, "line from an unknown configuration")
+            return
+        T_now = self.tcp_world()
+        if body.direction == "up":
+            T_goal = self.offset_tcp((0.0, 0.0, body.distance), (0.0, 0.0, 0.0), "world", T_now)
+        else:
+            T_goal = self.along_approach(T_now, -body.distance)
+        self.follow([T_goal], group, body, (*at, "distance"))
+
+    def place(self, at: FieldPath, body: Place) -> None:
+        group = self.group_of(body)
+        if body.object is not None or self.held is not None:
+            # the TCP target keeps the object where it sits in the hand: a simulated quantity
+            self.skip(group, "place pose depends on the grasp in the simulation")
+            return
+        key = "at" if body.at is not None else "region"
+        if body.at is not None:
+            target = np.asarray(body.at, dtype=float)
+        else:
+            assert body.region is not None
+            target = np.asarray(self.resolved.regions[body.region].center, dtype=float)
+        yaw = body.yaw
+        if yaw is None:
+            if not self.arm_known(group):
+                self.skip(group, "place yaw of an unknown configuration")
+                return
+            yaw = _yaw_of(self.tcp_world().rotation @ np.linalg.inv(self.top_down()))
+        R = self.top_down(yaw)
+        p = target - R @ np.asarray(body.grasp_offset, dtype=float) + np.array([0.0, 0.0, body.height])
+        T_place = pin.SE3(R, p)
+        T_above = self.offset_tcp((0.0, 0.0, body.approach), (0.0, 0.0, 0.0), "world", T_place)
+        message = self.move_pose(T_above, group, body)
+        if message is not None:
+            self.error((*at, key), f"above the place pose {_fmt(T_above.translation)}: {message}")
+            return
+        self.follow([T_place], group, body, (*at, key))
+
+    # --- gripper and world edits ----------------------------------------------------------------------------
+    def allow_fingers(self, name: str) -> None:
+        """As RunContext.allow_fingers: the fingers may touch the object to be grasped."""
+        gripper = self.cfg.gripper
+        if gripper is None or name in self.lost or name not in self.world.object_names:
+            return
+        for link in gripper.finger_links:
+            self.world.allow(name, link, True)
+
+    def set_fingers(self, state: str | None, width: float | None, known: bool) -> None:
+        gripper = self.cfg.gripper
+        if gripper is None:
+            return
+        if state is not None:
+            self.q = self.robot.named_configuration(state, self.q)
+        elif width is not None:
+            table = np.asarray(gripper.width.table, dtype=float)
+            order = np.argsort(table[:, 1])
+            value = float(np.interp(width, table[order, 1], table[order, 0]))
+            self.q = self.robot.configuration({gripper.width.joint: value}, self.q)
+        self.known[self.finger_q] = known
+
+    def grasp(self, body: Grasp) -> None:
+        gripper = self.cfg.gripper
+        if gripper is None:
+            return
+        # the fingers stop on the object: their closed state (or width) is the guess that collides least
+        self.set_fingers(body.state or (gripper.closed_state if body.width is None else None), body.width, False)
+        if body.object is not None:
+            self.held = body.object
+            self.lose(body.object)
+
+    def release(self, body: Release) -> None:
+        gripper = self.cfg.gripper
+        if gripper is None:
+            return
+        state = body.state or (gripper.open_state if body.width is None else None)
+        self.set_fingers(state, body.width, True)
+        self.held = None
+
+    def gripper(self, body: Gripper) -> None:
+        # closing on a held object stops at the object: then the command is only a guess
+        self.set_fingers(body.state, body.width, self.held is None)
+
+    def allow_collision(self, at: FieldPath, body: AllowCollision) -> None:
+        if body.object in self.lost:
+            return
+        for j, other in enumerate(body.with_):
+            if other in self.lost:
+                continue
+            try:
+                self.world.allow(body.object, other, body.allowed)
+            except KeyError as exc:
+                # a link without collision geometry: the run's collision world refuses it the same way
+                bad = body.object if body.object not in (*self.world.object_names, *self.world.link_names) else None
+                where: FieldPath = (*at, "object") if bad is not None else (*at, "with", j)
+                self.error(where, str(exc).strip("'\""))
+
+    def add_object(self, at: FieldPath, body: AddObject) -> None:
+        try:
+            self.world.add_object(body.name, body.object, base_dir=self.resolved.path.resolve().parent)
+        except ValueError as exc:
+            self.error((*at, "object", "pose"), f"object '{body.name}' cannot be placed in the collision world: {exc}")
+            return
+        self.lost.discard(body.name)
+        self.initial_poses[body.name] = self.world.object_pose(body.name)
+
+    def pick(self, body: Pick) -> None:
+        """Candidates, grasp and lift all come from the simulation: everything it touches becomes unknown."""
+        self.skip(self.group_of(body), "pick runs in the simulation")
+        self.known[self.finger_q] = False
+        if body.object is not None:
+            self.lose(body.object)
+            self.held = body.object
+        else:
+            for name, obj in self.resolved.objects.items():
+                if obj.movable:
+                    self.lose(name)
+            self.held = None
+
+
+__all__ = ["Check", "CheckStatus", "DeepSession", "DryRunReport", "Finding", "check_task", "dry_run"]
