@@ -298,6 +298,9 @@ def bench_mbm(
     finger: Annotated[
         float, typer.Option("--finger", min=0.0, help="Finger joint position [m] (0.04 = open, the gap is twice it).")
     ] = 0.04,
+    restart_checks: Annotated[
+        int | None, typer.Option("--restart-checks", min=1, help="Restart from a new seed after N edge checks.")
+    ] = None,
     fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
 ) -> None:
     """Plan the MotionBenchMaker Panda problems: valid, solved, planning time, re-checked paths per set.
@@ -316,7 +319,7 @@ def bench_mbm(
             params[key] = _param_value(value)
         try:
             result = run_mbm(archive, sets=chosen, per_set=per_set, planner=planner, params=params, seed=seed,
-                             planning_time=planning_time, finger_opening=finger,
+                             planning_time=planning_time, finger_opening=finger, restart_checks=restart_checks,
                              progress=None if fmt == "json" else (lambda line: typer.echo(line, err=True)))
         except (FileNotFoundError, ValueError) as exc:
             raise UserError(str(exc)) from None
@@ -585,6 +588,38 @@ def bench_record(
             print_json(result)
         else:
             typer.echo(format_record_bench(result))
+        return 0
+
+    raise typer.Exit(guarded(body))
+
+
+@bench_app.command("grasp")
+def bench_grasp(
+    task: Annotated[Path, typer.Option("--task", help="Task file to repeat.")],
+    trials: Annotated[int, typer.Option("--trials", min=1, help="Randomized runs.")] = 50,
+    seed: Annotated[int, typer.Option("--seed", help="Seed: trial i is drawn from (seed, i).")] = 0,
+    workers: Annotated[
+        int | None, typer.Option("--workers", min=1, help="Worker processes (default: one per core).")
+    ] = None,
+    obj: Annotated[
+        str | None, typer.Option("--object", help="Object to move (default: the one the task grasps).")
+    ] = None,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Repeat a task with its object moved +-5 cm and turned +-45 deg: success rate and failure reasons.
+
+    Example: manipctl bench grasp --task tasks/grasp_planner.yaml --trials 50 --seed 0 --format json
+    """
+    from manipctl.bench.grasp import format_grasp_bench, run_grasp_bench
+
+    def body() -> int:
+        if fmt not in ("text", "json"):
+            raise UserError(f"unknown format '{fmt}': use text or json")
+        result = run_grasp_bench(task, trials, seed, workers=workers, obj=obj)
+        if fmt == "json":
+            print_json(result)
+        else:
+            typer.echo(format_grasp_bench(result))
         return 0
 
     raise typer.Exit(guarded(body))

@@ -16,6 +16,7 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
+from manipctl.grasping.types import GraspCandidate
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, cartesian_path
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.joint import JointPlanRequest, plan_joint
@@ -81,6 +82,10 @@ class RunState:
     """(step, robot body, other body, max force [N]) for every robot-world contact that was not planned."""
     planning_s: float = 0.0
     exec_s: float = 0.0
+    detections: dict[str, list[GraspCandidate]] = field(default_factory=dict)
+    """Grasp candidates stored by `detect_grasps` under their `store` name, best first; `pick` reads them."""
+    grasped_at: dict[str, np.ndarray] = field(default_factory=dict)
+    """4x4 `T_tcp_object` of each object when it was attached: the `held` check measures slip against it."""
 
 
 def se3(pose: RigidPose) -> pin.SE3:
@@ -322,7 +327,7 @@ class RunContext:
         T_world_target: pin.SE3,
         group: Group,
         *,
-        seed: str | None = None,
+        seed: str | np.ndarray | None = None,
         position_only: bool | None = None,
         collision_free: bool = True,
     ) -> IkSuccess | IkFailure:
@@ -507,6 +512,7 @@ class RunContext:
         self.sync_world()
         self.world.attach(name, cfg.tcp.link, q, touch_links=self.gripper_links)
         self.state.held = name
+        self.state.grasped_at[name] = np.asarray(self.tcp_world().actInv(se3(self.sim.object_pose(name))).homogeneous)
         for pair in self.world.check(q).pairs:
             if name in (pair.a, pair.b):
                 other = pair.b if pair.a == name else pair.a
@@ -604,8 +610,10 @@ class RunContext:
             dz = float(xyz[2] - start.xyz[2])
             return dz >= cond.lifted, f"lifted {dz:.3f} m"
         if p == "held":
-            held = cond.object in self.sim.held_objects()
-            return held == cond.held, "held" if held else "not held"
+            from manipctl.grasping.hold import held_check
+
+            held, detail = held_check(self, cond.object)
+            return held == cond.held, detail
         if p == "near":
             assert cond.near is not None
             d = float(np.linalg.norm(xyz - np.asarray(cond.near)))

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from pydantic import Field
 
 from manipctl.spec.base import Name, PosInt, Unit
-from manipctl.steps.base import StepModel
+from manipctl.steps.base import StepError, StepModel, StepOutcome
+
+if TYPE_CHECKING:
+    from manipctl.runtime import RunContext
 
 
 class DetectGrasps(StepModel):
@@ -19,3 +22,29 @@ class DetectGrasps(StepModel):
     region: Name | None = Field(default=None, description="Only points inside this region count.")
     detector: Literal["antipodal"] = Field(default="antipodal", description="Grasp detector.")
     store: Name = Field(default="grasps", description="Name the detections are stored under for `pick`.")
+
+
+def run(step: DetectGrasps, ctx: RunContext, label: str) -> StepOutcome:
+    """Render the camera now, store the grasps above the threshold (world TCP poses, best first) for `pick`.
+
+    The detections are a snapshot: nothing updates them while later steps move the robot.
+    """
+    from manipctl.perception.camera import PerceptionError
+    from manipctl.perception.pipeline import detect
+
+    try:
+        result = detect(ctx, step.camera, score_threshold=step.score_threshold, max_grasps=step.max_grasps,
+                        region=step.region)
+    except PerceptionError as exc:
+        raise StepError(str(exc)) from exc
+    if not result.candidates:
+        raise StepError(
+            f"no grasp scores at least {step.score_threshold:.2f} in camera '{step.camera}' "
+            f"({result.n_detected} grasps found in {result.n_points} points)"
+        )
+    ctx.state.detections[step.store] = result.candidates
+    best = result.candidates[0]
+    return StepOutcome(
+        f"{len(result.candidates)} grasps stored as '{step.store}' ({result.n_detected} found in "
+        f"{result.n_points} points in {result.seconds:.2f} s); best: {best.label}, width {best.width * 1e3:.1f} mm"
+    )

@@ -38,8 +38,8 @@ def run(step: Grasp, ctx: RunContext, label: str) -> StepOutcome:
         raise StepError("the robot has no gripper")
     effort = step.max_effort or cfg.max_effort
     if step.force is not None:
-        result = ctx.sim.move_gripper(0.0, min(step.force, effort))
-    elif step.width is not None:
+        return _force_grasp(step, step.force, effort, ctx)
+    if step.width is not None:
         result = ctx.sim.move_gripper(step.width, effort)
     else:
         result = ctx.sim.gripper_to_state(step.state or cfg.closed_state, effort)
@@ -56,3 +56,22 @@ def run(step: Grasp, ctx: RunContext, label: str) -> StepOutcome:
     else:
         msg = f"closed to {width * 1e3:.1f} mm"
     return StepOutcome(msg, 0.0, result.duration + step.settle)
+
+
+def _force_grasp(step: Grasp, target: float, effort: float, ctx: RunContext) -> StepOutcome:
+    """Close until the measured finger contact force reaches `target` [N] (effort limit `effort`), then hold."""
+    from manipctl.grasping.hold import FULLY_CLOSED, close_to_force
+
+    result = close_to_force(ctx, step.object, target, effort)
+    ctx.sim.step(step.settle)
+    width = ctx.sim.gripper_width() or 0.0
+    force = ctx.sim.gripper_force(step.object) or 0.0
+    measured = f"width {width * 1e3:.1f} mm, contact force {force:.2f} N (target {target:.2f} N)"
+    if step.object is not None:
+        if step.object not in ctx.sim.held_objects():
+            why = FULLY_CLOSED if result.fully_closed else "jaws stopped"
+            raise StepError(f"'{step.object}' is not between the fingers ({why}, {measured})")
+        ctx.attach(step.object)
+        return StepOutcome(f"holding '{step.object}' by force: {measured}", 0.0, result.duration + step.settle)
+    warning = f"; warning: {FULLY_CLOSED}" if result.fully_closed else ""
+    return StepOutcome(f"closed by force: {measured}{warning}", 0.0, result.duration + step.settle)

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from pydantic import Field, model_validator
 
 from manipctl.spec.base import Name, NonNegFloat, PosFloat, PosInt, Unit
-from manipctl.steps.base import MotionOptions
+from manipctl.steps.base import MotionOptions, StepOutcome
+
+if TYPE_CHECKING:
+    from manipctl.runtime import RunContext
 
 
 class Pick(MotionOptions):
@@ -31,3 +34,23 @@ class Pick(MotionOptions):
         if self.candidates == "planner" and self.object is None:
             raise ValueError("candidates: planner needs an 'object'")
         return self
+
+
+SLIP_TOLERANCE = 0.005
+"""Largest move of the object in the hand during the lift that still counts as a firm grasp [m]."""
+DISTURBED_TOLERANCE = 0.01
+"""A failed attempt that moved the object farther than this [m] ends the pick: the candidates are stale."""
+
+
+def run(step: Pick, ctx: RunContext, label: str) -> StepOutcome:
+    """Rank the candidates, then try them in order until approach, descend, grasp and lift all succeed.
+
+    Every attempt starts from wherever the previous one left the robot. A failed attempt that got past the
+    pre-grasp is undone before the next: the gripper reopens, a held object is let go and the TCP goes straight
+    back to the pre-grasp. When that retreat fails, or the failed attempt moved the object more than
+    DISTURBED_TOLERANCE, the pick stops: the remaining candidates were computed for the old object pose.
+    The step message lists every rejected candidate with its reason.
+    """
+    from manipctl.grasping.execute import pick_object
+
+    return pick_object(step, ctx, label)

@@ -75,8 +75,8 @@ STEPS: dict[str, StepSpec] = dict(
         _spec("remove_object", remove_object.RemoveObject, remove_object.run),
         _spec("wait", wait.Wait, wait.run),
         _spec("check", check.Check, check.run),
-        _spec("detect_grasps", detect_grasps.DetectGrasps, None),
-        _spec("pick", pick.Pick, None),
+        _spec("detect_grasps", detect_grasps.DetectGrasps, detect_grasps.run),
+        _spec("pick", pick.Pick, pick.run),
     ]
 )
 

@@ -1,0 +1,1 @@
+"""Grasp candidates: sampled from an object's shape (`candidates.py`) or detected (`manipctl.perception`)."""

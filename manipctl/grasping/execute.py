@@ -1,0 +1,236 @@
+"""The `pick` step: rank grasp candidates, then try them in order with recovery between attempts.
+
+Policy after a failed attempt (documented in `manipctl.steps.pick.run`): an attempt that failed before reaching
+the pre-grasp needs no undo (the next plan starts from wherever the robot is). One that failed later reopens
+the gripper, lets go of the object and moves the TCP straight back along its approach axis by the pre-grasp
+distance. The pick stops when that retreat fails or when the object moved more than DISTURBED_TOLERANCE since
+the pick began (the remaining candidates were computed for the old pose).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pinocchio as pin
+
+from manipctl.grasping.candidates import SamplingOptions
+from manipctl.grasping.hold import FULLY_CLOSED, HoldState, close_to_force, hold_state, slip
+from manipctl.grasping.planner import RankedGrasp, evaluate, plan_grasps
+from manipctl.robot.model import Group
+from manipctl.runtime import RunContext
+from manipctl.steps.base import CartesianOptions, StepError, StepOutcome
+from manipctl.steps.pick import DISTURBED_TOLERANCE, SLIP_TOLERANCE, Pick
+
+SETTLE = 0.3
+"""Time the grasp settles after closing and after the lift [s]."""
+MAX_LISTED = 12
+"""Rejected candidates listed in a step message."""
+
+
+class _AttemptFailed(Exception):
+    def __init__(self, stage: str, message: str, past_pre_grasp: bool) -> None:
+        super().__init__(f"{stage}: {message}")
+        self.past_pre_grasp = past_pre_grasp
+
+
+@dataclass(frozen=True)
+class PickAttempt:
+    """A successful attempt's measurements."""
+
+    width: float
+    """Jaw gap on the object [m]."""
+    before_lift: HoldState
+    after_lift: HoldState
+    lifted: float
+    """Height the object rose [m]."""
+
+
+def _se3(T: np.ndarray) -> pin.SE3:
+    return pin.SE3(np.asarray(T[:3, :3], dtype=float), np.asarray(T[:3, 3], dtype=float))
+
+
+def _nearest_object(ctx: RunContext, p_world: np.ndarray) -> str:
+    movable = list(ctx.sim.object_poses())
+    if not movable:
+        raise StepError("no movable object to pick")
+    return min(movable, key=lambda n: float(np.linalg.norm(np.asarray(ctx.object_pose(n).xyz) - p_world)))
+
+
+def _candidates(step: Pick, ctx: RunContext, group: Group) -> tuple[list[tuple[str, RankedGrasp]], list[str], str]:
+    """Feasible (object, grasp) pairs best first, the rejections as text, and a summary of where they came from."""
+    if step.candidates == "planner":
+        assert step.object is not None
+        options = SamplingOptions(angle_step=step.angle_step, pre_grasp=step.pre_grasp)
+        plan = plan_grasps(
+            ctx, step.object, group, options, max_candidates=step.max_candidates, score_threshold=step.score_threshold
+        )
+        rejected = [f"{c.label}: {why}" for c, why in plan.rejected]
+        name = step.object
+        return [(name, g) for g in plan.ranked], rejected, f"{plan.sampled} sampled"
+    stored = ctx.state.detections.get(step.detections)
+    if stored is None:
+        raise StepError(f"no grasp detections stored under '{step.detections}' (run detect_grasps first)")
+    ranked: list[tuple[str, RankedGrasp]] = []
+    rejected = []
+    ctx.sync_world()
+    for c in sorted(stored, key=lambda g: -g.score):
+        if len(ranked) >= step.max_candidates:
+            break
+        label = c.label or f"detected score={c.score:.2f}"
+        if c.score < step.score_threshold:
+            rejected.append(f"{label}: score {c.score:.2f} below threshold {step.score_threshold:.2f}")
+            continue
+        name = step.object or _nearest_object(ctx, c.position)
+        ctx.allow_fingers(name)
+        result = evaluate(ctx, name, replace(c, pre_grasp=step.pre_grasp, label=label), group)
+        if isinstance(result, str):
+            rejected.append(f"{label}: {result}")
+        else:
+            ranked.append((name, result))
+    return ranked, rejected, f"{len(stored)} detected"
+
+
+def _close(step: Pick, ctx: RunContext, name: str) -> tuple[float, bool]:
+    """Close on the object; returns (duration [s], fully closed)."""
+    cfg = ctx.resolved.robot.config.gripper
+    assert cfg is not None
+    if step.force is not None:
+        forced = close_to_force(ctx, name, step.force, cfg.max_effort)
+        return forced.duration, forced.fully_closed
+    if step.width is not None:
+        result = ctx.sim.move_gripper(step.width, cfg.max_effort)
+    else:
+        result = ctx.sim.gripper_to_state(cfg.closed_state, cfg.max_effort)
+    width = ctx.sim.gripper_width() or 0.0
+    return result.duration, width < 1e-3
+
+
+def _attempt(step: Pick, ctx: RunContext, label: str, group: Group, name: str, g: RankedGrasp) -> PickAttempt:
+    line = CartesianOptions()
+    # on the way to the pre-grasp the hand must keep clear of the object; from there on it may touch it
+    ctx.allow_fingers(name, False)
+    try:
+        ctx.move_joints(label, g.q_pre, group, step)
+    except StepError as exc:
+        raise _AttemptFailed("approach", str(exc), False) from None
+    finally:
+        ctx.allow_fingers(name, True)
+    T_grasp = _se3(g.candidate.T_world_tcp)
+    try:
+        ctx.move_line(label, [T_grasp], group, step, line)
+    except StepError as exc:
+        raise _AttemptFailed("descend", str(exc), True) from None
+    z0 = float(ctx.object_pose(name).xyz[2])
+    _, fully_closed = _close(step, ctx, name)
+    ctx.sim.step(SETTLE)
+    width = ctx.sim.gripper_width() or 0.0
+    if name not in ctx.sim.held_objects():
+        why = FULLY_CLOSED if fully_closed else "jaws stopped without both touching it"
+        raise _AttemptFailed("grasp", f"'{name}' is not between the fingers ({why}, width {width * 1e3:.1f} mm)", True)
+    ctx.attach(name)
+    before = hold_state(ctx, name)
+    T_up = ctx.offset_tcp((0.0, 0.0, step.lift), (0.0, 0.0, 0.0), "world")
+    try:
+        ctx.move_line(label, [T_up], group, step, line)
+    except StepError as exc:
+        raise _AttemptFailed("lift", str(exc), True) from None
+    finally:
+        ctx.forbid_supports()
+    ctx.sim.step(SETTLE)
+    after = hold_state(ctx, name)
+    lifted = float(ctx.object_pose(name).xyz[2]) - z0
+    if not after.held:
+        raise _AttemptFailed("lift", f"'{name}' slipped out of the gripper (rose {lifted:.3f} m)", True)
+    moved, _ = slip(before, after)
+    if moved > SLIP_TOLERANCE:
+        raise _AttemptFailed(
+            "lift", f"'{name}' slipped {moved * 1e3:.1f} mm in the hand (tolerance {SLIP_TOLERANCE * 1e3:.0f} mm)", True
+        )
+    return PickAttempt(width, before, after, lifted)
+
+
+def _recover(step: Pick, ctx: RunContext, label: str, group: Group, name: str) -> None:
+    """Undo a failed attempt that got past the pre-grasp: reopen, let go, straight back along the approach axis."""
+    cfg = ctx.resolved.robot.config.gripper
+    assert cfg is not None
+    ctx.sim.gripper_to_state(cfg.open_state)
+    ctx.sim.step(0.1)
+    ctx.detach(name)
+    ctx.forbid_supports()
+    ctx.allow_fingers(name)
+    T_back = ctx.along_approach(ctx.tcp_world(), -step.pre_grasp)
+    try:
+        ctx.move_line(label, [T_back], group, step, CartesianOptions(min_fraction=0.5))
+    except StepError as exc:
+        raise StepError(f"retreat after a failed attempt: {exc}") from None
+
+
+def pick_object(step: Pick, ctx: RunContext, label: str) -> StepOutcome:
+    """Carry out a `pick` step (see `manipctl.steps.pick.run`)."""
+    cfg = ctx.resolved.robot.config.gripper
+    if cfg is None:
+        raise StepError("the robot has no gripper")
+    if step.force is not None and step.force > cfg.max_effort:
+        raise StepError(f"force {step.force:.1f} N exceeds the gripper's max_effort {cfg.max_effort:.1f} N")
+    group = ctx.group(step.group)
+    planning_s0 = ctx.state.planning_s
+    # the candidates' collision checks assume open jaws
+    ctx.sim.gripper_to_state(cfg.open_state)
+    ranked, rejected, origin = _candidates(step, ctx, group)
+    start = {n: np.asarray(p.xyz, dtype=float) for n, p in ctx.sim.object_poses().items()}
+    if not ranked:
+        listed = "; ".join(rejected[:MAX_LISTED]) or "no candidate fits between the jaws"
+        raise StepError(f"no feasible grasp ({origin}): {listed}")
+    failures: list[str] = []
+    for i, (name, g) in enumerate(ranked):
+        tag = f"#{i + 1} {g.candidate.label} (score {g.candidate.score:.2f})"
+        try:
+            result = _attempt(step, ctx, label, group, name, g)
+        except _AttemptFailed as exc:
+            failures.append(f"{tag}: {exc}")
+            if exc.past_pre_grasp:
+                _recover(step, ctx, label, group, name)
+            moved = float(np.linalg.norm(np.asarray(ctx.object_pose(name).xyz) - start.get(name, 0.0)))
+            if name in start and moved > DISTURBED_TOLERANCE:
+                raise StepError(
+                    f"stopped after {len(failures)} attempt(s): the object moved {moved * 1e3:.0f} mm; "
+                    + "; ".join(failures)
+                ) from None
+            continue
+        return StepOutcome(
+            _message(ctx, name, tag, result, failures, rejected, origin, len(ranked)),
+            ctx.state.planning_s - planning_s0,
+            0.0,
+        )
+    raise StepError(f"all {len(ranked)} feasible grasps failed ({origin}): " + "; ".join(failures))
+
+
+def _message(
+    ctx: RunContext,
+    name: str,
+    tag: str,
+    result: PickAttempt,
+    failures: list[str],
+    rejected: list[str],
+    origin: str,
+    feasible: int,
+) -> str:
+    after = result.after_lift
+    mass = ctx.scene.objects[name].mass if name in ctx.scene.objects else 0.0
+    parts = [
+        f"picked '{name}' with {tag} of {feasible} feasible ({origin})",
+        f"width {result.width * 1e3:.1f} mm, grip force {after.grip_force:.2f} N",
+        f"lifted {result.lifted:.3f} m, slip {slip(result.before_lift, after)[0] * 1e3:.1f} mm",
+        f"estimated mass {after.mass_estimate * 1e3:.0f} g (model {mass * 1e3:.0f} g)",
+    ]
+    text = ", ".join(parts)
+    if failures:
+        text += "; failed attempts: " + "; ".join(failures)
+    if rejected:
+        more = f" (+{len(rejected) - MAX_LISTED} more)" if len(rejected) > MAX_LISTED else ""
+        text += "; rejected: " + "; ".join(rejected[:MAX_LISTED]) + more
+    return text
+
+
+__all__ = ["PickAttempt", "pick_object"]
