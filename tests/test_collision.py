@@ -202,7 +202,9 @@ def test_sphere_checker_agrees_with_the_exact_check(panda: RobotModel, padding: 
     assert flagged.sum() < 1.5 * exact.sum() + 20  # the spheres are not hopelessly loose
     assert np.array_equal(checker.valid_states(Qg), ~exact)
     assert checker.valid(Qg[~exact][:5]) and not checker.valid(Qg[exact][:1])
-    # every sphere center the checker can produce has its nearest grid node inside the grid
+    # sphere centers outside the grid read the cap (they are that far from every object)
     X = checker._centers(Qg)
     for grid, _, _ in checker._grids:
-        assert grid.contains(X)
+        outside = ~grid.inside(X)
+        assert outside.any()
+        assert np.all(grid.lookup(X).reshape(-1)[outside] == grid.top)

@@ -209,3 +209,27 @@ def test_mimic_followers_fall_back_to_the_exact_checker(panda: RobotModel) -> No
     hand = panda.group("hand")
     result = plan_joint(world, hand, JointPlanRequest(np.array([0.0]), np.array([0.04]), planner="PTP"))
     assert isinstance(result, PlanSuccess)
+
+
+def test_the_checker_is_shared_until_the_world_changes(panda: RobotModel) -> None:
+    world = CollisionWorld(panda)
+    group = panda.group()
+    q = panda.neutral()
+    first = make_checker(world, group, q)
+    assert make_checker(world, group, q) is first
+    world.add_object("box", BoxObject(shape="box", size=(0.1, 0.1, 0.1), pose=Pose(xyz=(0.5, 0.0, 0.2)), static=True))
+    second = make_checker(world, group, q)
+    assert second is not first
+    assert not first.is_current() and second.is_current()  # type: ignore[attr-defined]
+
+
+def test_restarts_are_counted_and_reproducible(panda: RobotModel) -> None:
+    world, start, goal, q_base = _mbm(panda, "box_0002")
+    group = panda.group()
+    request = JointPlanRequest(start, goal, params={"range": 1.0}, planning_time=20.0, seed=3, restart_checks=3)
+    first = plan_joint(world, group, request, q_base=q_base)
+    second = plan_joint(world, group, request, q_base=q_base)
+    assert isinstance(first, PlanSuccess) and isinstance(second, PlanSuccess)
+    assert first.details["restarts"] == second.details["restarts"] > 0
+    assert np.array_equal(first.path.waypoints, second.path.waypoints)
+    assert path_is_valid(world, group, first.path, q_base)

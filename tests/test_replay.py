@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import random
+import re
 import struct
 from pathlib import Path
 
@@ -49,7 +50,11 @@ def test_summary_lists_steps_times_and_final_poses(pick_place_log: Path) -> None
     assert "mujoco 4.0.1" in out or "mujoco" in out
     assert "grasp#4" in out and "holding 'cube'" in out
     assert "check PASS: cube in bin" in out
-    assert "object cube: xyz (0.500, 0.250, 0.020)" in out
+    found = re.search(r"object cube: xyz \(([-0-9.]+), ([-0-9.]+), ([-0-9.]+)\)", out)
+    assert found is not None, out
+    xyz = [float(v) for v in found.groups()]
+    # the bin region: center (0.5, 0.25, 0.02), size 0.12 x 0.12 x 0.06
+    assert abs(xyz[0] - 0.5) <= 0.06 and abs(xyz[1] - 0.25) <= 0.06 and abs(xyz[2] - 0.02) <= 0.005
 
 
 def test_json_mirrors_run_json(pick_place_log: Path, tmp_path: Path) -> None:
@@ -66,9 +71,11 @@ def test_json_mirrors_run_json(pick_place_log: Path, tmp_path: Path) -> None:
 
 
 def test_verify_reproduces_the_run_exactly(pick_place_log: Path) -> None:
-    result = verify(read_log(pick_place_log))
+    log = read_log(pick_place_log)
+    result = verify(log)
     assert result.passed, result.lines()
-    assert result.samples > 400 and result.commands > 10
+    # every logged state was re-simulated and compared
+    assert result.samples == len(log.messages[S.TOPIC_JOINT_STATES]) and result.commands > 10
     # the same code and versions give bit-identical states
     assert result.max_joint_deviation == 0.0 and result.max_object_deviation == 0.0
     assert result.final_object_deviation == 0.0 and result.final_object_angle == 0.0

@@ -97,7 +97,9 @@ def load_problems(archive: Path, sets: Iterable[str] | None = None, per_set: int
             scene = planning_scene_from(loads(texts[scene_key], f"{archive.name}:{scene_key}"))
             request = motion_plan_request_from(loads(texts[request_key], f"{archive.name}:{request_key}"))
             problems.append(MbmProblem(set_name, i, scene.objects, request.start, request.goal_positions()))
-        out[set_name] = problems
+        if problems or sets:
+            # a set asked for by name is reported even when empty; others only when present
+            out[set_name] = problems
     return out
 
 
@@ -120,7 +122,7 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
             indices: Iterable[int] | None = None, planner: str = "RRTConnect",
             params: Mapping[str, float | int | bool | str] | None = None, seed: int = 0,
             planning_time: float = 5.0, finger_opening: float = DEFAULT_FINGER_OPENING, robot: str = "panda",
-            progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+            restart_checks: int | None = None, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Run the benchmark; a JSON-able dict (see the module docstring for what is measured)."""
     from manipctl.planning.collision import CollisionWorld
     from manipctl.planning.joint import JointPlanRequest, make_checker, plan_joint, prepare
@@ -160,7 +162,7 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
             goal = np.array([problem.goal[j] for j in group.joint_names])
             request = JointPlanRequest(
                 start, goal, planner=planner_type, params=planner_params, planning_time=planning_time,
-                seed=_problem_seed(seed, set_name, problem.index),
+                seed=_problem_seed(seed, set_name, problem.index), restart_checks=restart_checks,
             )
             prepared = prepare(world, group, request, q_base)
             if isinstance(prepared, PlanFailure):
@@ -205,6 +207,7 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
         "seed": seed,
         "finger_opening": finger_opening,
         "planning_time_limit_s": planning_time,
+        "restart_checks": restart_checks,
         "sets": result_sets,
         "total": {
             "problems": totals["problems"],

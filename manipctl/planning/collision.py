@@ -182,10 +182,10 @@ def pose_se3(pose: Pose) -> pin.SE3:
     """A Pose as an SE3 (xyz with rpy or quat_xyzw; named orientations: only `identity`)."""
     if pose.orientation is not None and pose.orientation != "identity":
         raise ValueError(f"orientation '{pose.orientation}' is not supported for scene objects: use rpy or quat_xyzw")
-    T = se3_from_transform(pose.xyz, pose.quat_xyzw, pose.rpy)
+    T_pose = se3_from_transform(pose.xyz, pose.quat_xyzw, pose.rpy)
     if pose.yaw is not None:
-        T = pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, pose.yaw), np.zeros(3)) * T
-    return T
+        T_pose = pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, pose.yaw), np.zeros(3)) * T_pose
+    return T_pose
 
 
 class CollisionWorld:

@@ -109,6 +109,7 @@ def setter_name(planner_type: str, param: str) -> str:
 
 PTP = "PTP"
 _LAZY_STATE_PLANNERS = frozenset({"geometric::RRTConnect"})
+_MAX_RESTARTS = 1000
 
 
 class StateChecker(Protocol):
@@ -182,6 +183,9 @@ class JointPlanRequest:
     """Budget of edge checks for shortcutting (a count, not a time, so results are reproducible)."""
     start_state_max_bounds_error: float = 0.05
     """A start state at most this far outside its bounds is clamped onto them [rad]."""
+    restart_checks: int | None = None
+    """Restart the planner from a new seed after this many edge checks without a solution (None: never);
+    the time budget still covers all restarts. A count keeps results reproducible."""
     goal_tolerance: float = 1e-9
     """How far outside its bounds a goal may be and still be clamped [rad] (MoveIt: none)."""
     seed: int = 0
@@ -246,7 +250,6 @@ class _Edges:
         self._valid: set[tuple[bytes, bytes]] = set()
         """Edges found valid, cut at max_step (the response check's cut) or finer."""
 
-
     def states(self, a: Array, b: Array, *, include_start: bool = False) -> Array:
         d = b - a
         n = max(1, math.ceil(float(np.max(np.abs(d))) / self.max_step - 1e-12),
@@ -271,7 +274,8 @@ class _Edges:
 
 def _shortcut(path: Array, edges: _Edges, budget: int, rng: np.random.Generator) -> Array:
     """Shorten a valid path with at most `budget` edge checks: the direct connection, greedy vertex
-    reduction, then random shortcuts between points on the path. Every kept edge was checked."""
+    reduction, then random shortcuts between points on the path. New edges are checked; the pieces of
+    old edges that a shortcut leaves (from a vertex to the cut point) are left to the response check."""
     P = np.asarray(path, dtype=float)
     used = 0
     # greedy: from each kept vertex jump to the farthest vertex it connects to (the first check from the
@@ -374,8 +378,9 @@ def _space_extent(group: Group) -> float:
 
 
 def _solve_ompl(planner_type: str, params: Mapping[str, ParamValue], group: Group, start: Array, goal: Array,
-                edges: _Edges, planning_time: float, seed: int) -> Array | None:
-    """One OMPL solve; the raw path (n, dof) or None. All OMPL objects stay local."""
+                edges: _Edges, planning_time: float, seed: int, max_checks: int | None = None) -> Array | None:
+    """One OMPL solve; the raw path (n, dof) or None. Stops at the first exact solution, after
+    `planning_time` [s], or after `max_checks` edge checks. All OMPL objects stay local."""
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
@@ -426,6 +431,12 @@ def _solve_ompl(planner_type: str, params: Mapping[str, ParamValue], group: Grou
         ob.timedPlannerTerminationCondition(float(planning_time)),
         ob.exactSolnPlannerTerminationCondition(setup.getProblemDefinition()),
     )
+    if max_checks is not None:
+        first = edges.calls
+        # a count, not a clock: where the planner gives up does not depend on the machine's load
+        ptc = ob.plannerOrTerminationCondition(
+            ptc, ob.PlannerTerminationCondition(lambda: edges.calls - first >= max_checks)
+        )
     setup.solve(ptc)
     if not setup.haveExactSolutionPath():
         setup.clear()
@@ -495,10 +506,21 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
     invalid = 0
     attempts = max(1, int(request.planning_attempts))
     spent = {"solve_time": 0.0, "simplify_time": 0.0, "validate_time": 0.0}
+    restarts = 0
     for attempt in range(attempts):
         t1 = time.perf_counter()
-        raw = _solve_ompl(planner_type, request.params, group, start, goal, edges, request.planning_time,
-                          _ompl_seed(request.seed, attempt))
+        raw = None
+        # restarts: heavy-tailed planners (RRTConnect in narrow passages) often finish sooner from a new
+        # seed than from a long run; each restart is cut after `restart_checks` edge checks
+        for restart in range(_MAX_RESTARTS if request.restart_checks else 1):
+            remaining = request.planning_time - (time.perf_counter() - t1)
+            if remaining <= 0:
+                break
+            raw = _solve_ompl(planner_type, request.params, group, start, goal, edges, remaining,
+                              _ompl_seed(request.seed, attempt * _MAX_RESTARTS + restart), request.restart_checks)
+            if raw is not None:
+                break
+            restarts += 1
         t2 = time.perf_counter()
         spent["solve_time"] += t2 - t1
         if raw is None:
@@ -531,7 +553,7 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
                            f"{planner_type} found no path in {attempts} attempt(s) of {request.planning_time} s",
                            elapsed)
     details = {"edge_checks": float(edges.calls), "attempts": float(attempts), "raw_waypoints": float(raw_count),
-               **spent}
+               "restarts": float(restarts), **spent}
     return PlanSuccess(JointPath(group.joint_names, best), name, elapsed, details)
 
 

@@ -87,8 +87,36 @@ def _cell_vertices(equations: Array, centers: Array, j: int) -> Array:
         return np.empty((0, 3))
 
 
+_MAX_FACETS = 400
+"""Hulls with more facets are replaced by an enclosing polytope of support planes before fitting."""
+_SUPPORT_DIRECTIONS = 160
+
+
+def _fibonacci_directions(n: int) -> Array:
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    r = np.sqrt(1.0 - z * z)
+    phi = math.pi * (3.0 - math.sqrt(5.0)) * i
+    return np.asarray(np.c_[r * np.cos(phi), r * np.sin(phi), z], dtype=float)
+
+
+def _enclosing_polytope(vertices: Array, hull: ConvexHull) -> Array:
+    """Vertices of a polytope that contains the hull: its support planes in fixed directions plus its own
+    axis-aligned bounding planes. Cell vertices of a 10k-facet hull cost seconds; of this, milliseconds.
+    Soundness is kept: the spheres cover a superset of the hull (a little larger, never smaller)."""
+    V = vertices[hull.vertices]
+    normals = np.vstack([_fibonacci_directions(_SUPPORT_DIRECTIONS), np.eye(3), -np.eye(3)])
+    offsets = np.max(V @ normals.T, axis=0)
+    halfspaces = np.c_[normals, -offsets]
+    inside = V.mean(axis=0)
+    return np.asarray(HalfspaceIntersection(halfspaces, inside).intersections, dtype=float)
+
+
 def _fit(vertices: Array, spacing: float, rng: np.random.Generator) -> SphereSet:
     hull = ConvexHull(vertices)
+    if len(hull.equations) > _MAX_FACETS:
+        vertices = _enclosing_polytope(vertices, hull)
+        hull = ConvexHull(vertices)
     eq = hull.equations
     lo, hi = vertices.min(axis=0), vertices.max(axis=0)
     pts = rng.uniform(lo, hi, size=(6000, 3))
@@ -224,8 +252,9 @@ class DistanceGrid:
     """Lower bounds of the signed distance to a set of static objects, on a regular grid.
 
     Node (i, j, k) sits at `origin + step * (i, j, k)` and holds floor(min(d, cap) / unit) as uint8, with
-    d the exact distance there (negative inside: 0). The grid spans a box that contains every point it
-    will be asked about (the robot's reach), so lookups need no bounds checks.
+    d the exact distance there (negative inside: 0). The grid spans the box of the objects' AABBs grown by
+    `cap` (cut to the robot's reach): any point outside it is at least `cap` from every object, and a
+    lookup there is clipped onto the border, whose nodes hold the cap.
     """
 
     origin: Array
@@ -239,20 +268,25 @@ class DistanceGrid:
         """How much lower the distance at a point can be than at its nearest node [m]."""
         return self.step * math.sqrt(3.0) / 2.0
 
-    def contains(self, X: Array) -> bool:
-        """Whether all points X (shape (3, ...)) have their nearest node inside the grid."""
+    def inside(self, X: Array) -> Array:
+        """Per point of X (shape (3, ...)): whether its nearest node is inside the grid."""
         u = (X.reshape(3, -1) - self.origin[:, None]) / self.step + 0.5
-        return bool(np.all(u >= 0.0) and np.all(u < np.asarray(self.values.shape)[:, None]))
+        return np.asarray(np.all(u >= 0.0, axis=0) & np.all(u < np.asarray(self.values.shape)[:, None], axis=0))
+
+    @property
+    def top(self) -> int:
+        """The value of nodes at least `cap` from every object."""
+        return int(self.values.max())
 
     def lookup(self, X: Array) -> Array:
         """Values of the nearest nodes of points X (shape (3, ...), xyz first), as uint8."""
         inv = 1.0 / self.step
         U = X * inv
         U += (0.5 - self.origin * inv).reshape((3,) + (1,) * (X.ndim - 1))
-        # coordinates are non-negative inside the grid, so truncation is the floor; ravel_multi_index
-        # raises on a node outside the grid (the reach bound makes that impossible)
+        # truncation is the floor for the non-negative coordinates inside the grid; points outside
+        # (negative ones included) are clipped onto the border, which holds the cap
         idx = U.astype(np.intp)
-        flat = np.ravel_multi_index((idx[0], idx[1], idx[2]), self.values.shape)
+        flat = np.ravel_multi_index((idx[0], idx[1], idx[2]), self.values.shape, mode="clip")
         return np.asarray(self.values.ravel().take(flat))
 
     def threshold(self, clearance: Array) -> Array:
@@ -268,17 +302,23 @@ def build_grid(objects: Sequence[tuple[coal.CollisionGeometry, pin.SE3]], cap: f
     """
     if not objects:
         return None
-    lo = np.asarray(bounds[0], dtype=float) - step
-    hi = np.asarray(bounds[1], dtype=float) + step
-    dims = np.ceil((hi - lo) / step).astype(int) + 2
-    unit = max(cap / 250.0, 1e-4)
-    top = int(np.floor(cap / unit))
-    values = np.full(tuple(int(d) for d in dims), top, dtype=np.uint8)
+    boxes = []
     for geometry, T in objects:
         blo_l, bhi_l = _local_aabb(geometry)
         corners = _box_vertices(0.5 * (bhi_l - blo_l)) + 0.5 * (bhi_l + blo_l)
         world = corners @ np.asarray(T.rotation).T + np.asarray(T.translation)
-        blo, bhi = world.min(axis=0) - cap - step, world.max(axis=0) + cap + step
+        boxes.append((world.min(axis=0) - cap - step, world.max(axis=0) + cap + step))
+    # the grid spans the objects' bands only (small and cache-friendly); lookups clip onto its border,
+    # whose nodes are at least `cap` from every object (or lie where no sphere can reach)
+    lo = np.maximum(np.min([b[0] for b in boxes], axis=0), np.asarray(bounds[0], dtype=float)) - step
+    hi = np.minimum(np.max([b[1] for b in boxes], axis=0), np.asarray(bounds[1], dtype=float)) + step
+    if np.any(hi <= lo):
+        return None
+    dims = np.ceil((hi - lo) / step).astype(int) + 2
+    unit = max(cap / 250.0, 1e-4)
+    top = int(np.floor(cap / unit))
+    values = np.full(tuple(int(d) for d in dims), top, dtype=np.uint8)
+    for (geometry, T), (blo, bhi) in zip(objects, boxes, strict=True):
         i0 = np.clip(np.floor((blo - lo) / step).astype(int), 0, dims)
         i1 = np.clip(np.ceil((bhi - lo) / step).astype(int) + 1, 0, dims)
         if np.any(i1 <= i0):
@@ -654,13 +694,6 @@ class SphereChecker:
         return out
 
 
-def motion_states(a: Array, b: Array, max_step: float) -> Array:
-    """States from a to b (excluding a, including b), consecutive ones at most `max_step` apart per joint."""
-    n = max(1, int(np.ceil(float(np.max(np.abs(b - a))) / max_step - 1e-12)))
-    t = np.arange(1, n + 1, dtype=float) / n
-    return np.asarray(a + (b - a) * t[:, None])
-
-
 __all__ = [
     "DEFAULT_GRID_STEP",
     "DEFAULT_SPACING",
@@ -672,7 +705,6 @@ __all__ = [
     "build_grid",
     "fit_spheres",
     "geometry_spheres",
-    "motion_states",
     "shape_sdf",
     "shape_vertices",
 ]

@@ -57,7 +57,7 @@ planning:
       - default_planning_response_adapters/AddTimeOptimalParameterization
       - default_planning_response_adapters/ValidateSolution
   planner_configs:
-    RRTConnect: {type: geometric::RRTConnect, range: 0.0}
+    RRTConnect: {type: geometric::RRTConnect, range: 1.0}
     RRTstar: {type: geometric::RRTstar, range: 0.0, goal_bias: 0.05}
     PRM: {type: geometric::PRM, max_nearest_neighbors: 10}
   arm:
