@@ -453,14 +453,30 @@ def run(
         raise fail("--no-log excludes --log and --video")
 
     def body() -> int:
+        from rich.console import Console
+
         from manipctl.interpreter import RunOptions, run_task
         from manipctl.report import StepReport
 
+        console = Console(stderr=True, highlight=False)
+        live: list[Any] = []
+
         def progress(label: str, kind: str, report: StepReport | None) -> None:
+            if not console.is_terminal:  # plain lines for logs and pipes
+                if report is None:
+                    typer.echo(f"-> {label} ({kind})", err=True)
+                else:
+                    typer.echo(f"   {report.status}: {report.message}", err=True)
+                return
             if report is None:
-                typer.echo(f"-> {label} ({kind})", err=True)
-            else:
-                typer.echo(f"   {report.status}: {report.message}", err=True)
+                status = console.status(f"[bold]{label}[/] ({kind}) ...")
+                status.start()
+                live.append(status)
+                return
+            while live:
+                live.pop().stop()
+            mark = "[green]ok[/]" if report.status == "succeeded" else "[red]FAILED[/]"
+            console.print(f"{mark} [bold]{label}[/] ({kind}): {report.message}", markup=True)
 
         if no_log:
             report, _ = run_task(task, RunOptions(seed=seed), progress=None if no_progress else progress)
@@ -483,6 +499,8 @@ def run(
                 typer.echo(outcome.error or f"video: {video}", err=True)
         if fmt == "json":
             print_json(report.to_json())
+        elif Console().is_terminal:
+            _print_summary_table(report)
         else:
             for line in report.summary_lines():
                 typer.echo(line)
@@ -623,6 +641,23 @@ def bench_grasp(
         return 0
 
     raise typer.Exit(guarded(body))
+
+
+def _print_summary_table(report: Any) -> None:
+    """The run summary as a rich table (on a terminal)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"task {report.task}: {report.status}")
+    for column in ("step", "type", "status", "plan \\[s]", "exec \\[s]", "message"):
+        table.add_column(column, overflow="fold")
+    for s in report.steps:
+        style = {"succeeded": "green", "failed": "red"}.get(s.status, "dim")
+        table.add_row(s.name, s.type, f"[{style}]{s.status}[/]", f"{s.planning_s:.3f}", f"{s.exec_s:.2f}", s.message)
+    console = Console()
+    console.print(table)
+    for line in report.summary_lines()[len(report.steps) + 1 :]:
+        console.print(line, markup=False, highlight=False)
 
 
 class Terminated(SystemExit):

@@ -19,6 +19,7 @@ import pinocchio as pin
 from manipctl.grasping.types import GraspCandidate
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, cartesian_path
 from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.extent import extent_along
 from manipctl.planning.joint import JointPlanRequest, plan_joint
 from manipctl.planning.timing import time_parameterize
 from manipctl.planning.types import JointPath, PlanFailure, Trajectory
@@ -29,7 +30,7 @@ from manipctl.sim.scene import RigidPose, build_scene
 from manipctl.sim.session import ExecutionFailure, ExecutionResult, Session
 from manipctl.spec.conditions import Condition
 from manipctl.spec.poses import Pose
-from manipctl.spec.scene import BoxObject, CylinderObject, SceneObject, SphereObject
+from manipctl.spec.scene import BoxObject, SceneObject
 from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions, StepError, StepOutcome
 
 # Wall-clock IK timeouts would make runs depend on the machine's load; a run converts them into iteration
@@ -231,15 +232,7 @@ class RunContext:
         """Extent of `obj` along the TCP's closing axis at orientation R [m]."""
         axis = R_world_tcp @ np.asarray(self.resolved.robot.config.tcp.closing_axis, dtype=float)
         R_obj = se3(self.sim.object_pose(self._object_name(obj))).rotation
-        local = R_obj.T @ axis
-        if isinstance(obj, BoxObject):
-            return float(np.sum(np.abs(local) * np.asarray(obj.size)))
-        if isinstance(obj, CylinderObject):
-            radial = math.hypot(float(local[0]), float(local[1]))
-            return float(2 * obj.radius * radial + obj.length * abs(float(local[2])))
-        if isinstance(obj, SphereObject):
-            return 2 * obj.radius
-        return 0.0
+        return extent_along(obj, R_obj, axis)
 
     def _object_name(self, obj: SceneObject) -> str:
         for name, o in self.resolved.objects.items():

@@ -127,3 +127,40 @@ def test_invalid_task_exits_2_without_traceback(tmp_path: Path) -> None:
     assert result.exit_code == 2
     assert "4:19" in result.output and "unknown named state 'nowhere'" in result.output
     assert "Traceback" not in result.output
+
+
+def test_scene_steps_edit_the_world_and_the_simulation(tmp_path: Path) -> None:
+    task = tmp_path / "scene_steps.yaml"
+    task.write_text(
+        """name: scene_steps
+robot: panda
+world: tabletop
+objects:
+  cube: {shape: box, size: [0.04, 0.04, 0.04], pose: {xyz: [0.5, -0.25, 0.02]}, mass: 0.05}
+steps:
+  - move: ready
+  - name: add
+    add_object:
+      name: block
+      object: {shape: box, size: [0.05, 0.05, 0.05], pose: {xyz: [0.4, 0.3, 0.025]}, mass: 0.1}
+  - wait: 0.3
+  - check: {object: block, near: [0.4, 0.3, 0.025], tolerance: 0.005}
+  - name: up
+    move_relative: {translation: [0.0, 0.0, 0.05]}
+  - allow_collision: {object: cube, with: [panda_hand]}
+  - gripper: {width: 0.06}
+  - attach: cube
+  - detach: cube
+  - name: remove
+    remove_object: block
+  - check: {object: cube, unmoved: true}
+""",
+        encoding="utf-8",
+    )
+    report, ctx = run_task(task)
+    assert report.status == "succeeded", report.summary_lines()
+    assert "block" not in ctx.sim.object_poses() and "block" not in ctx.world.object_names
+    assert abs((ctx.sim.gripper_width() or 0.0) - 0.06) < 2e-3
+    up = next(s for s in report.steps if s.name == "up")
+    assert up.exec_s > 0
+    assert ctx.world.attached_objects() == {}

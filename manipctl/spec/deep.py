@@ -43,6 +43,7 @@ import pinocchio as pin
 
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, CartesianResult, cartesian_path
 from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.extent import extent_along
 from manipctl.planning.types import FailureReason
 from manipctl.resolve import ResolvedTask, resolve_task
 from manipctl.robot.description import RobotDescription
@@ -51,7 +52,7 @@ from manipctl.robot.model import Group, RobotModel
 from manipctl.spec.diagnostics import Diagnostic, FieldPath, format_path
 from manipctl.spec.loader import LoadedYaml, load_file
 from manipctl.spec.poses import Pose
-from manipctl.spec.scene import BoxObject, CylinderObject, SceneObject, SphereObject
+from manipctl.spec.scene import BoxObject, SceneObject
 from manipctl.steps.add_object import AddObject
 from manipctl.steps.allow_collision import AllowCollision
 from manipctl.steps.approach import Approach
@@ -347,15 +348,7 @@ class _DryRun:
 
     def object_width(self, name: str, obj: SceneObject, R_world_tcp: FloatArray) -> float:
         axis = R_world_tcp @ np.asarray(self.cfg.tcp.closing_axis, dtype=float)
-        local = self.initial_poses[name].rotation.T @ axis
-        if isinstance(obj, BoxObject):
-            return float(np.sum(np.abs(local) * np.asarray(obj.size)))
-        if isinstance(obj, CylinderObject):
-            radial = math.hypot(float(local[0]), float(local[1]))
-            return float(2 * obj.radius * radial + obj.length * abs(float(local[2])))
-        if isinstance(obj, SphereObject):
-            return 2 * obj.radius
-        return 0.0
+        return extent_along(obj, self.initial_poses[name].rotation, axis)
 
     def grasp_candidates(self, name: str, geometry: GraspGeometry) -> list[pin.SE3] | None:
         """Top-down grasps of an object at its initial pose, closest yaw to the current TCP first (as a run)."""

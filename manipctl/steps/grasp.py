@@ -52,7 +52,7 @@ def run(step: Grasp, ctx: RunContext, label: str) -> StepOutcome:
             raise StepError(f"'{step.object}' is not between the fingers ({closed}, width {width * 1e3:.1f} mm)")
         ctx.attach(step.object)
         force = ctx.sim.gripper_force(step.object) or 0.0
-        msg = f"holding '{step.object}': width {width * 1e3:.1f} mm, grip force {force:.1f}"
+        msg = f"holding '{step.object}': width {width * 1e3:.1f} mm, grip force {force:.1f} N"
     else:
         msg = f"closed to {width * 1e3:.1f} mm"
     return StepOutcome(msg, 0.0, result.duration + step.settle)
