@@ -20,6 +20,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from manipctl.sim.gl import OffscreenGLError, offscreen_gl_context
 from manipctl.sim.scene import CameraInfo, Scene
 
 R_MJCAM_OPTICAL = np.diag([1.0, -1.0, -1.0])
@@ -89,23 +90,12 @@ def _camera(scene: Scene, name: str) -> CameraInfo:
 
 
 def _gl_context(width: int, height: int) -> Any:
-    """An offscreen OpenGL context: MUJOCO_GL's backend (egl if unset), then the other one of egl / osmesa."""
+    """An offscreen OpenGL context (see manipctl.sim.gl)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    wanted = os.environ["MUJOCO_GL"].lower()
-    order = ["osmesa", "egl"] if wanted == "osmesa" else ["egl", "osmesa"]
-    errors = []
-    for backend in order:
-        try:
-            if backend == "egl":
-                from mujoco.egl import GLContext
-            else:
-                from mujoco.osmesa import GLContext
-            ctx = GLContext(width, height)
-            ctx.make_current()
-            return ctx
-        except Exception as exc:  # backends fail with ImportError, OSError, RuntimeError or GL errors
-            errors.append(f"{backend}: {type(exc).__name__}: {exc}")
-    raise PerceptionError("no offscreen OpenGL backend works (" + "; ".join(errors) + ")")
+    try:
+        return offscreen_gl_context(width, height)
+    except OffscreenGLError as exc:
+        raise PerceptionError(str(exc)) from None
 
 
 class DepthCamera:

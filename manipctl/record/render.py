@@ -8,7 +8,6 @@ MP4 encoding pipes the frames to the ffmpeg binary that the `imageio-ffmpeg` whe
 from __future__ import annotations
 
 import bisect
-import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +19,7 @@ import numpy as np
 from manipctl.record import schemas as S
 from manipctl.record.reader import RunLog
 from manipctl.record.replay import ReplayError, scene_from_log
+from manipctl.sim.gl import OffscreenGLError, offscreen_gl_context
 from manipctl.sim.scene import Scene
 
 
@@ -37,22 +37,11 @@ class RenderOptions:
 
 
 def _gl_context(width: int, height: int) -> Any:
-    """An offscreen OpenGL context: MUJOCO_GL's backend if it names egl / osmesa, else EGL, then OSMesa."""
-    wanted = os.environ.get("MUJOCO_GL", "").lower()
-    order = ["osmesa", "egl"] if wanted == "osmesa" else ["egl", "osmesa"]
-    errors = []
-    for backend in order:
-        try:
-            if backend == "egl":
-                from mujoco.egl import GLContext
-            else:
-                from mujoco.osmesa import GLContext
-            ctx = GLContext(width, height)
-            ctx.make_current()
-            return ctx
-        except Exception as exc:  # backends fail with ImportError, OSError, RuntimeError or GL errors
-            errors.append(f"{backend}: {type(exc).__name__}: {exc}")
-    raise ReplayError("no offscreen OpenGL backend works (" + "; ".join(errors) + ")")
+    """An offscreen OpenGL context (see manipctl.sim.gl)."""
+    try:
+        return offscreen_gl_context(width, height)
+    except OffscreenGLError as exc:
+        raise ReplayError(str(exc)) from None
 
 
 class Renderer:
