@@ -19,8 +19,14 @@ import pinocchio as pin
 from manipctl.grasping.types import GraspCandidate
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, cartesian_path
 from manipctl.planning.collision import CollisionWorld
-from manipctl.planning.extent import extent_along
 from manipctl.planning.joint import JointPlanRequest, plan_joint
+from manipctl.planning.targets import (
+    quat_matrix,
+    rpy_matrix,
+    top_down_grasps,
+    top_down_rotation,
+    yaw_of,
+)
 from manipctl.planning.timing import time_parameterize
 from manipctl.planning.types import JointPath, PlanFailure, Trajectory
 from manipctl.resolve import MotionSettings, ResolvedTask
@@ -30,7 +36,7 @@ from manipctl.sim.scene import RigidPose, build_scene
 from manipctl.sim.session import ExecutionFailure, ExecutionResult, Session
 from manipctl.spec.conditions import Condition
 from manipctl.spec.poses import Pose
-from manipctl.spec.scene import BoxObject, SceneObject
+from manipctl.spec.scene import SceneObject
 from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions, StepError, StepOutcome
 
 # Wall-clock IK timeouts would make runs depend on the machine's load; a run converts them into iteration
@@ -99,19 +105,6 @@ def rigid(T: pin.SE3) -> RigidPose:
     return RigidPose(xyz=np.array(T.translation, dtype=float), quat_xyzw=np.array([q.x, q.y, q.z, q.w]))
 
 
-def rpy_matrix(rpy: Sequence[float]) -> np.ndarray:
-    return np.asarray(pin.rpy.rpyToMatrix(float(rpy[0]), float(rpy[1]), float(rpy[2])), dtype=float)
-
-
-def rot_z(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def yaw_of(R: np.ndarray) -> float:
-    return math.atan2(float(R[1, 0]), float(R[0, 0]))
-
-
 class RunContext:
     """Everything a step handler needs: one per run, built from the resolved task."""
 
@@ -175,12 +168,7 @@ class RunContext:
     # --- targets --------------------------------------------------------------------------------------
     def top_down(self, yaw: float = 0.0) -> np.ndarray:
         """The TCP orientation of `orientation: top_down` in the world, rotated by `yaw` about world z."""
-        td = self.resolved.robot.config.tcp.top_down
-        if td is not None:
-            R_base = rpy_matrix(td.rpy) if td.rpy is not None else se3_from_quat(td.quat_xyzw)
-        else:
-            R_base = np.diag([1.0, -1.0, -1.0])
-        return np.asarray(rot_z(yaw) @ self.T_world_base.rotation @ R_base, dtype=float)
+        return top_down_rotation(self.resolved.robot.config, self.T_world_base.rotation, yaw)
 
     def frame_pose(self, frame: str) -> pin.SE3:
         """`T_world_frame` for `world`, a robot link, a task/world frame or an object."""
@@ -189,7 +177,7 @@ class RunContext:
         if frame in self.resolved.frames:
             spec = self.resolved.frames[frame]
             t = spec.transform
-            R = se3_from_quat(t.quat_xyzw) if t.quat_xyzw is not None else rpy_matrix(t.rpy or (0.0, 0.0, 0.0))
+            R = quat_matrix(t.quat_xyzw) if t.quat_xyzw is not None else rpy_matrix(t.rpy or (0.0, 0.0, 0.0))
             return self.frame_pose(spec.parent) * pin.SE3(R, np.asarray(t.xyz, dtype=float))
         if frame in self.resolved.objects:
             return se3(self.object_pose(frame))
@@ -203,7 +191,7 @@ class RunContext:
         if pose.rpy is not None:
             R = rpy_matrix(pose.rpy)
         elif pose.quat_xyzw is not None:
-            R = se3_from_quat(pose.quat_xyzw)
+            R = quat_matrix(pose.quat_xyzw)
         elif pose.orientation == "identity":
             R = np.eye(3)
         elif pose.orientation == "top_down":
@@ -228,46 +216,22 @@ class RunContext:
             return T_now * offset
         return pin.SE3(offset.rotation @ T_now.rotation, T_now.translation + offset.translation)
 
-    def object_width(self, obj: SceneObject, R_world_tcp: np.ndarray) -> float:
-        """Extent of `obj` along the TCP's closing axis at orientation R [m]."""
-        axis = R_world_tcp @ np.asarray(self.resolved.robot.config.tcp.closing_axis, dtype=float)
-        R_obj = se3(self.sim.object_pose(self._object_name(obj))).rotation
-        return extent_along(obj, R_obj, axis)
-
-    def _object_name(self, obj: SceneObject) -> str:
-        for name, o in self.resolved.objects.items():
-            if o is obj:
-                return name
-        raise StepError("object not in the scene")
-
     def grasp_target(self, name: str, geometry: GraspGeometry) -> pin.SE3:
         """`T_world_tcp` that grasps object `name` from above (candidate yaws tried by the caller)."""
         return self.grasp_candidates(name, geometry)[0]
 
     def grasp_candidates(self, name: str, geometry: GraspGeometry) -> list[pin.SE3]:
-        """Top-down grasps of object `name`: yaws of the object's symmetry, closest to the current TCP first."""
+        """Top-down grasps of object `name` where it is now, the yaw closest to the current TCP first."""
         if name not in self.resolved.objects:
             raise StepError(f"unknown object '{name}'")
-        obj = self.resolved.objects[name]
-        T_obj = se3(self.sim.object_pose(name))
-        if geometry.yaw is not None:
-            yaws = [geometry.yaw]
-        else:
-            base = yaw_of(T_obj.rotation)
-            step = math.pi / 2 if isinstance(obj, BoxObject) else math.pi / 4
-            current = yaw_of(self.tcp_world().rotation @ np.linalg.inv(self.top_down()))
-            yaws = sorted((base + k * step for k in range(-4, 5)), key=lambda y: abs(_wrap(y - current)))
-            yaws = [y for i, y in enumerate(yaws) if all(abs(_wrap(y - o)) > 1e-6 for o in yaws[:i])]
-        cfg = self.resolved.robot.config
-        out = []
-        for yaw in yaws:
-            R = self.top_down(yaw)
-            offset = np.asarray(geometry.grasp_offset, dtype=float)
-            if not offset.any() and cfg.gripper is not None and cfg.gripper.jaw_center == "fixed_jaw":
-                offset = np.asarray(cfg.tcp.closing_axis, dtype=float) * 0.5 * self.object_width(obj, R)
-            p = T_obj.translation + np.array([0.0, 0.0, geometry.height]) - R @ offset
-            out.append(pin.SE3(R, p))
-        return out
+        return top_down_grasps(
+            self.resolved.robot.config,
+            self.T_world_base.rotation,
+            self.resolved.objects[name],
+            se3(self.sim.object_pose(name)),
+            geometry,
+            self.tcp_world().rotation,
+        )
 
     def approach_axis_world(self, R_world_tcp: np.ndarray) -> np.ndarray:
         return np.asarray(R_world_tcp @ np.asarray(self.resolved.robot.config.tcp.approach_axis, dtype=float))
@@ -618,17 +582,6 @@ class RunContext:
         R = se3(pose).rotation
         angle = math.acos(max(-1.0, min(1.0, float(R[2, 2]))))
         return (angle <= cond.angle_tolerance) == bool(cond.upright), f"tilted {angle:.3f} rad"
-
-
-def se3_from_quat(q: Sequence[float] | None) -> np.ndarray:
-    if q is None:
-        return np.eye(3)
-    x, y, z, w = (float(v) for v in q)
-    return np.asarray(pin.Quaternion(w, x, y, z).normalized().toRotationMatrix(), dtype=float)
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 def _fmt(v: np.ndarray) -> str:

@@ -43,7 +43,7 @@ import pinocchio as pin
 
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, CartesianResult, cartesian_path
 from manipctl.planning.collision import CollisionWorld
-from manipctl.planning.extent import extent_along
+from manipctl.planning.targets import quat_matrix, rpy_matrix, top_down_grasps, top_down_rotation, yaw_of
 from manipctl.planning.types import FailureReason
 from manipctl.resolve import ResolvedTask, resolve_task
 from manipctl.robot.description import RobotDescription
@@ -52,7 +52,6 @@ from manipctl.robot.model import Group, RobotModel
 from manipctl.spec.diagnostics import Diagnostic, FieldPath, format_path
 from manipctl.spec.loader import LoadedYaml, load_file
 from manipctl.spec.poses import Pose
-from manipctl.spec.scene import BoxObject, SceneObject
 from manipctl.steps.add_object import AddObject
 from manipctl.steps.allow_collision import AllowCollision
 from manipctl.steps.approach import Approach
@@ -155,30 +154,6 @@ def dry_run(resolved: ResolvedTask, session: DeepSession | None = None) -> DryRu
     return DryRunReport(tuple(run.findings), tuple(run.checks))
 
 
-def _rpy(rpy: Sequence[float]) -> FloatArray:
-    return np.asarray(pin.rpy.rpyToMatrix(float(rpy[0]), float(rpy[1]), float(rpy[2])), dtype=float)
-
-
-def _quat(q: Sequence[float] | None) -> FloatArray:
-    if q is None:
-        return np.eye(3)
-    x, y, z, w = (float(v) for v in q)
-    return np.asarray(pin.Quaternion(w, x, y, z).normalized().toRotationMatrix(), dtype=float)
-
-
-def _rot_z(yaw: float) -> FloatArray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _yaw_of(R: FloatArray) -> float:
-    return math.atan2(float(R[1, 0]), float(R[0, 0]))
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 def _fmt(v: FloatArray) -> str:
     return "(" + ", ".join(f"{float(x):.3f}" for x in v) + ")"
 
@@ -197,7 +172,7 @@ class _DryRun:
         cfg = resolved.robot.config
         self.cfg = cfg
         base = resolved.world.robot_base
-        self.T_world_base = pin.SE3(_rpy(base.rpy), np.asarray(base.xyz, dtype=float))
+        self.T_world_base = pin.SE3(rpy_matrix(base.rpy), np.asarray(base.xyz, dtype=float))
         self.world = CollisionWorld(self.robot, padding=cfg.collision_padding, T_world_base=self.T_world_base)
         # as in a run: the seed of every IK query and plan is drawn from one Generator seeded by the task
         self.rng = np.random.default_rng(resolved.task.seed)
@@ -289,12 +264,7 @@ class _DryRun:
         return self.T_world_base * self.robot.fk(self.q if q is None else q)
 
     def top_down(self, yaw: float = 0.0) -> FloatArray:
-        td = self.cfg.tcp.top_down
-        if td is not None:
-            R_base = _rpy(td.rpy) if td.rpy is not None else _quat(td.quat_xyzw)
-        else:
-            R_base = np.diag([1.0, -1.0, -1.0])
-        return np.asarray(_rot_z(yaw) @ self.T_world_base.rotation @ R_base, dtype=float)
+        return top_down_rotation(self.cfg, self.T_world_base.rotation, yaw)
 
     def frame_pose(self, frame: str, depth: int = 0) -> pin.SE3 | None:
         """`T_world_frame`, or None when it is not statically known (a moving link, a taken object)."""
@@ -305,7 +275,7 @@ class _DryRun:
                 return None  # a cycle of frames: the run's scene refuses it
             spec = self.resolved.frames[frame]
             t = spec.transform
-            R = _quat(t.quat_xyzw) if t.quat_xyzw is not None else _rpy(t.rpy or (0.0, 0.0, 0.0))
+            R = quat_matrix(t.quat_xyzw) if t.quat_xyzw is not None else rpy_matrix(t.rpy or (0.0, 0.0, 0.0))
             parent = self.frame_pose(spec.parent, depth + 1)
             return None if parent is None else parent * pin.SE3(R, np.asarray(t.xyz, dtype=float))
         if frame in self.resolved.objects:
@@ -323,9 +293,9 @@ class _DryRun:
             return None
         xyz = np.asarray(pose.xyz, dtype=float)
         if pose.rpy is not None:
-            R = _rpy(pose.rpy)
+            R = rpy_matrix(pose.rpy)
         elif pose.quat_xyzw is not None:
-            R = _quat(pose.quat_xyzw)
+            R = quat_matrix(pose.quat_xyzw)
         elif pose.orientation == "identity":
             R = np.eye(3)
         elif pose.orientation == "top_down":
@@ -337,7 +307,7 @@ class _DryRun:
     def offset_tcp(
         self, translation: Sequence[float], rotation_rpy: Sequence[float], frame: str, T_now: pin.SE3
     ) -> pin.SE3:
-        offset = pin.SE3(_rpy(rotation_rpy), np.asarray(translation, dtype=float))
+        offset = pin.SE3(rpy_matrix(rotation_rpy), np.asarray(translation, dtype=float))
         if frame == "tcp":
             return T_now * offset
         return pin.SE3(offset.rotation @ T_now.rotation, T_now.translation + offset.translation)
@@ -346,34 +316,18 @@ class _DryRun:
         axis = T_world_tcp.rotation @ np.asarray(self.cfg.tcp.approach_axis, dtype=float)
         return pin.SE3(T_world_tcp.rotation, T_world_tcp.translation + distance * axis)
 
-    def object_width(self, name: str, obj: SceneObject, R_world_tcp: FloatArray) -> float:
-        axis = R_world_tcp @ np.asarray(self.cfg.tcp.closing_axis, dtype=float)
-        return extent_along(obj, self.initial_poses[name].rotation, axis)
-
     def grasp_candidates(self, name: str, geometry: GraspGeometry) -> list[pin.SE3] | None:
         """Top-down grasps of an object at its initial pose, closest yaw to the current TCP first (as a run)."""
         if name in self.lost or name not in self.initial_poses:
             return None
-        obj = self.resolved.objects[name]
-        T_obj = self.initial_poses[name]
-        if geometry.yaw is not None:
-            yaws = [geometry.yaw]
-        else:
-            base = _yaw_of(T_obj.rotation)
-            step = math.pi / 2 if isinstance(obj, BoxObject) else math.pi / 4
-            current = _yaw_of(self.tcp_world().rotation @ np.linalg.inv(self.top_down()))
-            yaws = sorted((base + k * step for k in range(-4, 5)), key=lambda y: abs(_wrap(y - current)))
-            yaws = [y for i, y in enumerate(yaws) if all(abs(_wrap(y - o)) > 1e-6 for o in yaws[:i])]
-        gripper = self.cfg.gripper
-        out = []
-        for yaw in yaws:
-            R = self.top_down(yaw)
-            offset = np.asarray(geometry.grasp_offset, dtype=float)
-            if not offset.any() and gripper is not None and gripper.jaw_center == "fixed_jaw":
-                offset = np.asarray(self.cfg.tcp.closing_axis, dtype=float) * 0.5 * self.object_width(name, obj, R)
-            p = T_obj.translation + np.array([0.0, 0.0, geometry.height]) - R @ offset
-            out.append(pin.SE3(R, p))
-        return out
+        return top_down_grasps(
+            self.cfg,
+            self.T_world_base.rotation,
+            self.resolved.objects[name],
+            self.initial_poses[name],
+            geometry,
+            self.tcp_world().rotation,
+        )
 
     # --- kinematics -----------------------------------------------------------------------------------------
     def ik_options(self, group: Group, position_only: bool | None) -> IkOptions:
@@ -800,7 +754,7 @@ class _DryRun:
             if not self.arm_known(group):
                 self.skip(group, "place yaw of an unknown configuration")
                 return
-            yaw = _yaw_of(self.tcp_world().rotation @ np.linalg.inv(self.top_down()))
+            yaw = yaw_of(self.tcp_world().rotation @ np.linalg.inv(self.top_down()))
         R = self.top_down(yaw)
         p = target - R @ np.asarray(body.grasp_offset, dtype=float) + np.array([0.0, 0.0, body.height])
         T_place = pin.SE3(R, p)

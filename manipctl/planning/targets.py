@@ -1,0 +1,101 @@
+"""TCP targets from the file format's terms: rotations, `top_down`, and top-down grasps of an object.
+
+Shared by the run (`manipctl.runtime`) and the kinematic dry run (`manipctl.spec.deep`), so that both aim at the
+same poses. Pure functions of their inputs; no simulation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from manipctl.spec.robot import RobotConfig
+from manipctl.spec.scene import BoxObject, CylinderObject, SceneObject, SphereObject
+from manipctl.steps.base import GraspGeometry
+
+
+def rpy_matrix(rpy: Sequence[float]) -> np.ndarray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll) from [roll, pitch, yaw] [rad]."""
+    return np.asarray(pin.rpy.rpyToMatrix(float(rpy[0]), float(rpy[1]), float(rpy[2])), dtype=float)
+
+
+def quat_matrix(q: Sequence[float] | None) -> np.ndarray:
+    """Rotation of a quaternion [x, y, z, w] (identity for None)."""
+    if q is None:
+        return np.eye(3)
+    x, y, z, w = (float(v) for v in q)
+    return np.asarray(pin.Quaternion(w, x, y, z).normalized().toRotationMatrix(), dtype=float)
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def yaw_of(R: np.ndarray) -> float:
+    """Rotation about z [rad] of a rotation matrix's x axis."""
+    return math.atan2(float(R[1, 0]), float(R[0, 0]))
+
+
+def wrap_angle(a: float) -> float:
+    """`a` [rad] in [-pi, pi)."""
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def extent_along(obj: SceneObject, R_world_object: np.ndarray, axis_world: np.ndarray) -> float:
+    """Width [m] of `obj` along the unit vector `axis_world` (0 for meshes, whose width is unknown here)."""
+    local = np.asarray(R_world_object, dtype=float).T @ np.asarray(axis_world, dtype=float)
+    if isinstance(obj, BoxObject):
+        return float(np.sum(np.abs(local) * np.asarray(obj.size)))
+    if isinstance(obj, CylinderObject):
+        radial = math.hypot(float(local[0]), float(local[1]))
+        return float(2 * obj.radius * radial + obj.length * abs(float(local[2])))
+    if isinstance(obj, SphereObject):
+        return 2 * obj.radius
+    return 0.0
+
+
+def top_down_rotation(robot: RobotConfig, R_world_base: np.ndarray, yaw: float = 0.0) -> np.ndarray:
+    """The TCP orientation `orientation: top_down` names, in the world, rotated by `yaw` [rad] about world z."""
+    td = robot.tcp.top_down
+    if td is not None:
+        R_base = rpy_matrix(td.rpy) if td.rpy is not None else quat_matrix(td.quat_xyzw)
+    else:
+        R_base = np.diag([1.0, -1.0, -1.0])
+    return np.asarray(rot_z(yaw) @ R_world_base @ R_base, dtype=float)
+
+
+def top_down_grasps(
+    robot: RobotConfig,
+    R_world_base: np.ndarray,
+    obj: SceneObject,
+    T_world_object: pin.SE3,
+    geometry: GraspGeometry,
+    R_world_tcp_now: np.ndarray,
+) -> list[pin.SE3]:
+    """`T_world_tcp` of top-down grasps of `obj`: the yaws of its symmetry, the one closest to the current TCP first.
+
+    The jaws are centered on the object: for a gripper whose TCP lies on the fixed jaw, the TCP is shifted by half
+    the object's width along the closing axis, unless `geometry.grasp_offset` gives the correction explicitly.
+    """
+    if geometry.yaw is not None:
+        yaws = [geometry.yaw]
+    else:
+        base = yaw_of(T_world_object.rotation)
+        step = math.pi / 2 if isinstance(obj, BoxObject) else math.pi / 4
+        current = yaw_of(R_world_tcp_now @ np.linalg.inv(top_down_rotation(robot, R_world_base)))
+        yaws = sorted((base + k * step for k in range(-4, 5)), key=lambda y: abs(wrap_angle(y - current)))
+        yaws = [y for i, y in enumerate(yaws) if all(abs(wrap_angle(y - o)) > 1e-6 for o in yaws[:i])]
+    out = []
+    for yaw in yaws:
+        R = top_down_rotation(robot, R_world_base, yaw)
+        offset = np.asarray(geometry.grasp_offset, dtype=float)
+        if not offset.any() and robot.gripper is not None and robot.gripper.jaw_center == "fixed_jaw":
+            closing = np.asarray(robot.tcp.closing_axis, dtype=float)
+            offset = closing * 0.5 * extent_along(obj, T_world_object.rotation, R @ closing)
+        p = T_world_object.translation + np.array([0.0, 0.0, geometry.height]) - R @ offset
+        out.append(pin.SE3(R, p))
+    return out
