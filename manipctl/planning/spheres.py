@@ -21,16 +21,21 @@ So the verdict equals the exact check's; the spheres only decide how many states
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import io
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
 
 import coal
 import numpy as np
 import pinocchio as pin
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError  # type: ignore[import-untyped]
 
+from manipctl.cache import cache_dir, write_atomic
 from manipctl.planning.collision import CollisionWorld, GeometryInfo
 from manipctl.robot.model import Group
 
@@ -165,8 +170,23 @@ def fit_spheres(vertices: Array, spacing: float = DEFAULT_SPACING, seed: int = 0
 
 @lru_cache(maxsize=256)
 def _fit_cached(raw: bytes, n: int, spacing: float, seed: int) -> SphereSet:
+    # fitting a link costs tens of milliseconds; the on-disk cache keeps fits across processes. Its key
+    # holds the input, the parameters and this module's source, so a changed fit never reads an old entry.
+    key = hashlib.sha256(raw + f"{n}/{spacing!r}/{seed}".encode() + Path(__file__).read_bytes()).hexdigest()[:32]
+    path = cache_dir() / "spheres" / f"{key}.npy"
+    try:
+        packed = np.load(path, allow_pickle=False)
+        if packed.ndim == 2 and packed.shape[1] == 4:
+            return SphereSet(np.ascontiguousarray(packed[:, :3]), np.ascontiguousarray(packed[:, 3]))
+    except (OSError, ValueError):
+        pass
     V = np.frombuffer(raw, dtype=float).reshape(n, 3)
-    return _fit(V, spacing, np.random.default_rng(seed))
+    spheres = _fit(V, spacing, np.random.default_rng(seed))
+    buffer = io.BytesIO()
+    np.save(buffer, np.c_[spheres.centers, spheres.radii], allow_pickle=False)
+    with contextlib.suppress(OSError):
+        write_atomic(path, buffer.getvalue())
+    return spheres
 
 
 def _box_vertices(half: Array) -> Array:

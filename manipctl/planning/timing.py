@@ -24,7 +24,10 @@ How a waypoint path becomes a trajectory:
 
 from __future__ import annotations
 
+import importlib.util
 import math
+import sys
+import types
 from dataclasses import dataclass
 
 import numpy as np
@@ -294,8 +297,37 @@ def _initial_grid(path: BlendedPolyline) -> np.ndarray:
     return np.concatenate(points)
 
 
+class _DeferredModule(types.ModuleType):
+    """Stands in for a module until one of its attributes is read; then imports it and forwards."""
+
+    def __getattr__(self, name: str) -> object:  # called only for names the stand-in does not have
+        real_name = self.__name__
+        if sys.modules.get(real_name) is self:
+            del sys.modules[real_name]
+        return getattr(importlib.import_module(real_name), name)
+
+
+def _defer_pyplot() -> None:
+    """Let `import matplotlib.pyplot` bind a stand-in that imports pyplot when it is first used.
+
+    toppra imports pyplot at import time only to offer plotting helpers (never called here), and pyplot
+    costs ~0.15 s of every run's start-up. Code that does plot (`replay --plot`) gets the real module: its
+    `import` finds it in place of the stand-in once the stand-in was used, and through the stand-in before.
+    """
+    name = "matplotlib.pyplot"
+    if name in sys.modules:
+        return
+    spec = importlib.util.find_spec(name)
+    if spec is None:
+        return
+    stand_in = _DeferredModule(name)
+    stand_in.__spec__ = spec
+    sys.modules[name] = stand_in
+
+
 def _run_toppra(path: BlendedPolyline, grid: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> np.ndarray | None:
     """Path velocities at the grid points, or None when toppra reports a failure."""
+    _defer_pyplot()
     import toppra.algorithm as ta_algo
     import toppra.constraint as ta_constraint
 

@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from manipctl.robot.description import RobotDescription
+from manipctl.robot.hulls import collision_hull_urdf
 from manipctl.robot.resources import share_dirs
 from manipctl.spec.suggest import closest
 
@@ -74,8 +75,10 @@ class RobotModel:
         cfg = description.config
         urdf = str(description.urdf_path)
         self.model: pin.Model = pin.buildModelFromUrdf(urdf, mimic=True)
-        self.collision_model: pin.GeometryModel = pin.buildGeomFromUrdf(
-            self.model, urdf, pin.COLLISION, package_dirs=[str(s) for s in share_dirs()]
+        # collision meshes as their convex hulls (what the collision world checks anyway), see robot/hulls.py
+        self.collision_model: pin.GeometryModel = pin.buildGeomFromUrdfString(
+            self.model, collision_hull_urdf(description.urdf_path), pin.COLLISION,
+            package_dirs=[str(s) for s in share_dirs()],
         )
         self.joint_names: tuple[str, ...] = tuple(
             self.model.names[i] for i in range(1, self.model.njoints) if self.model.joints[i].nq > 0

@@ -28,6 +28,7 @@ import numpy as np
 
 from manipctl.errors import UserError
 from manipctl.robot.description import RobotDescription
+from manipctl.robot.hulls import collision_hull_urdf
 from manipctl.robot.resources import PACKAGE_PREFIX, resolve_uri, worlds_dir
 from manipctl.spec.poses import Pose, Transform
 from manipctl.spec.robot import PrimitiveGeometry
@@ -450,7 +451,8 @@ def robot_spec(robot: RobotDescription, T_world_base: np.ndarray | None = None) 
     cfg = robot.config
     sim = cfg.simulation
     try:
-        spec = mujoco.MjSpec.from_file(str(robot.urdf_path))
+        # the same URDF with collision meshes as their hulls: MuJoCo collides with hulls anyway (robot/hulls.py)
+        spec = mujoco.MjSpec.from_string(collision_hull_urdf(robot.urdf_path))
     except Exception as exc:
         raise SceneError(f"MuJoCo cannot read {robot.urdf_path}: {exc}") from exc
     # fixed links (hand, TCP frames) must stay bodies: they carry sites, cameras and contact names

@@ -1,0 +1,110 @@
+"""Convex hulls of a robot's collision meshes, computed once and kept in an on-disk cache.
+
+Why: both collision models replace every collision mesh by its convex hull (coal's `buildConvexHull` in the
+collision world; MuJoCo always collides with a mesh's hull). Loading the full meshes only to throw them away
+costs seconds (the SO-101's 20 MB of STL: pinocchio 1.3 s, MuJoCo 0.6 s). So the URDF given to pinocchio and
+to MuJoCo names hull meshes instead: the same solids, a few hundred facets each, stored in the cache under
+the original file name (robot.yaml's `collision_overrides` name meshes by file name).
+
+The cache key is the mesh file's content (sha256) and this module's source, so an edited mesh gets a new
+hull. Nothing here is
+required for correctness: when a mesh cannot be read or the cache cannot be written, the URDF keeps the
+original file and both loaders compute the same hull themselves.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import xml.etree.ElementTree as ET
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from manipctl.cache import cache_dir, write_atomic
+from manipctl.robot.resources import resolve_uri
+
+_BINARY_STL_HEADER = 84
+_BINARY_STL_RECORD = 50
+_STL_RECORD = np.dtype([("normal", "<f4", (3,)), ("vertices", "<f4", (3, 3)), ("attribute", "<u2")])
+
+
+def read_stl_vertices(raw: bytes) -> np.ndarray:
+    """Vertices (n, 3) of a binary or ASCII STL file's triangles (repeated per triangle) [file units]."""
+    if len(raw) >= _BINARY_STL_HEADER:
+        count = int.from_bytes(raw[80:84], "little")
+        if len(raw) == _BINARY_STL_HEADER + _BINARY_STL_RECORD * count:
+            records = np.frombuffer(raw, dtype=_STL_RECORD, count=count, offset=_BINARY_STL_HEADER)
+            return np.asarray(records["vertices"].reshape(-1, 3), dtype=float)
+    text = raw.decode("ascii", errors="strict")
+    if not text.lstrip().startswith("solid"):
+        raise ValueError("neither a binary nor an ASCII STL file")
+    rows = [line.split()[1:4] for line in text.splitlines() if line.strip().startswith("vertex")]
+    return np.asarray(rows, dtype=float).reshape(-1, 3)
+
+
+def hull_stl(vertices: np.ndarray) -> bytes:
+    """A binary STL of the convex hull of `vertices`, triangles wound outwards (MuJoCo computes volume and
+    inertia from the winding)."""
+    from scipy.spatial import ConvexHull  # type: ignore[import-untyped]
+
+    points = np.unique(np.asarray(vertices, dtype=np.float32), axis=0).astype(float)
+    hull = ConvexHull(points)
+    tri = points[hull.simplices]  # (m, 3, 3)
+    normals = hull.equations[:, :3]
+    winding = np.einsum("ij,ij->i", np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), normals)
+    flip = winding < 0
+    tri[flip] = tri[flip][:, ::-1]
+    records = np.zeros(len(tri), dtype=_STL_RECORD)
+    records["normal"] = normals
+    records["vertices"] = tri
+    header = b"convex hull (manipctl)".ljust(80, b" ")
+    return header + len(tri).to_bytes(4, "little") + records.tobytes()
+
+
+def hull_file(mesh: Path, root: Path | None = None) -> Path:
+    """The cached hull of a mesh file (an STL with the same file name), computed on first use.
+
+    Raises OSError when the mesh or the cache cannot be read / written and ValueError when the file is not
+    a mesh this module reads (STL); callers then keep the original mesh.
+    """
+    raw = mesh.read_bytes()
+    # this module's source is part of the key: a change of how hulls are made never reads an old one
+    digest = hashlib.sha256(raw + Path(__file__).read_bytes()).hexdigest()[:32]
+    target = (root if root is not None else cache_dir()) / "hulls" / digest / mesh.name
+    if target.is_file():
+        return target
+    if mesh.suffix.lower() != ".stl":
+        raise ValueError(f"{mesh.name}: only STL meshes are replaced by hulls")
+    write_atomic(target, hull_stl(read_stl_vertices(raw)))
+    return target
+
+
+def collision_hull_urdf(urdf_path: Path, root: Path | None = None) -> str:
+    """The URDF's text with every collision mesh replaced by its cached hull (absolute paths).
+
+    Meshes that cannot be replaced keep their original reference, resolved to an absolute path.
+    """
+    stat = urdf_path.stat()
+    return _hull_urdf(urdf_path.resolve(), stat.st_mtime_ns, stat.st_size,
+                      (root if root is not None else cache_dir()).resolve())
+
+
+@lru_cache(maxsize=16)
+def _hull_urdf(urdf_path: Path, mtime_ns: int, size: int, root: Path) -> str:
+    # one URDF is read by pinocchio and by every MuJoCo scene build of a run: hash its meshes once
+    del mtime_ns, size  # part of the memo key only
+    tree = ET.parse(urdf_path)
+    for mesh in tree.getroot().iterfind("link/collision/geometry/mesh"):
+        name = mesh.get("filename")
+        if not name:
+            continue
+        original = resolve_uri(name, urdf_path.parent)
+        try:
+            mesh.set("filename", str(hull_file(original, root)))
+        except (OSError, ValueError):
+            mesh.set("filename", str(original))
+    return ET.tostring(tree.getroot(), encoding="unicode")
+
+
+__all__ = ["collision_hull_urdf", "hull_file", "hull_stl", "read_stl_vertices"]
