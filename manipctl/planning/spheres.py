@@ -64,14 +64,23 @@ class SphereSet:
 
 
 # --- fitting ------------------------------------------------------------------------------------------
-def _min_enclosing_center(points: Array, iterations: int = 200) -> Array:
-    """An approximate center of the smallest ball around `points` (Badoiu-Clarkson); any center is sound
-    because the radius is then measured from it."""
-    c = points.mean(axis=0)
+def _min_enclosing_centers(point_sets: Sequence[Array], iterations: int = 200) -> Array:
+    """Approximate centers (k, 3) of the smallest balls around each of k point sets (Badoiu-Clarkson), all
+    sets at once; any center is sound because the radius is then measured from it."""
+    n = max(len(p) for p in point_sets)
+    # pad each set with copies of its first point: a duplicate never changes which point is farthest
+    P = np.stack([np.concatenate([p, np.repeat(p[:1], n - len(p), axis=0)]) for p in point_sets])
+    c = np.stack([p.mean(axis=0) for p in point_sets])
+    rows = np.arange(len(P))
     for i in range(1, iterations + 1):
-        far = points[np.argmax(np.sum((points - c) ** 2, axis=1))]
+        far = P[rows, np.argmax(np.sum((P - c[:, None, :]) ** 2, axis=2), axis=1)]
         c = c + (far - c) / (i + 1)
     return np.asarray(c)
+
+
+def _min_enclosing_center(points: Array, iterations: int = 200) -> Array:
+    """`_min_enclosing_centers` of one point set."""
+    return np.asarray(_min_enclosing_centers([points], iterations)[0])
 
 
 def _cell_vertices(equations: Array, centers: Array, j: int) -> Array:
@@ -144,16 +153,13 @@ def _fit(vertices: Array, spacing: float, rng: np.random.Generator) -> SphereSet
     for j in range(len(C)):
         while np.any(eq[:, :3] @ C[j] + eq[:, 3] > -1e-7):
             C[j] = 0.8 * C[j] + 0.2 * mu
-    out_c: list[Array] = []
-    out_r: list[float] = []
+    cells = []
     for j in range(len(C)):
         verts = _cell_vertices(eq, C, j)
-        if len(verts) == 0:
-            verts = vertices
-        c = _min_enclosing_center(verts)
-        out_c.append(c)
-        out_r.append(float(np.sqrt(np.max(np.sum((verts - c) ** 2, axis=1)))) + 1e-9)
-    return SphereSet(np.asarray(out_c), np.asarray(out_r))
+        cells.append(verts if len(verts) else vertices)
+    centers = _min_enclosing_centers(cells)
+    radii = [float(np.sqrt(np.max(np.sum((v - c) ** 2, axis=1)))) + 1e-9 for v, c in zip(cells, centers, strict=True)]
+    return SphereSet(centers, np.asarray(radii))
 
 
 def fit_spheres(vertices: Array, spacing: float = DEFAULT_SPACING, seed: int = 0) -> SphereSet:

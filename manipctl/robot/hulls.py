@@ -48,7 +48,8 @@ def hull_stl(vertices: np.ndarray) -> bytes:
     inertia from the winding)."""
     from scipy.spatial import ConvexHull  # type: ignore[import-untyped]
 
-    points = np.unique(np.asarray(vertices, dtype=np.float32), axis=0).astype(float)
+    # STL repeats each vertex per triangle; qhull copes with that faster than np.unique would remove it
+    points = np.asarray(vertices, dtype=np.float32).astype(float)
     hull = ConvexHull(points)
     tri = points[hull.simplices]  # (m, 3, 3)
     normals = hull.equations[:, :3]
