@@ -203,8 +203,9 @@ def test_sphere_checker_agrees_with_the_exact_check(panda: RobotModel, padding: 
     assert np.array_equal(checker.valid_states(Qg), ~exact)
     assert checker.valid(Qg[~exact][:5]) and not checker.valid(Qg[exact][:1])
     # sphere centers outside the grid read the cap (they are that far from every object)
-    X = checker._centers(Qg)
-    for grid, _, _ in checker._grids:
+    X = checker.centers(Qg)
+    assert checker.grids
+    for grid in checker.grids:
         outside = ~grid.inside(X)
         assert outside.any()
-        assert np.all(grid.lookup(X).reshape(-1)[outside] == grid.top)
+        assert np.all(grid.lookup(X)[outside] == grid.top)

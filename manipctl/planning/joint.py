@@ -117,6 +117,11 @@ class StateChecker(Protocol):
 
     def valid(self, Qg: Array) -> bool: ...
 
+    def valid_edge(self, ab: Array, n: int, first: int) -> bool:
+        """Whether the states ab[0] + (ab[1] - ab[0]) * j / n, j = first..n, are all collision-free
+        (ab: (2, dof) float64, C-contiguous)."""
+        ...
+
     def valid_states(self, Qg: Array) -> Array: ...
 
     def full(self, Qg: Array) -> Array: ...
@@ -138,6 +143,11 @@ class ExactChecker:
     def valid(self, Qg: Array) -> bool:
         Qg = np.atleast_2d(np.asarray(Qg, dtype=float))
         return not bool(self.world.in_collision_batch(self.full(Qg), stop_at_first=True).any())
+
+    def valid_edge(self, ab: Array, n: int, first: int) -> bool:
+        from manipctl.planning.kernels import edge_states
+
+        return self.valid(edge_states(ab, n, first))
 
     def valid_states(self, Qg: Array) -> Array:
         Qg = np.atleast_2d(np.asarray(Qg, dtype=float))
@@ -240,36 +250,47 @@ def _set_params(planner: object, planner_type: str, params: Mapping[str, ParamVa
 
 
 class _Edges:
-    """Edge checks at the request's resolution, counted."""
+    """Edge checks at the request's resolution, counted. An edge is `ab`, shape (2, dof): its start and end
+    as one C-contiguous float64 array (what the kernels take, made from OMPL's states in one call)."""
 
     def __init__(self, checker: StateChecker, max_step: float, segment_length: float) -> None:
+        from manipctl.planning import kernels  # numba: imported when planning starts, not with the CLI
+
+        self._count = kernels.edge_count
+        self._states = kernels.edge_states
         self.checker = checker
         self.max_step = max_step
         self.segment_length = segment_length
         self.calls = 0
-        self._valid: set[tuple[bytes, bytes]] = set()
-        """Edges found valid, cut at max_step (the response check's cut) or finer."""
+        self._valid: set[bytes] = set()
+        """Edges found valid (the bytes of ab), cut at max_step (the response check's cut) or finer."""
+
+    def cut(self, ab: Array, *, segment: bool = True) -> int:
+        """The number of steps of edge ab: at most max_step per joint, and at most segment_length long
+        unless `segment` is False (the response check's cut)."""
+        return int(self._count(ab, self.max_step, self.segment_length if segment else math.inf))
 
     def states(self, a: Array, b: Array, *, include_start: bool = False) -> Array:
-        d = b - a
-        n = max(1, math.ceil(float(np.max(np.abs(d))) / self.max_step - 1e-12),
-                math.ceil(float(np.linalg.norm(d)) / self.segment_length - 1e-12))
-        t = np.arange(0 if include_start else 1, n + 1, dtype=float) / n
-        return np.asarray(a + d * t[:, None])
+        ab = np.array((a, b), dtype=np.float64)
+        return np.asarray(self._states(ab, self.cut(ab), 0 if include_start else 1))
+
+    def valid_ab(self, ab: Array, *, include_start: bool = False) -> bool:
+        """Whether the motion ab[0] -> ab[1] is collision-free (ab[1] included; ab[0] too with include_start)."""
+        self.calls += 1
+        ok = self.checker.valid_edge(ab, self.cut(ab), 0 if include_start else 1)
+        if ok:
+            self._valid.add(ab.tobytes())
+        return ok
 
     def valid(self, a: Array, b: Array, *, include_start: bool = False) -> bool:
         """Whether the motion a -> b is collision-free (b included; a too with include_start)."""
-        self.calls += 1
-        ok = self.checker.valid(self.states(a, b, include_start=include_start))
-        if ok:
-            self._valid.add((a.tobytes(), b.tobytes()))
-        return ok
+        return self.valid_ab(np.array((a, b), dtype=np.float64), include_start=include_start)
 
     def checked(self, a: Array, b: Array) -> bool:
         """Whether the motion a -> b (either direction) was checked valid, at least as finely as the
         response check cuts it (every edge is cut at max_step per joint or finer)."""
-        ka, kb = a.tobytes(), b.tobytes()
-        return (ka, kb) in self._valid or (kb, ka) in self._valid
+        return (np.array((a, b), dtype=np.float64).tobytes() in self._valid
+                or np.array((b, a), dtype=np.float64).tobytes() in self._valid)
 
 
 def _shortcut(path: Array, edges: _Edges, budget: int, rng: np.random.Generator) -> Array:
@@ -407,7 +428,8 @@ def _solve_ompl(planner_type: str, params: Mapping[str, ParamValue], group: Grou
 
     class EdgeValidator(ob.MotionValidator):  # type: ignore[misc]
         def checkMotion(self, s1: object, s2: object, *_: object) -> bool:
-            return edges.valid(np.array(s1[0:dof]), np.array(s2[0:dof]), include_start=lazy)  # type: ignore[index]
+            # one array from both states' value lists: the cheapest conversion the bindings allow
+            return edges.valid_ab(np.array((s1[0:dof], s2[0:dof])), include_start=lazy)  # type: ignore[index]
 
     setup.setStateValidityChecker(state_valid)
     si = setup.getSpaceInformation()
@@ -459,10 +481,8 @@ def _validate(edges: _Edges, path: Array) -> tuple[bool, int]:
         if edges.checked(a, b):
             continue
         fresh += 1
-        d = b - a
-        n = max(1, math.ceil(float(np.max(np.abs(d))) / edges.max_step - 1e-12))
-        t = np.arange(1, n + 1, dtype=float) / n
-        parts.append(a + d * t[:, None])
+        ab = np.array((a, b), dtype=np.float64)
+        parts.append(edges._states(ab, edges.cut(ab, segment=False), 1))
     if fresh == 0:
         return True, 0
     return bool(np.all(checker.valid_states(np.vstack(parts)))), fresh

@@ -1,9 +1,11 @@
-"""A fast, conservative validity checker: spheres fitted to the robot, batched FK in numpy, a distance grid
-of the world, and exact coal confirmation of every state the spheres cannot clear.
+"""A fast, conservative validity checker: spheres fitted to the robot, a distance grid of the world,
+compiled per-edge queries (`manipctl.planning.kernels`), and exact coal confirmation of every state the
+spheres cannot clear.
 
 Why: a per-state Python callback into pinocchio + coal costs 16-100 us, and OMPL's RRTConnect plus path
-shortcutting asks for thousands of states per query. Here one call checks a whole edge (all its states
-at once) with a few dozen numpy operations.
+shortcutting asks for thousands of states per query. Here one compiled call walks a whole edge (forward
+kinematics of the sphere centers, grid lookups, sphere pairs: about a microsecond per state). The
+construction below is numpy; it lays out the arrays the kernels read.
 
 Soundness (a state this checker calls valid is collision-free for the exact hull model):
 - Each robot geometry (convex hull, box, sphere, cylinder as a circumscribed prism) is covered by spheres:
@@ -31,6 +33,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError  # type: ignore[import-untyped]
 
+from manipctl.planning import kernels
 from manipctl.planning.collision import CollisionWorld, GeometryInfo
 from manipctl.robot.model import Group
 
@@ -40,10 +43,10 @@ DEFAULT_GRID_STEP = 0.01
 """Spacing of the world distance grid [m]."""
 DEFAULT_SPACING = 0.75
 """Sphere cell length as a multiple of a shape's thinnest extent."""
+_ROUNDING = 1e-9
+"""Added to every clearance the grid must prove [m]: covers rounding in the distances and lookups."""
 _PRISM_SIDES = 16
 _MIN_CELL = 0.03
-_PACK = 12
-_COARSE = 16
 
 
 class UnsupportedModel(ValueError):
@@ -268,30 +271,23 @@ class DistanceGrid:
         """How much lower the distance at a point can be than at its nearest node [m]."""
         return self.step * math.sqrt(3.0) / 2.0
 
-    def inside(self, X: Array) -> Array:
-        """Per point of X (shape (3, ...)): whether its nearest node is inside the grid."""
-        u = (X.reshape(3, -1) - self.origin[:, None]) / self.step + 0.5
-        return np.asarray(np.all(u >= 0.0, axis=0) & np.all(u < np.asarray(self.values.shape)[:, None], axis=0))
+    def inside(self, P: Array) -> Array:
+        """Per point of P (shape (..., 3)) [m]: whether its nearest node is inside the grid."""
+        u = (np.asarray(P, dtype=float).reshape(-1, 3) - self.origin) / self.step + 0.5
+        return np.asarray(np.all(u >= 0.0, axis=1) & np.all(u < np.asarray(self.values.shape), axis=1))
 
     @property
     def top(self) -> int:
         """The value of nodes at least `cap` from every object."""
         return int(self.values.max())
 
-    def lookup(self, X: Array) -> Array:
-        """Values of the nearest nodes of points X (shape (3, ...), xyz first), as uint8."""
-        inv = 1.0 / self.step
-        U = X * inv
-        U += (0.5 - self.origin * inv).reshape((3,) + (1,) * (X.ndim - 1))
-        # truncation is the floor for the non-negative coordinates inside the grid; points outside
-        # (negative ones included) are clipped onto the border, which holds the cap
-        idx = U.astype(np.intp)
-        flat = np.ravel_multi_index((idx[0], idx[1], idx[2]), self.values.shape, mode="clip")
-        return np.asarray(self.values.ravel().take(flat))
-
-    def threshold(self, clearance: Array) -> Array:
-        """Node values at or below which a sphere needing `clearance` [m] (radius + padding) is flagged."""
-        return np.floor((np.asarray(clearance) + self.slack) / self.unit + 1e-9).astype(np.int16)
+    def lookup(self, P: Array) -> Array:
+        """Values of the nearest nodes of points P (shape (..., 3)) [m], as uint8 (shape (k,)); points
+        outside the grid read its border (the query kernels' lookup, see `manipctl.planning.kernels`)."""
+        index = np.array([[*self.values.shape, 0, 0, 0]], dtype=np.int64)
+        origin = np.array([[*self.origin, 1.0 / self.step]], dtype=np.float64)
+        points = np.ascontiguousarray(np.asarray(P, dtype=np.float64).reshape(-1, 3))
+        return np.asarray(kernels.grid_lookup(points, np.ascontiguousarray(self.values).reshape(-1), origin, index, 0))
 
 
 def build_grid(objects: Sequence[tuple[coal.CollisionGeometry, pin.SE3]], cap: float, step: float,
@@ -395,8 +391,10 @@ class SphereChecker:
             ancestor[j] = slot[j] if j in slot else ancestor[model.parents[j]]
         self._parent_slot: list[int] = []
         C, K1, K2, K3 = [], [], [], []
+        kinds: list[str] = []
         for j in joint_ids:
             kind, axis = _joint_axis(model.joints[j])
+            kinds.append(kind)
             p = ancestor[model.parents[j]]
             T_ref = data.oMi[joint_ids[p]] if p >= 0 else pin.SE3.Identity()
             Cj = (T_ref.actInv(data.oMi[model.parents[j]]) * model.jointPlacements[j]).homogeneous
@@ -414,15 +412,16 @@ class SphereChecker:
             K2.append(Cj @ k2)
             K3.append(Cj @ k3)
             self._parent_slot.append(p)
-        G = len(joint_ids)
         self._C = np.asarray(C)
-        self._C16 = self._C.reshape(G, 1, 16)
-        self._prismatic = bool(np.any(np.asarray(K3)))
-        K = [np.asarray(K1), np.asarray(K2)] + ([np.asarray(K3)] if self._prismatic else [])
-        self._K = np.stack(K, axis=1).reshape(G, len(K), 16)
-        self._slot_identity = bool(np.array_equal(self._slot_cols, np.arange(G)))
+        # the kernels' joint layout (see manipctl.planning.kernels): rows 0..2 of C, K1, K2, K3 per joint
+        joint_terms = np.ascontiguousarray(
+            np.stack([np.asarray(C), np.asarray(K1), np.asarray(K2), np.asarray(K3)], axis=1)[:, :, :3, :]
+            .reshape(len(joint_ids), 4, 12), dtype=np.float64)
+        joint_links = np.array([[p + 1, col, kind == "prismatic"] for p, col, kind
+                                in zip(self._parent_slot, self._slot_cols, kinds, strict=True)],
+                               dtype=np.int64).reshape(-1, 3)
         # spheres of every geometry that moves with the group (robot links and attached objects)
-        frames: list[list[tuple[Array, float, int]]] = [[] for _ in range(G + 1)]
+        frames: list[list[tuple[Array, float, int]]] = [[] for _ in range(len(joint_ids) + 1)]
         geom_frame: dict[int, int] = {}
         geom_T: dict[int, pin.SE3] = {}
         moving_geoms: list[GeometryInfo] = []
@@ -442,54 +441,34 @@ class SphereChecker:
             else:
                 static_objects.append(info)
         self._static_objects = static_objects
-        # a bounding sphere per geometry (for the self-collision pre-test), after its spheres in the frame
-        bounds: dict[int, tuple[int, int]] = {}
+        # one flat list of spheres (frame, center in it, radius): every geometry's spheres, then a bounding
+        # sphere per geometry (for the self-collision pre-test)
+        sphere_frame: list[int] = []
+        sphere_center: list[Array] = []
+        radii: list[float] = []
+        spheres_of: dict[int, list[int]] = {}
         for f, entries in enumerate(frames):
-            by_geom: dict[int, list[tuple[Array, float]]] = {}
             for c, r, g in entries:
-                by_geom.setdefault(g, []).append((c, r))
-            for g, members in by_geom.items():
-                cs = np.asarray([m[0] for m in members])
-                center = _min_enclosing_center(cs) if len(cs) > 1 else cs[0]
-                bound_radius = max(float(np.linalg.norm(c - center)) + r for c, r in members)
-                bounds[g] = (f, len(entries))
-                entries.append((center, bound_radius, -1 - g))
-        # pack the spheres into "virtual frames" of at most _PACK slots (a frame with many spheres takes
-        # several), so one stacked matmul computes them all with little padding
-        virtual: list[tuple[int, list[tuple[Array, float, int]]]] = []
-        slot_of: dict[tuple[int, int], tuple[int, int]] = {}
-        for f, entries in enumerate(frames):
-            for start in range(0, len(entries), _PACK):
-                for s_, _ in enumerate(entries[start:start + _PACK]):
-                    slot_of[(f, start + s_)] = (len(virtual), s_)
-                virtual.append((f, entries[start:start + _PACK]))
-        smax = max(1, max((len(e) for _, e in virtual), default=1))
-        self._frames_used = np.array([f for f, _ in virtual], dtype=np.intp)
-        self._uses_base_frame = bool(np.any(self._frames_used == 0))
-        self._eye = np.eye(4)
-        F = len(virtual)
-        Cpad = np.zeros((F, 4, smax))
-        Cpad[:, 3, :] = 1.0
-        radius = np.full(F * smax, -np.inf)
-        owner_geom = np.full(F * smax, -1, dtype=int)
-        is_bound = np.zeros(F * smax, dtype=bool)
-        flat_of: dict[tuple[int, int], int] = {}
-        for fi, (_, entries) in enumerate(virtual):
-            for s_, (c, r, g) in enumerate(entries):
-                Cpad[fi, :3, s_] = c
-                radius[fi * smax + s_] = r
-                owner_geom[fi * smax + s_] = g if g >= 0 else -1 - g
-                is_bound[fi * smax + s_] = g < 0
-        for key, (fi, s_) in slot_of.items():
-            flat_of[key] = fi * smax + s_
-        self._Cpad = Cpad
-        self._smax = smax
-        self._radius = radius
-        self._n_spheres = int(np.sum(np.isfinite(radius) & ~is_bound))
+                spheres_of.setdefault(g, []).append(len(radii))
+                sphere_frame.append(f)
+                sphere_center.append(c)
+                radii.append(r)
+        self._n_spheres = len(radii)
+        bound_of: dict[int, int] = {}
+        geom_of = {g: e for e, g in enumerate(spheres_of)}
+        for g, members in spheres_of.items():
+            assert members == list(range(members[0], members[-1] + 1))  # the kernels take ranges
+            cs = np.asarray([sphere_center[s] for s in members])
+            center = _min_enclosing_center(cs) if len(cs) > 1 else cs[0]
+            bound_of[g] = len(radii)
+            sphere_frame.append(sphere_frame[members[0]])
+            sphere_center.append(center)
+            radii.append(max(float(np.linalg.norm(sphere_center[s] - center)) + radii[s] for s in members))
+        radius = np.asarray(radii, dtype=float)
         padding = snap.padding
         # world objects: spheres grouped by the set of static objects their geometry is checked against
         reach = self._reach_bound(joint_ids, frames)
-        r_max = float(np.max(radius[np.isfinite(radius) & ~is_bound])) if self._n_spheres else 0.0
+        r_max = float(np.max(radius[:self._n_spheres])) if self._n_spheres else 0.0
         self._grid_step = grid_step
         cap = r_max + padding + grid_step * math.sqrt(3.0) / 2.0 + grid_step
         static_index = {o.index for o in static_objects}
@@ -513,43 +492,59 @@ class SphereChecker:
         for g, objs in against.items():
             classes.setdefault(tuple(sorted(objs)), []).append(g)
         infos = {o.index: o for o in static_objects}
-        sphere_slot = np.isfinite(radius) & ~is_bound
-        self._grids: list[tuple[DistanceGrid, Array | None, Array]] = []
+        # the grids, concatenated for the kernels; each looks up the geometries of its class (bounding
+        # sphere first, then the geometry's spheres). Clearances get a margin for rounding [m].
+        self._grids: list[DistanceGrid] = []
+        values: list[Array] = []
+        grid_origin: list[list[float]] = []
+        grid_index: list[list[int]] = []
+        grid_geoms: list[tuple[int, int, int]] = []
+        grid_geom_clear: list[tuple[float, float]] = []
+        grid_members: list[int] = []
+        member_clear: list[tuple[float, float]] = []
+        offset = 0
         for obj_ids, geoms in classes.items():
             grid = build_grid([(infos[o].geometry, geom_T[o]) for o in obj_ids], cap, grid_step,
                               (-np.full(3, reach), np.full(3, reach)))
             if grid is None:
                 continue
-            if len(classes) == 1:
-                # every slot is looked up; slots of spheres not in the class (and padding) never flag
-                thr = np.full(len(radius), -1, dtype=np.int16)
-                members = np.isin(owner_geom, geoms) & sphere_slot
-                thr[members] = grid.threshold(radius[members] + padding)
-                self._grids.append((grid, None, thr))
-            else:
-                idx = np.flatnonzero(np.isin(owner_geom, geoms) & sphere_slot)
-                self._grids.append((grid, idx, grid.threshold(radius[idx] + padding)))
+            grid_index.append([*grid.values.shape, offset, len(grid_geoms), len(grid_geoms) + len(geoms)])
+            grid_origin.append([*grid.origin, 1.0 / grid.step, grid.step, grid.unit])
+            for g in geoms:
+                clear = float(radius[bound_of[g]]) + padding + _ROUNDING
+                # a bounding sphere the grid cannot clear (beyond the cap) is not worth a lookup
+                fast = clear + grid.slack if clear + grid.slack < grid.top * grid.unit else math.inf
+                grid_geoms.append((geom_of[g], len(grid_members), len(grid_members) + len(spheres_of[g])))
+                grid_geom_clear.append((clear if math.isfinite(fast) else math.inf, fast))
+                for i in spheres_of[g]:
+                    grid_members.append(i)
+                    c = float(radius[i]) + padding + _ROUNDING
+                    member_clear.append((c, c + grid.slack))
+            values.append(grid.values.ravel())
+            offset += grid.values.size
+            self._grids.append(grid)
         self._reach = reach
-        # self-collision: geometry bounding spheres first, then the spheres of the flagged geometry pairs
-        bound_slot = {g: flat_of[bounds[g]] for g in bounds}
-        self._pair_geoms = np.array(pairs_self, dtype=int).reshape(-1, 2)
-        self._bound_i = np.array([bound_slot[a] for a, _ in pairs_self], dtype=int)
-        self._bound_j = np.array([bound_slot[b] for _, b in pairs_self], dtype=int)
-        self._bound_thr2 = (radius[self._bound_i] + radius[self._bound_j] + padding) ** 2
-        slots_of: dict[int, Array] = {
-            g: np.flatnonzero((owner_geom == g) & ~is_bound & np.isfinite(radius)) for g in bounds
-        }
-        sp_i: list[Array] = []
-        sp_j: list[Array] = []
-        for a, b in pairs_self:
-            ia, ib = np.meshgrid(slots_of[a], slots_of[b], indexing="ij")
-            sp_i.append(ia.ravel())
-            sp_j.append(ib.ravel())
-        self._sp_len = np.array([len(x) for x in sp_i], dtype=np.intp)
-        self._sp_start = np.concatenate([[0], np.cumsum(self._sp_len)[:-1]]).astype(np.intp)
-        self._sp_i = np.concatenate(sp_i) if sp_i else np.zeros(0, dtype=np.intp)
-        self._sp_j = np.concatenate(sp_j) if sp_j else np.zeros(0, dtype=np.intp)
-        self._sp_thr2 = (radius[self._sp_i] + radius[self._sp_j] + padding) ** 2
+        self._model: tuple[Array, ...] = (
+            joint_terms,
+            joint_links,
+            np.array(sphere_frame, dtype=np.int64),
+            np.ascontiguousarray(np.asarray(sphere_center, dtype=np.float64).reshape(-1, 3)),
+            # half the padding on each side: two spheres are apart when the sum exceeds their distance
+            radius + 0.5 * padding + _ROUNDING,
+            np.array([(bound_of[g], m[0], m[-1] + 1) for g, m in spheres_of.items()], dtype=np.int64).reshape(-1, 3),
+            np.concatenate(values) if values else np.zeros(0, dtype=np.uint8),
+            np.array(grid_origin, dtype=np.float64).reshape(-1, 6),
+            np.array(grid_index, dtype=np.int64).reshape(-1, 6),
+            np.array(grid_geoms, dtype=np.int64).reshape(-1, 3),
+            np.array(grid_geom_clear, dtype=np.float64).reshape(-1, 2),
+            np.array(grid_members, dtype=np.int64),
+            np.array(member_clear, dtype=np.float64).reshape(-1, 2),
+            # self-collision pairs of geometries on different frames
+            np.array([(geom_of[a], geom_of[b]) for a, b in pairs_self], dtype=np.int64).reshape(-1, 2),
+        )
+        """The kernels' model arrays, in their argument order (see manipctl.planning.kernels)."""
+        self._radius = radius
+        self._q_index = np.asarray(group.q_indices, dtype=np.int64)
         self._calls = 0
         self._states = 0
         self._exact = 0
@@ -604,94 +599,71 @@ class SphereChecker:
     def stats(self) -> CheckerStats:
         return CheckerStats(self._calls, self._states, self._exact)
 
+    @property
+    def grids(self) -> tuple[DistanceGrid, ...]:
+        """The world distance grids (one per set of static objects that geometries are checked against)."""
+        return tuple(self._grids)
+
     def full(self, Qg: Array) -> Array:
         """Full configurations (m, nq) for group configurations Qg (m, dof)."""
         Q = np.repeat(self.q_base[None, :], len(Qg), axis=0)
         Q[:, self.group.q_indices] = Qg
         return Q
 
-    def _centers(self, Qg: Array) -> Array:
-        """Sphere slot centers, shape (3, m, F * smax) (xyz first), in the base frame."""
-        m = len(Qg)
-        # joints (and frames) lead the arrays: numpy's stacked matmul is fastest with few, larger matrices
-        Qt = (Qg if self._slot_identity else Qg[:, self._slot_cols]).T
-        if self._prismatic:
-            feats = np.stack([np.sin(Qt), 1.0 - np.cos(Qt), Qt], axis=-1)  # (G, m, 3)
-        else:
-            feats = np.stack([np.sin(Qt), 1.0 - np.cos(Qt)], axis=-1)
-        A = (feats @ self._K + self._C16).reshape(len(Qt), m, 4, 4)
-        T = np.empty((len(Qt) + 1, m, 4, 4))
-        if self._uses_base_frame:
-            T[0] = self._eye
-        for k, p in enumerate(self._parent_slot):
-            if p < 0:
-                T[k + 1] = A[k]
-            else:
-                np.matmul(T[p + 1], A[k], out=T[k + 1])
-        Tf = T[self._frames_used, :, :3, :].reshape(len(self._frames_used), m * 3, 4)
-        Y = (Tf @ self._Cpad).reshape(len(self._frames_used), m, 3, self._smax)
-        return np.ascontiguousarray(Y.transpose(2, 1, 0, 3)).reshape(3, m, -1)
+    def centers(self, Qg: Array) -> Array:
+        """Centers [m] in the base frame of every sphere, per state of Qg (m, dof): shape (m, S, 3). The
+        first `n_spheres` are the geometries' spheres, the rest one bounding sphere per geometry."""
+        Q = np.ascontiguousarray(np.atleast_2d(Qg), dtype=np.float64)
+        return np.asarray(kernels.sphere_centers(Q, *self._model[:4]))
 
     def sphere_flags(self, Qg: Array) -> Array:
         """Per state: whether some sphere may touch something (True) or all are cleared (False)."""
-        Qg = np.atleast_2d(np.asarray(Qg, dtype=float))
-        X = self._centers(Qg)
-        flagged = np.zeros(len(Qg), dtype=bool)
-        for grid, members, thr in self._grids:
-            vals = grid.lookup(X if members is None else X[:, :, members])
-            flagged |= np.any(vals <= thr, axis=1)
-        if len(self._bound_i):
-            d = X[:, :, self._bound_i] - X[:, :, self._bound_j]
-            close = np.einsum("cmp,cmp->mp", d, d) <= self._bound_thr2
-            close &= ~flagged[:, None]
-            if close.any():
-                # every sphere pair of every (state, geometry pair) whose bounding spheres overlap
-                rows, pairs = np.nonzero(close)
-                lengths = self._sp_len[pairs]
-                total = int(lengths.sum())
-                starts = np.repeat(self._sp_start[pairs] - np.cumsum(lengths) + lengths, lengths)
-                k = starts + np.arange(total)
-                state = np.repeat(rows, lengths)
-                dd = X[:, state, self._sp_i[k]] - X[:, state, self._sp_j[k]]
-                hit = np.einsum("cn,cn->n", dd, dd) <= self._sp_thr2[k]
-                flagged[state[hit]] = True
-        return flagged
+        Q = np.ascontiguousarray(np.atleast_2d(Qg), dtype=np.float64)
+        return np.asarray(kernels.state_flags(Q, *self._model))
 
-    def _valid_block(self, Qg: Array) -> bool:
-        self._calls += 1
-        self._states += len(Qg)
-        flagged = np.ones(len(Qg), dtype=bool) if self._always_exact else self.sphere_flags(Qg)
-        if not flagged.any():
-            return True
-        Q = self.full(Qg[flagged])
+    def _flags(self, Qg: Array) -> Array:
+        return np.ones(len(Qg), dtype=bool) if self._always_exact else self.sphere_flags(Qg)
+
+    def _collides(self, Q: Array) -> bool:
+        """Exact check of full configurations Q (k, nq): whether any collides."""
         self._exact += len(Q)
-        return not bool(self.world.in_collision_batch(Q, stop_at_first=True).any())
+        return bool(self.world.in_collision_batch(Q, stop_at_first=True).any())
+
+    def valid_edge(self, ab: Array, n: int, first: int) -> bool:
+        """Whether every state ab[0] + (ab[1] - ab[0]) * j / n, j = first..n, is collision-free (exact
+        verdict); ab: (2, dof) float64, C-contiguous.
+
+        Coarse to fine (see `kernels.edge_pass`): a blocked edge is usually rejected after a sixteenth of
+        the work. Only the states the spheres cannot clear go to coal.
+        """
+        self._calls += 1
+        self._states += n - first + 1
+        Q, done = kernels.edge_pass(ab, n, first, 0, self._always_exact, self.q_base, self._q_index, *self._model)
+        if len(Q) and self._collides(Q):
+            return False
+        if done:
+            return True
+        Q, _ = kernels.edge_pass(ab, n, first, 1, self._always_exact, self.q_base, self._q_index, *self._model)
+        return not (len(Q) and self._collides(Q))
 
     def valid(self, Qg: Array) -> bool:
-        """Whether every state of Qg (shape (m, dof)) is collision-free (exact verdict).
-
-        Long batches (an edge's states in order) are checked coarse to fine: every k-th state first, so a
-        blocked edge is usually rejected after a sixteenth of the work.
-        """
-        Qg = np.atleast_2d(np.asarray(Qg, dtype=float))
-        m = len(Qg)
-        if m <= 2 * _COARSE:
-            return self._valid_block(Qg)
-        stride = -(-m // _COARSE)
-        coarse = np.zeros(m, dtype=bool)
-        coarse[m - 1::-stride] = True
-        if not self._valid_block(Qg[coarse]):
-            return False
-        return self._valid_block(Qg[~coarse])
+        """Whether every state of Qg (shape (m, dof)) is collision-free (exact verdict)."""
+        Qg = np.ascontiguousarray(np.atleast_2d(Qg), dtype=np.float64)
+        self._calls += 1
+        self._states += len(Qg)
+        flagged = self._flags(Qg)
+        return not (flagged.any() and self._collides(self.full(Qg[flagged])))
 
     def valid_states(self, Qg: Array) -> Array:
         """Per-state verdicts (True = collision-free), exact."""
-        Qg = np.atleast_2d(np.asarray(Qg, dtype=float))
-        flagged = np.ones(len(Qg), dtype=bool) if self._always_exact else self.sphere_flags(Qg)
+        Qg = np.ascontiguousarray(np.atleast_2d(Qg), dtype=np.float64)
+        flagged = self._flags(Qg)
         out = np.ones(len(Qg), dtype=bool)
         if flagged.any():
+            self._exact += int(flagged.sum())
             out[flagged] = ~self.world.in_collision_batch(self.full(Qg[flagged]))
         return out
+
 
 
 __all__ = [

@@ -1,0 +1,328 @@
+"""Compiled (numba) query kernels of the sphere checker: forward kinematics of the sphere centers, the
+distance-grid test, the sphere-sphere self-collision test and the coarse-to-fine walk along an edge.
+
+Why: the checker's numpy version spent ~50 us per edge in ~30 numpy calls whose per-call overhead
+dominates for the few dozen states of an edge. One compiled loop per edge costs about a microsecond
+per state and a microsecond of call overhead. The kernels compute exactly what the numpy version did
+(same spheres, grids, thresholds and pairs; see the soundness argument in `manipctl.planning.spheres`).
+
+Compiled on first use and cached on disk (`cache=True`: next to this file in `__pycache__`, or in the
+user's cache directory when that is read-only), so only the first run after an install pays the compile.
+`nogil=True` lets threads run kernels in parallel; the kernels allocate their outputs per call and keep
+no state.
+
+The model arrays (built by `SphereChecker`, C-contiguous; S spheres, NE geometries, G joints, NG grids,
+P pairs), in the kernels' argument order:
+- joint_terms (G, 4, 12) float64: the rows 0..2 (3x4, row-major) of C, K1, K2, K3 of each joint, whose
+  transform in its parent frame is A(q) = C + sin(q) K1 + (1 - cos(q)) K2 + q K3 (revolute: K3 = 0;
+  prismatic: K1 = K2 = 0). Joints come in topological order.
+- joint_links (G, 3) int64: the parent frame (0: the base, k + 1: joint k), the column of the group
+  configuration that drives the joint, and 1 for a prismatic joint (0: revolute).
+- sphere_frame (S,) int64, sphere_center (S, 3) float64 [m]: each sphere's frame and center there;
+  sphere_reach (S,) float64 [m]: its radius plus half the padding (two spheres may touch when their
+  centers are at most the sum of their reaches apart).
+- geom_index (NE, 3) int64: a geometry's bounding sphere (which contains all its spheres) and its first
+  and end sphere (a geometry's spheres are consecutive). Bounding spheres are tested first; the centers
+  of a geometry's own spheres are computed only when its bounding sphere is not cleared.
+- grid_values (V,) uint8: every grid's node values, concatenated, each grid in C order; a value v
+  means the distance there is at least v * unit.
+- grid_origin (NG, 6) float64: a grid's origin xyz [m], 1 / step [1/m], step [m] and unit [m].
+- grid_index (NG, 6) int64: a grid's node counts xyz, its offset in grid_values, and the first and end
+  row of its geometries in grid_geoms.
+- grid_geoms (GG, 3) int64: a geometry looked up in the grid, and the first and end row of its spheres
+  in grid_members; grid_geom_clear (GG, 2) float64 [m]: the clearance its bounding sphere needs (radius
+  + padding + a rounding margin) and that plus the grid's slack (inf: no bound test).
+- grid_members (GM,) int64, member_clear (GM, 2) float64 [m]: a sphere and its clearances (as above).
+- pair_index (P, 2) int64: the two geometries of a self-collision pair. Their bounding spheres are
+  tested first, then each sphere of the first against the bounding sphere of the second, then against
+  its spheres.
+
+A sphere with center p and clearance c is cleared by a grid when v * unit - |p - n| > c for p's nearest
+node n (distance is 1-Lipschitz); v * unit > c + slack (slack = step * sqrt(3) / 2 >= |p - n|) clears it
+without the distance, and points outside the grid read its border, which holds the cap (see
+`manipctl.planning.spheres.DistanceGrid`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
+
+import numpy as np
+from numba import njit
+
+Array = np.ndarray
+F = TypeVar("F", bound=Callable[..., Any])
+
+COARSE = 16
+"""An edge of more than 2 * COARSE states is checked at every ceil(m / COARSE)-th state first."""
+
+
+def _kernel(fn: F) -> F:
+    # one place for the compile options; typed so that mypy keeps the Python signatures
+    return cast(F, njit(cache=True, nogil=True)(fn))
+
+
+def _leaf(fn: F) -> F:
+    # per-sphere helpers are inlined at numba's level: a call that passes arrays updates the reference
+    # count of each (atomics), which cost more than the helper's work (measured: 27 vs 10 ns a lookup)
+    return cast(F, njit(cache=True, nogil=True, inline="always")(fn))
+
+
+# --- helpers (compiled into the kernels that call them) ------------------------------------------------
+@_kernel
+def _frames(q: Array, joint_terms: Array, joint_links: Array, T: Array, A: Array) -> None:
+    """T[f] (3x4, row-major, 12 values) = pose of frame f in the base frame at group configuration q
+    (A: scratch of 12)."""
+    T[0, :] = 0.0
+    T[0, 0] = T[0, 5] = T[0, 10] = 1.0
+    for k in range(joint_terms.shape[0]):
+        x = q[joint_links[k, 1]]
+        if joint_links[k, 2]:
+            for e in range(12):
+                A[e] = joint_terms[k, 0, e] + x * joint_terms[k, 3, e]
+        else:
+            s = math.sin(x)
+            c1 = 1.0 - math.cos(x)
+            for e in range(12):
+                A[e] = joint_terms[k, 0, e] + s * joint_terms[k, 1, e] + c1 * joint_terms[k, 2, e]
+        p = joint_links[k, 0]
+        o = k + 1
+        for r in range(3):
+            p0, p1, p2 = T[p, 4 * r], T[p, 4 * r + 1], T[p, 4 * r + 2]
+            for c in range(4):
+                T[o, 4 * r + c] = p0 * A[c] + p1 * A[4 + c] + p2 * A[8 + c]
+            T[o, 4 * r + 3] += T[p, 4 * r + 3]
+
+
+@_leaf
+def _center(T: Array, sphere_frame: Array, sphere_center: Array, i: int, X: Array) -> None:
+    """X[i] = center of sphere i in the base frame [m]."""
+    f = sphere_frame[i]
+    cx, cy, cz = sphere_center[i, 0], sphere_center[i, 1], sphere_center[i, 2]
+    for r in range(3):
+        X[i, r] = T[f, 4 * r] * cx + T[f, 4 * r + 1] * cy + T[f, 4 * r + 2] * cz + T[f, 4 * r + 3]
+
+
+@_leaf
+def _geometry_centers(e: int, T: Array, sphere_frame: Array, sphere_center: Array, geom_index: Array, X: Array,
+                      done: Array) -> None:
+    """Centers of geometry e's spheres, once per state (done[e] marks them done)."""
+    if done[e]:
+        return
+    done[e] = True
+    for i in range(geom_index[e, 1], geom_index[e, 2]):
+        _center(T, sphere_frame, sphere_center, i, X)
+
+
+@_leaf
+def _node(u: float, n: int) -> int:
+    # the nearest node along one axis (u is in node units, shifted by 0.5); points outside the grid are
+    # clipped onto its border (branch-free: min/max, then truncation, which is the floor for u >= 0)
+    return int(min(max(u, 0.0), float(n - 1)))
+
+
+@_leaf
+def _cleared(X: Array, s: int, g: int, clear: float, fast: float, grid_values: Array, grid_origin: Array,
+             grid_index: Array) -> bool:
+    """Whether grid g clears sphere s (center X[s]) that needs clearance `clear` (`fast`: clear + slack)."""
+    x, y, z = X[s, 0], X[s, 1], X[s, 2]
+    inv = grid_origin[g, 3]
+    i = _node((x - grid_origin[g, 0]) * inv + 0.5, grid_index[g, 0])
+    j = _node((y - grid_origin[g, 1]) * inv + 0.5, grid_index[g, 1])
+    k = _node((z - grid_origin[g, 2]) * inv + 0.5, grid_index[g, 2])
+    d = grid_values[grid_index[g, 3] + (i * grid_index[g, 1] + j) * grid_index[g, 2] + k] * grid_origin[g, 5]
+    if d > fast:
+        return True
+    if d <= clear:
+        return False
+    step = grid_origin[g, 4]
+    dx = x - (grid_origin[g, 0] + step * i)
+    dy = y - (grid_origin[g, 1] + step * j)
+    dz = z - (grid_origin[g, 2] + step * k)
+    margin = d - clear
+    return bool(margin * margin > dx * dx + dy * dy + dz * dz)
+
+
+@_leaf
+def _close(X: Array, i: int, j: int, sphere_reach: Array) -> bool:
+    """Whether spheres i and j may be within the padding of each other."""
+    dx = X[i, 0] - X[j, 0]
+    dy = X[i, 1] - X[j, 1]
+    dz = X[i, 2] - X[j, 2]
+    r = sphere_reach[i] + sphere_reach[j]
+    return bool(dx * dx + dy * dy + dz * dz <= r * r)
+
+
+@_kernel
+def _flagged(q: Array, T: Array, A: Array, X: Array, done: Array, joint_terms: Array, joint_links: Array,
+             sphere_frame: Array, sphere_center: Array, sphere_reach: Array, geom_index: Array, grid_values: Array,
+             grid_origin: Array, grid_index: Array, grid_geoms: Array, grid_geom_clear: Array,
+             grid_members: Array, member_clear: Array, pair_index: Array) -> bool:
+    """Whether some sphere at q may touch something. The model arrays are described in the module
+    docstring; T, A, X, done are scratch (frame poses (G + 1, 12), a joint transform (12,), sphere
+    centers (S, 3), centers done per geometry (NE,)). Arrays are passed one by one, not in tuples:
+    unpacking a tuple of arrays per state costs reference counting of each."""
+    for c in range(q.shape[0]):
+        if not math.isfinite(q[c]):
+            return True  # no bound holds for such a state: the exact check decides
+    _frames(q, joint_terms, joint_links, T, A)
+    done[:] = False
+    for e in range(geom_index.shape[0]):
+        _center(T, sphere_frame, sphere_center, geom_index[e, 0], X)
+    for g in range(grid_index.shape[0]):
+        for r in range(grid_index[g, 4], grid_index[g, 5]):
+            e = grid_geoms[r, 0]
+            if _cleared(X, geom_index[e, 0], g, grid_geom_clear[r, 0], grid_geom_clear[r, 1], grid_values,
+                        grid_origin, grid_index):
+                continue
+            _geometry_centers(e, T, sphere_frame, sphere_center, geom_index, X, done)
+            for t in range(grid_geoms[r, 1], grid_geoms[r, 2]):
+                if not _cleared(X, grid_members[t], g, member_clear[t, 0], member_clear[t, 1], grid_values,
+                                grid_origin, grid_index):
+                    return True
+    for p in range(pair_index.shape[0]):
+        a, b = pair_index[p, 0], pair_index[p, 1]
+        ba, bb = geom_index[a, 0], geom_index[b, 0]
+        if not _close(X, ba, bb, sphere_reach):
+            continue
+        _geometry_centers(a, T, sphere_frame, sphere_center, geom_index, X, done)
+        for i in range(geom_index[a, 1], geom_index[a, 2]):
+            if not _close(X, i, bb, sphere_reach):
+                continue
+            _geometry_centers(b, T, sphere_frame, sphere_center, geom_index, X, done)
+            for j in range(geom_index[b, 1], geom_index[b, 2]):
+                if _close(X, i, j, sphere_reach):
+                    return True
+    return False
+
+
+@_kernel
+def _edge_state(ab: Array, n: int, j: int, q: Array) -> None:
+    # the same arithmetic as numpy's a + (b - a) * (j / n), so both give bit-identical states
+    t = j / n
+    for c in range(ab.shape[1]):
+        q[c] = ab[0, c] + (ab[1, c] - ab[0, c]) * t
+
+
+@_kernel
+def _write_full(q: Array, q_base: Array, q_index: Array, out: Array) -> None:
+    out[:] = q_base
+    for c in range(q_index.shape[0]):
+        out[q_index[c]] = q[c]
+
+
+# --- kernels ---------------------------------------------------------------------------------------------
+@_kernel
+def edge_count(ab: Array, max_step: float, segment: float) -> int:
+    """States of the edge ab[0] -> ab[1] (ab: (2, dof) [rad or m]) so that consecutive ones are at most
+    `max_step` apart per joint and `segment` apart in Euclidean norm (math.inf: no such limit); >= 1."""
+    largest = 0.0
+    square = 0.0
+    for c in range(ab.shape[1]):
+        d = ab[1, c] - ab[0, c]
+        largest = max(largest, abs(d))
+        square += d * d
+    return max(1, math.ceil(largest / max_step - 1e-12), math.ceil(math.sqrt(square) / segment - 1e-12))
+
+
+@_kernel
+def edge_states(ab: Array, n: int, first: int) -> Array:
+    """The states ab[0] + (ab[1] - ab[0]) * j / n for j = first..n, shape (n - first + 1, dof)."""
+    out = np.empty((n - first + 1, ab.shape[1]))
+    for j in range(first, n + 1):
+        _edge_state(ab, n, j, out[j - first])
+    return out
+
+
+@_kernel
+def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base: Array, q_index: Array,
+              joint_terms: Array, joint_links: Array, sphere_frame: Array, sphere_center: Array,
+              sphere_reach: Array, geom_index: Array, grid_values: Array, grid_origin: Array, grid_index: Array,
+              grid_geoms: Array, grid_geom_clear: Array, grid_members: Array, member_clear: Array,
+              pair_index: Array) -> tuple[Array, bool]:
+    """The flagged states of the edge `edge_states(ab, n, first)` as full configurations (k, nq), and
+    whether the edge is done.
+
+    An edge of m > 2 * COARSE states is walked coarse to fine: phase 0 visits every ceil(m / COARSE)-th
+    state counted from the end (so a blocked edge is usually caught after a sixteenth of the work); if
+    none of them is flagged it goes on with the other states (done), else it returns the flagged coarse
+    states (not done: after their exact check, phase 1 visits the other states). `flag_all` flags every
+    state (a constant pair is in contact: only the exact check can answer).
+    """
+    T = np.empty((joint_terms.shape[0] + 1, 12))
+    A = np.empty(12)
+    X = np.empty((sphere_frame.shape[0], 3))
+    done = np.zeros(geom_index.shape[0], dtype=np.bool_)
+    rows = n - first + 1
+    q = np.empty(ab.shape[1])
+    out = np.empty((rows, q_base.shape[0]))
+    k = 0
+    stride = 1 if rows <= 2 * COARSE else -(-rows // COARSE)
+    for sweep in range(2):
+        if stride == 1 and sweep == 1:
+            break
+        if sweep == 0 and phase == 1:
+            continue
+        for r in range(rows):
+            coarse = stride == 1 or (rows - 1 - r) % stride == 0
+            if coarse != (sweep == 0):
+                continue
+            _edge_state(ab, n, first + r, q)
+            if flag_all or _flagged(q, T, A, X, done, joint_terms, joint_links, sphere_frame, sphere_center,
+                                    sphere_reach, geom_index, grid_values, grid_origin, grid_index, grid_geoms,
+                                    grid_geom_clear, grid_members, member_clear, pair_index):
+                _write_full(q, q_base, q_index, out[k])
+                k += 1
+        if sweep == 0 and k > 0 and stride > 1:
+            return out[:k], False
+    return out[:k], True
+
+
+@_kernel
+def state_flags(Q: Array, joint_terms: Array, joint_links: Array, sphere_frame: Array, sphere_center: Array,
+                sphere_reach: Array, geom_index: Array, grid_values: Array, grid_origin: Array, grid_index: Array,
+                grid_geoms: Array, grid_geom_clear: Array, grid_members: Array, member_clear: Array,
+                pair_index: Array) -> Array:
+    """Per row of Q (m, dof): whether some sphere may touch something (bool (m,))."""
+    T = np.empty((joint_terms.shape[0] + 1, 12))
+    A = np.empty(12)
+    X = np.empty((sphere_frame.shape[0], 3))
+    done = np.zeros(geom_index.shape[0], dtype=np.bool_)
+    out = np.empty(Q.shape[0], dtype=np.bool_)
+    for r in range(Q.shape[0]):
+        out[r] = _flagged(Q[r], T, A, X, done, joint_terms, joint_links, sphere_frame, sphere_center,
+                          sphere_reach, geom_index, grid_values, grid_origin, grid_index, grid_geoms,
+                          grid_geom_clear, grid_members, member_clear, pair_index)
+    return out
+
+
+@_kernel
+def sphere_centers(Q: Array, joint_terms: Array, joint_links: Array, sphere_frame: Array,
+                   sphere_center: Array) -> Array:
+    """Centers of every sphere [m] in the base frame for each row of Q (m, dof): shape (m, S, 3)."""
+    T = np.empty((joint_terms.shape[0] + 1, 12))
+    A = np.empty(12)
+    out = np.empty((Q.shape[0], sphere_frame.shape[0], 3))
+    for r in range(Q.shape[0]):
+        _frames(Q[r], joint_terms, joint_links, T, A)
+        for i in range(sphere_frame.shape[0]):
+            _center(T, sphere_frame, sphere_center, i, out[r])
+    return out
+
+
+@_kernel
+def grid_lookup(P: Array, grid_values: Array, grid_origin: Array, grid_index: Array, g: int) -> Array:
+    """Values of the nearest nodes of grid g to the points P (k, 3) [m] (uint8 (k,))."""
+    out = np.empty(P.shape[0], dtype=np.uint8)
+    for r in range(P.shape[0]):
+        inv = grid_origin[g, 3]
+        i = _node((P[r, 0] - grid_origin[g, 0]) * inv + 0.5, grid_index[g, 0])
+        j = _node((P[r, 1] - grid_origin[g, 1]) * inv + 0.5, grid_index[g, 1])
+        k = _node((P[r, 2] - grid_origin[g, 2]) * inv + 0.5, grid_index[g, 2])
+        out[r] = grid_values[grid_index[g, 3] + (i * grid_index[g, 1] + j) * grid_index[g, 2] + k]
+    return out
+
+
+__all__ = ["COARSE", "edge_count", "edge_pass", "edge_states", "grid_lookup", "sphere_centers", "state_flags"]

@@ -1,0 +1,155 @@
+"""The sphere checker's compiled kernels against independent references: per-state flags against a plain
+numpy/pinocchio re-computation of the same tests, edge verdicts against the exact (coal) check."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from manipctl.planning import kernels
+from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.joint import ExactChecker
+from manipctl.planning.spheres import SphereChecker
+from manipctl.robot.description import load_description
+from manipctl.robot.model import RobotModel
+from manipctl.spec.moveit_scene import load_planning_scene
+
+FIXTURES = Path(__file__).parent / "fixtures" / "mbm"
+
+
+@pytest.fixture(scope="module")
+def panda() -> RobotModel:
+    return RobotModel(load_description("panda"))
+
+
+@pytest.fixture(scope="module", params=[0.0, 0.01])
+def cluttered(panda: RobotModel, request: pytest.FixtureRequest) -> tuple[CollisionWorld, SphereChecker]:
+    world = CollisionWorld(panda, request.param)
+    world.add_objects(load_planning_scene(FIXTURES / "bookshelf_thin_panda" / "scene0004.yaml"))
+    return world, SphereChecker(world, panda.group(), panda.neutral())
+
+
+def _reference_flags(panda: RobotModel, checker: SphereChecker, Qg: np.ndarray) -> np.ndarray:
+    """The kernels' tests re-done in numpy, with sphere centers from pinocchio's forward kinematics."""
+    (_, _, frame, center, reach, geom, values, origin, index, grid_geoms, geom_clear, members, member_clear,
+     pairs) = checker._model
+    model = panda.model
+    data = model.createData()
+    joint_ids = sorted(int(model.getJointId(n)) for n in checker.group.joint_names)
+    out = np.zeros(len(Qg), dtype=bool)
+    for r, q in enumerate(checker.full(Qg)):
+        pin.forwardKinematics(model, data, q)
+        poses = [pin.SE3.Identity()] + [data.oMi[j] for j in joint_ids]
+        X = np.array([poses[f].act(c) for f, c in zip(frame, center, strict=True)])
+
+        def cleared(s: int, g: int, clear: float, fast: float, X: np.ndarray = X) -> bool:
+            dims = index[g, :3]
+            node = np.clip(np.floor((X[s] - origin[g, :3]) * origin[g, 3] + 0.5), 0, dims - 1).astype(int)
+            d = values[index[g, 3] + (node[0] * dims[1] + node[1]) * dims[2] + node[2]] * origin[g, 5]
+            gap = np.linalg.norm(X[s] - (origin[g, :3] + origin[g, 4] * node))
+            return bool(d > fast or (d > clear and d - clear > gap))
+
+        flagged = False
+        for g in range(len(index)):
+            for row in range(index[g, 4], index[g, 5]):
+                e = grid_geoms[row, 0]
+                if cleared(geom[e, 0], g, *geom_clear[row]):
+                    continue
+                flagged |= any(not cleared(members[t], g, *member_clear[t])
+                               for t in range(grid_geoms[row, 1], grid_geoms[row, 2]))
+        for a, b in pairs:
+            ia, jb = np.arange(geom[a, 1], geom[a, 2]), np.arange(geom[b, 1], geom[b, 2])
+            gaps = np.linalg.norm(X[ia][:, None] - X[jb][None], axis=2)
+            limit = reach[ia][:, None] + reach[jb][None]
+            flagged |= bool(np.any(gaps <= limit))
+        out[r] = flagged
+    return out
+
+
+def test_state_flags_equal_a_reference(panda: RobotModel, cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
+    world, checker = cluttered
+    group = panda.group()
+    Qg = np.random.default_rng(3).uniform(group.lower, group.upper, size=(300, group.dof))
+    flags = checker.sphere_flags(Qg)
+    assert 0 < flags.sum() < len(Qg)
+    assert np.array_equal(flags, _reference_flags(panda, checker, Qg))
+    # and the flags are sound: every colliding state is flagged
+    exact = world.in_collision_batch(checker.full(Qg))
+    assert not np.any(exact & ~flags)
+
+
+def test_sphere_centers_match_pinocchio(panda: RobotModel, cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
+    _, checker = cluttered
+    group = panda.group()
+    Qg = np.random.default_rng(4).uniform(group.lower, group.upper, size=(20, group.dof))
+    X = checker.centers(Qg)
+    frame, center = checker._model[2], checker._model[3]
+    data = panda.model.createData()
+    joint_ids = sorted(int(panda.model.getJointId(n)) for n in group.joint_names)
+    for q, Xq in zip(checker.full(Qg), X, strict=True):
+        pin.forwardKinematics(panda.model, data, q)
+        poses = [pin.SE3.Identity()] + [data.oMi[j] for j in joint_ids]
+        ref = np.array([poses[f].act(c) for f, c in zip(frame, center, strict=True)])
+        assert np.allclose(Xq, ref, atol=1e-12)
+
+
+def test_edge_verdicts_equal_the_exact_check(panda: RobotModel,
+                                             cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
+    world, checker = cluttered
+    group = panda.group()
+    exact = ExactChecker(world, group, panda.neutral())
+    rng = np.random.default_rng(11)
+    A = rng.uniform(group.lower, group.upper, size=(2000, group.dof))
+    B = np.clip(A + rng.uniform(-0.4, 0.4, size=A.shape), group.lower, group.upper)
+    verdicts = []
+    reference = []
+    for k, (a, b) in enumerate(zip(A, B, strict=True)):
+        ab = np.array((a, b))
+        n = kernels.edge_count(ab, 0.01, 0.05)
+        first = k % 2  # with and without the start state
+        verdicts.append(checker.valid_edge(ab, n, first))
+        reference.append(exact.valid_edge(ab, n, first))
+    verdicts_a, reference_a = np.array(verdicts), np.array(reference)
+    assert 200 < reference_a.sum() < 1800  # both kinds of edges are well represented
+    assert np.array_equal(verdicts_a, reference_a)
+
+
+def test_edge_states_are_numpys_interpolation() -> None:
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        ab = rng.uniform(-3, 3, size=(2, 7))
+        n = kernels.edge_count(ab, 0.01, 0.05)
+        d = ab[1] - ab[0]
+        assert n == max(1, int(np.ceil(np.max(np.abs(d)) / 0.01 - 1e-12)),
+                        int(np.ceil(np.linalg.norm(d) / 0.05 - 1e-12)))
+        t = np.arange(1, n + 1, dtype=float) / n
+        assert np.array_equal(kernels.edge_states(ab, n, 1), ab[0] + d * t[:, None])
+
+
+def test_coarse_pass_returns_flagged_states_first(panda: RobotModel,
+                                                 cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
+    """edge_pass: the coarse states (every ceil(m / 16)-th from the end) first, then the rest; together
+    exactly the flagged states of the edge, as full configurations."""
+    _, checker = cluttered
+    group = panda.group()
+    rng = np.random.default_rng(8)
+    seen_split = False
+    for _ in range(200):
+        ab = rng.uniform(group.lower, group.upper, size=(2, group.dof))
+        n = kernels.edge_count(ab, 0.01, np.inf)
+        states = kernels.edge_states(ab, n, 1)
+        flags = checker.sphere_flags(states)
+        Q0, done = kernels.edge_pass(ab, n, 1, 0, False, checker.q_base, checker._q_index, *checker._model)
+        got = Q0
+        if not done:
+            seen_split = True
+            Q1, done1 = kernels.edge_pass(ab, n, 1, 1, False, checker.q_base, checker._q_index, *checker._model)
+            assert done1
+            got = np.vstack([Q0, Q1])
+        expected = checker.full(states[flags])
+        key = np.lexsort(got.T)
+        assert np.array_equal(got[key], expected[np.lexsort(expected.T)])
+    assert seen_split
