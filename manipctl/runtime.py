@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from manipctl.grasping.types import GraspCandidate
-from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, cartesian_path
+from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, KinematicsLocalIk, cartesian_path
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.joint import JointPlanRequest, plan_joint
 from manipctl.planning.targets import (
@@ -288,10 +288,7 @@ class RunContext:
         position_only: bool | None = None,
         collision_free: bool = True,
     ) -> IkSuccess | IkFailure:
-        solver = self._ik.get(group.name)
-        if solver is None:
-            solver = IkSolver(self.robot, group)
-            self._ik[group.name] = solver
+        solver = self.ik_solver(group)
         q_now = self.q()
         T_base_target = self.T_world_base.actInv(T_world_target)
         options = self.ik_options(group.name, position_only=position_only)
@@ -340,11 +337,20 @@ class RunContext:
             raise StepError(f"planning failed ({result.reason.value}): {result.message}")
         return result.path, elapsed, planner.name
 
+    def ik_solver(self, group: Group) -> IkSolver:
+        """The run's IK solver of a group (kept: it caches its reach and seed table between queries)."""
+        solver = self._ik.get(group.name)
+        if solver is None:
+            solver = IkSolver(self.robot, group)
+            self._ik[group.name] = solver
+        return solver
+
     def cartesian_to(
         self, waypoints: Sequence[pin.SE3], group: Group, options: CartesianOptions, *, avoid_collisions: bool = True
     ) -> tuple[JointPath, float, float]:
         """A straight-line path through `waypoints` (T_world_tcp); returns (path, fraction, planning time)."""
         start = time.perf_counter()
+        ik_options = self.cartesian_ik_options(group.name)
         result = cartesian_path(
             self.robot,
             group,
@@ -354,7 +360,8 @@ class RunContext:
             jump_threshold=options.jump_threshold,
             min_fraction=options.min_fraction,
             is_valid=(lambda q: not self.world.in_collision(q)) if avoid_collisions else None,
-            ik_options=self.cartesian_ik_options(group.name),
+            ik=KinematicsLocalIk(self.robot, group, ik_options, solver=self.ik_solver(group)),
+            ik_options=ik_options,
         )
         elapsed = time.perf_counter() - start
         if isinstance(result, CartesianFailure):

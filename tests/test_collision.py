@@ -9,6 +9,7 @@ import pinocchio as pin
 import pytest
 
 from manipctl.errors import UserError
+from manipctl.planning import kernels
 from manipctl.planning.collision import CollisionWorld, interpolate_path, world_from_reference
 from manipctl.planning.spheres import SphereChecker, fit_spheres, geometry_spheres, shape_sdf, shape_vertices
 from manipctl.robot.description import load_description
@@ -197,9 +198,10 @@ def test_sphere_checker_agrees_with_the_exact_check(panda: RobotModel, padding: 
     rng = np.random.default_rng(7)
     Qg = rng.uniform(group.lower, group.upper, size=(400, group.dof))
     exact = world.in_collision_batch(checker.full(Qg))
-    flagged = checker.sphere_flags(Qg)
-    assert not np.any(exact & ~flagged), "a colliding state was cleared by the spheres"
-    assert flagged.sum() < 1.5 * exact.sum() + 20  # the spheres are not hopelessly loose
+    verdicts = checker.sphere_verdicts(Qg)
+    assert not np.any(exact & (verdicts == kernels.CLEAR)), "a colliding state was cleared by the spheres"
+    assert np.all(exact[verdicts == kernels.COLLIDES]), "the spheres reported a collision coal does not see"
+    assert np.sum(verdicts != kernels.CLEAR) < 1.5 * exact.sum() + 20  # the spheres are not hopelessly loose
     assert np.array_equal(checker.valid_states(Qg), ~exact)
     assert checker.valid(Qg[~exact][:5]) and not checker.valid(Qg[exact][:1])
     # sphere centers outside the grid read the cap (they are that far from every object)

@@ -12,7 +12,7 @@ import pytest
 from manipctl.planning import kernels
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.joint import ExactChecker
-from manipctl.planning.spheres import SphereChecker
+from manipctl.planning.spheres import SphereChecker, shape_sdf
 from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
 from manipctl.spec.moveit_scene import load_planning_scene
@@ -32,14 +32,16 @@ def cluttered(panda: RobotModel, request: pytest.FixtureRequest) -> tuple[Collis
     return world, SphereChecker(world, panda.group(), panda.neutral())
 
 
-def _reference_flags(panda: RobotModel, checker: SphereChecker, Qg: np.ndarray) -> np.ndarray:
-    """The kernels' tests re-done in numpy, with sphere centers from pinocchio's forward kinematics."""
-    (_, _, frame, center, reach, geom, values, origin, index, grid_geoms, geom_clear, members, member_clear,
-     pairs) = checker._model
+def _reference_verdicts(panda: RobotModel, checker: SphereChecker, Qg: np.ndarray) -> np.ndarray:
+    """The kernels' tests re-done in numpy, with sphere centers from pinocchio's forward kinematics and
+    object distances from `shape_sdf` on the coal shapes."""
+    (_, _, frame, center, reach, prove, geom, values, origin, index, grid_geoms, geom_clear, members, member_clear,
+     member_prove, _, grid_objects, class_objects, pairs) = checker._model
     model = panda.model
     data = model.createData()
     joint_ids = sorted(int(model.getJointId(n)) for n in checker.group.joint_names)
-    out = np.zeros(len(Qg), dtype=bool)
+    statics = checker._static_objects
+    out = np.zeros(len(Qg), dtype=np.int8)
     for r, q in enumerate(checker.full(Qg)):
         pin.forwardKinematics(model, data, q)
         poses = [pin.SE3.Identity()] + [data.oMi[j] for j in joint_ids]
@@ -52,33 +54,44 @@ def _reference_flags(panda: RobotModel, checker: SphereChecker, Qg: np.ndarray) 
             gap = np.linalg.norm(X[s] - (origin[g, :3] + origin[g, 4] * node))
             return bool(d > fast or (d > clear and d - clear > gap))
 
-        flagged = False
+        maybe = collides = False
         for g in range(len(index)):
             for row in range(index[g, 4], index[g, 5]):
                 e = grid_geoms[row, 0]
                 if cleared(geom[e, 0], g, *geom_clear[row]):
                     continue
-                flagged |= any(not cleared(members[t], g, *member_clear[t])
-                               for t in range(grid_geoms[row, 1], grid_geoms[row, 2]))
+                for t in range(grid_geoms[row, 1], grid_geoms[row, 2]):
+                    if cleared(members[t], g, *member_clear[t]):
+                        continue
+                    for k in class_objects[grid_objects[g, 0]:grid_objects[g, 1]]:
+                        info = statics[k]
+                        d = float(shape_sdf(info.geometry, info.placement.actInv(X[members[t]])))
+                        collides |= d < member_prove[t]
+                        maybe |= not d > member_clear[t, 0]
         for a, b in pairs:
             ia, jb = np.arange(geom[a, 1], geom[a, 2]), np.arange(geom[b, 1], geom[b, 2])
             gaps = np.linalg.norm(X[ia][:, None] - X[jb][None], axis=2)
-            limit = reach[ia][:, None] + reach[jb][None]
-            flagged |= bool(np.any(gaps <= limit))
-        out[r] = flagged
+            maybe |= bool(np.any(gaps <= reach[ia][:, None] + reach[jb][None]))
+            limit = prove[ia][:, None] + prove[jb][None]
+            collides |= bool(np.any((limit > 0) & (gaps < limit)))
+        out[r] = kernels.COLLIDES if collides else kernels.MAYBE if maybe else kernels.CLEAR
     return out
 
 
-def test_state_flags_equal_a_reference(panda: RobotModel, cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
+def test_state_verdicts_equal_a_reference_and_the_exact_check(
+        panda: RobotModel, cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
     world, checker = cluttered
     group = panda.group()
     Qg = np.random.default_rng(3).uniform(group.lower, group.upper, size=(300, group.dof))
-    flags = checker.sphere_flags(Qg)
-    assert 0 < flags.sum() < len(Qg)
-    assert np.array_equal(flags, _reference_flags(panda, checker, Qg))
-    # and the flags are sound: every colliding state is flagged
+    verdicts = checker.sphere_verdicts(Qg)
+    assert np.array_equal(verdicts, _reference_verdicts(panda, checker, Qg))
     exact = world.in_collision_batch(checker.full(Qg))
-    assert not np.any(exact & ~flags)
+    # sound both ways: CLEAR states are free, COLLIDES states collide
+    assert not np.any(exact & (verdicts == kernels.CLEAR))
+    assert np.all(exact[verdicts == kernels.COLLIDES])
+    # and the spheres decide most states: the proofs catch most collisions without coal
+    assert np.sum(verdicts == kernels.COLLIDES) > 0.5 * np.sum(exact)
+    assert 0 < np.sum(verdicts == kernels.MAYBE) < 0.3 * len(Qg)
 
 
 def test_sphere_centers_match_pinocchio(panda: RobotModel, cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
@@ -129,27 +142,32 @@ def test_edge_states_are_numpys_interpolation() -> None:
         assert np.array_equal(kernels.edge_states(ab, n, 1), ab[0] + d * t[:, None])
 
 
-def test_coarse_pass_returns_flagged_states_first(panda: RobotModel,
-                                                 cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
+def test_coarse_pass_returns_undecided_states_first(panda: RobotModel,
+                                                   cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
     """edge_pass: the coarse states (every ceil(m / 16)-th from the end) first, then the rest; together
-    exactly the flagged states of the edge, as full configurations."""
+    exactly the MAYBE states of the edge, as full configurations, unless a state certainly collides."""
     _, checker = cluttered
     group = panda.group()
     rng = np.random.default_rng(8)
-    seen_split = False
-    for _ in range(200):
-        ab = rng.uniform(group.lower, group.upper, size=(2, group.dof))
+    statuses = set()
+    for _ in range(300):
+        a = rng.uniform(group.lower, group.upper, size=group.dof)
+        ab = np.array([a, np.clip(a + rng.uniform(-0.6, 0.6, size=group.dof), group.lower, group.upper)])
         n = kernels.edge_count(ab, 0.01, np.inf)
         states = kernels.edge_states(ab, n, 1)
-        flags = checker.sphere_flags(states)
-        Q0, done = kernels.edge_pass(ab, n, 1, 0, False, checker.q_base, checker._q_index, *checker._model)
+        verdicts = checker.sphere_verdicts(states)
+        Q0, status = kernels.edge_pass(ab, n, 1, 0, False, checker.q_base, checker._q_index, *checker._model)
+        statuses.add(status)
         got = Q0
-        if not done:
-            seen_split = True
-            Q1, done1 = kernels.edge_pass(ab, n, 1, 1, False, checker.q_base, checker._q_index, *checker._model)
-            assert done1
+        if status == kernels.CONTINUE:
+            Q1, status = kernels.edge_pass(ab, n, 1, 1, False, checker.q_base, checker._q_index, *checker._model)
+            assert status != kernels.CONTINUE
             got = np.vstack([Q0, Q1])
-        expected = checker.full(states[flags])
+        if status == kernels.COLLIDES:
+            assert np.any(verdicts == kernels.COLLIDES)
+            continue
+        assert not np.any(verdicts == kernels.COLLIDES)
+        expected = checker.full(states[verdicts == kernels.MAYBE])
         key = np.lexsort(got.T)
         assert np.array_equal(got[key], expected[np.lexsort(expected.T)])
-    assert seen_split
+    assert statuses == {kernels.DONE, kernels.CONTINUE, kernels.COLLIDES}

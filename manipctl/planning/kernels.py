@@ -58,6 +58,13 @@ F = TypeVar("F", bound=Callable[..., Any])
 COARSE = 16
 """An edge of more than 2 * COARSE states is checked at every ceil(m / COARSE)-th state first."""
 
+CLEAR, MAYBE, COLLIDES = 0, 1, 2
+"""State verdicts: no sphere can touch anything; the exact check must decide; a collision is certain."""
+DONE, CONTINUE = 0, 1
+"""Edge statuses besides COLLIDES (see `edge_pass`)."""
+BOX, SPHERE, CYLINDER, CAPSULE, OTHER = 0.0, 1.0, 2.0, 3.0, -1.0
+"""Object kinds in the first column of the `objects` rows."""
+
 
 def _kernel(fn: F) -> F:
     # one place for the compile options; typed so that mypy keeps the Python signatures
@@ -155,20 +162,82 @@ def _close(X: Array, i: int, j: int, sphere_reach: Array) -> bool:
     return bool(dx * dx + dy * dy + dz * dz <= r * r)
 
 
+@_leaf
+def _object_distance(objects: Array, o: int, x: float, y: float, z: float) -> float:
+    """Signed distance [m] from the point (x, y, z) (base frame) to object row o (see the module
+    docstring); nan for an object without an exact distance."""
+    dx, dy, dz = x - objects[o, 13], y - objects[o, 14], z - objects[o, 15]
+    # the point in the object's frame: R^T (p - t)
+    px = objects[o, 4] * dx + objects[o, 7] * dy + objects[o, 10] * dz
+    py = objects[o, 5] * dx + objects[o, 8] * dy + objects[o, 11] * dz
+    pz = objects[o, 6] * dx + objects[o, 9] * dy + objects[o, 12] * dz
+    kind = objects[o, 0]
+    if kind == BOX:
+        qx, qy, qz = abs(px) - objects[o, 1], abs(py) - objects[o, 2], abs(pz) - objects[o, 3]
+        ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
+        return float(math.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0))
+    if kind == SPHERE:
+        return float(math.sqrt(px * px + py * py + pz * pz) - objects[o, 1])
+    if kind == CYLINDER:
+        a = math.sqrt(px * px + py * py) - objects[o, 1]
+        b = abs(pz) - objects[o, 2]
+        oa, ob = max(a, 0.0), max(b, 0.0)
+        return float(math.sqrt(oa * oa + ob * ob) + min(max(a, b), 0.0))
+    if kind == CAPSULE:
+        h = objects[o, 2]
+        zc = pz - min(max(pz, -h), h)
+        return float(math.sqrt(px * px + py * py + zc * zc) - objects[o, 1])
+    return math.nan
+
+
+@_leaf
+def _refine(X: Array, s: int, g: int, clear: float, prove: float, objects: Array, grid_objects: Array,
+            class_objects: Array) -> int:
+    """Sphere s, not cleared by grid g, against the exact distance of each of the grid's objects:
+    COLLIDES when its inner ball is within the padding of one (`prove`: inner depth + padding - margin),
+    else CLEAR when it keeps `clear` from all of them, else MAYBE."""
+    out = CLEAR
+    for r in range(grid_objects[g, 0], grid_objects[g, 1]):
+        d = _object_distance(objects, class_objects[r], X[s, 0], X[s, 1], X[s, 2])
+        if d < prove:
+            return COLLIDES
+        if not d > clear:  # within reach, or no exact distance (nan)
+            out = MAYBE
+    return out
+
+
+@_leaf
+def _overlap(X: Array, i: int, j: int, sphere_prove: Array) -> bool:
+    """Whether the inner balls of spheres i and j are certainly within the padding of each other
+    (sphere_prove: inner depth plus half of padding - margin; -inf for a center outside its shape)."""
+    r = sphere_prove[i] + sphere_prove[j]
+    if not r > 0.0:
+        return False
+    dx = X[i, 0] - X[j, 0]
+    dy = X[i, 1] - X[j, 1]
+    dz = X[i, 2] - X[j, 2]
+    return bool(dx * dx + dy * dy + dz * dz < r * r)
+
+
 @_kernel
-def _flagged(q: Array, T: Array, A: Array, X: Array, done: Array, joint_terms: Array, joint_links: Array,
-             sphere_frame: Array, sphere_center: Array, sphere_reach: Array, geom_index: Array, grid_values: Array,
-             grid_origin: Array, grid_index: Array, grid_geoms: Array, grid_geom_clear: Array,
-             grid_members: Array, member_clear: Array, pair_index: Array) -> bool:
-    """Whether some sphere at q may touch something. The model arrays are described in the module
-    docstring; T, A, X, done are scratch (frame poses (G + 1, 12), a joint transform (12,), sphere
-    centers (S, 3), centers done per geometry (NE,)). Arrays are passed one by one, not in tuples:
-    unpacking a tuple of arrays per state costs reference counting of each."""
+def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, joint_terms: Array, joint_links: Array,
+             sphere_frame: Array, sphere_center: Array, sphere_reach: Array, sphere_prove: Array,
+             geom_index: Array, grid_values: Array, grid_origin: Array, grid_index: Array, grid_geoms: Array,
+             grid_geom_clear: Array, grid_members: Array, member_clear: Array, member_prove: Array,
+             objects: Array, grid_objects: Array, class_objects: Array, pair_index: Array) -> int:
+    """CLEAR, MAYBE or COLLIDES for the state q. The model arrays are described in the module docstring;
+    T, A, X, done are scratch (frame poses (G + 1, 12), a joint transform (12,), sphere centers (S, 3),
+    centers done per geometry (NE,)). Arrays are passed one by one, not in tuples: unpacking a tuple of
+    arrays per state costs reference counting of each.
+
+    A MAYBE does not end the scan: a later sphere may still prove a collision, which spares the exact
+    check."""
     for c in range(q.shape[0]):
         if not math.isfinite(q[c]):
-            return True  # no bound holds for such a state: the exact check decides
+            return MAYBE  # no bound holds for such a state: the exact check decides
     _frames(q, joint_terms, joint_links, T, A)
     done[:] = False
+    out = CLEAR
     for e in range(geom_index.shape[0]):
         _center(T, sphere_frame, sphere_center, geom_index[e, 0], X)
     for g in range(grid_index.shape[0]):
@@ -179,9 +248,15 @@ def _flagged(q: Array, T: Array, A: Array, X: Array, done: Array, joint_terms: A
                 continue
             _geometry_centers(e, T, sphere_frame, sphere_center, geom_index, X, done)
             for t in range(grid_geoms[r, 1], grid_geoms[r, 2]):
-                if not _cleared(X, grid_members[t], g, member_clear[t, 0], member_clear[t, 1], grid_values,
-                                grid_origin, grid_index):
-                    return True
+                s = grid_members[t]
+                if _cleared(X, s, g, member_clear[t, 0], member_clear[t, 1], grid_values, grid_origin,
+                            grid_index):
+                    continue
+                v = _refine(X, s, g, member_clear[t, 0], member_prove[t], objects, grid_objects, class_objects)
+                if v == COLLIDES:
+                    return COLLIDES
+                if v == MAYBE:
+                    out = MAYBE
     for p in range(pair_index.shape[0]):
         a, b = pair_index[p, 0], pair_index[p, 1]
         ba, bb = geom_index[a, 0], geom_index[b, 0]
@@ -194,8 +269,10 @@ def _flagged(q: Array, T: Array, A: Array, X: Array, done: Array, joint_terms: A
             _geometry_centers(b, T, sphere_frame, sphere_center, geom_index, X, done)
             for j in range(geom_index[b, 1], geom_index[b, 2]):
                 if _close(X, i, j, sphere_reach):
-                    return True
-    return False
+                    if _overlap(X, i, j, sphere_prove):
+                        return COLLIDES
+                    out = MAYBE
+    return out
 
 
 @_kernel
@@ -239,17 +316,18 @@ def edge_states(ab: Array, n: int, first: int) -> Array:
 @_kernel
 def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base: Array, q_index: Array,
               joint_terms: Array, joint_links: Array, sphere_frame: Array, sphere_center: Array,
-              sphere_reach: Array, geom_index: Array, grid_values: Array, grid_origin: Array, grid_index: Array,
-              grid_geoms: Array, grid_geom_clear: Array, grid_members: Array, member_clear: Array,
-              pair_index: Array) -> tuple[Array, bool]:
-    """The flagged states of the edge `edge_states(ab, n, first)` as full configurations (k, nq), and
-    whether the edge is done.
+              sphere_reach: Array, sphere_prove: Array, geom_index: Array, grid_values: Array,
+              grid_origin: Array, grid_index: Array, grid_geoms: Array, grid_geom_clear: Array,
+              grid_members: Array, member_clear: Array, member_prove: Array, objects: Array,
+              grid_objects: Array, class_objects: Array, pair_index: Array) -> tuple[Array, int]:
+    """Walk the edge `edge_states(ab, n, first)`: (the MAYBE states as full configurations (k, nq), status).
 
-    An edge of m > 2 * COARSE states is walked coarse to fine: phase 0 visits every ceil(m / COARSE)-th
-    state counted from the end (so a blocked edge is usually caught after a sixteenth of the work); if
-    none of them is flagged it goes on with the other states (done), else it returns the flagged coarse
-    states (not done: after their exact check, phase 1 visits the other states). `flag_all` flags every
-    state (a constant pair is in contact: only the exact check can answer).
+    Status COLLIDES: a state certainly collides (the edge is invalid, nothing to confirm). DONE: the
+    edge is valid unless one of the returned states collides. An edge of m > 2 * COARSE states is walked
+    coarse to fine: phase 0 visits every ceil(m / COARSE)-th state counted from the end (a blocked edge
+    is usually caught after a sixteenth of the work); when some of them are MAYBE it returns those with
+    status CONTINUE: after their exact check, phase 1 visits the other states. `flag_all` makes every
+    state MAYBE (a constant pair is in contact: only the exact check can answer).
     """
     T = np.empty((joint_terms.shape[0] + 1, 12))
     A = np.empty(12)
@@ -270,31 +348,39 @@ def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base:
             if coarse != (sweep == 0):
                 continue
             _edge_state(ab, n, first + r, q)
-            if flag_all or _flagged(q, T, A, X, done, joint_terms, joint_links, sphere_frame, sphere_center,
-                                    sphere_reach, geom_index, grid_values, grid_origin, grid_index, grid_geoms,
-                                    grid_geom_clear, grid_members, member_clear, pair_index):
+            v = MAYBE
+            if not flag_all:
+                v = _verdict(q, T, A, X, done, joint_terms, joint_links, sphere_frame, sphere_center,
+                             sphere_reach, sphere_prove, geom_index, grid_values, grid_origin, grid_index,
+                             grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove, objects,
+                             grid_objects, class_objects, pair_index)
+            if v == COLLIDES:
+                return out[:0], COLLIDES
+            if v == MAYBE:
                 _write_full(q, q_base, q_index, out[k])
                 k += 1
         if sweep == 0 and k > 0 and stride > 1:
-            return out[:k], False
-    return out[:k], True
+            return out[:k], CONTINUE
+    return out[:k], DONE
 
 
 @_kernel
-def state_flags(Q: Array, joint_terms: Array, joint_links: Array, sphere_frame: Array, sphere_center: Array,
-                sphere_reach: Array, geom_index: Array, grid_values: Array, grid_origin: Array, grid_index: Array,
-                grid_geoms: Array, grid_geom_clear: Array, grid_members: Array, member_clear: Array,
-                pair_index: Array) -> Array:
-    """Per row of Q (m, dof): whether some sphere may touch something (bool (m,))."""
+def state_verdicts(Q: Array, joint_terms: Array, joint_links: Array, sphere_frame: Array, sphere_center: Array,
+                   sphere_reach: Array, sphere_prove: Array, geom_index: Array, grid_values: Array,
+                   grid_origin: Array, grid_index: Array, grid_geoms: Array, grid_geom_clear: Array,
+                   grid_members: Array, member_clear: Array, member_prove: Array, objects: Array,
+                   grid_objects: Array, class_objects: Array, pair_index: Array) -> Array:
+    """Per row of Q (m, dof): CLEAR, MAYBE or COLLIDES (int8 (m,))."""
     T = np.empty((joint_terms.shape[0] + 1, 12))
     A = np.empty(12)
     X = np.empty((sphere_frame.shape[0], 3))
     done = np.zeros(geom_index.shape[0], dtype=np.bool_)
-    out = np.empty(Q.shape[0], dtype=np.bool_)
+    out = np.empty(Q.shape[0], dtype=np.int8)
     for r in range(Q.shape[0]):
-        out[r] = _flagged(Q[r], T, A, X, done, joint_terms, joint_links, sphere_frame, sphere_center,
-                          sphere_reach, geom_index, grid_values, grid_origin, grid_index, grid_geoms,
-                          grid_geom_clear, grid_members, member_clear, pair_index)
+        out[r] = _verdict(Q[r], T, A, X, done, joint_terms, joint_links, sphere_frame, sphere_center,
+                          sphere_reach, sphere_prove, geom_index, grid_values, grid_origin, grid_index,
+                          grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove, objects,
+                          grid_objects, class_objects, pair_index)
     return out
 
 
@@ -325,4 +411,22 @@ def grid_lookup(P: Array, grid_values: Array, grid_origin: Array, grid_index: Ar
     return out
 
 
-__all__ = ["COARSE", "edge_count", "edge_pass", "edge_states", "grid_lookup", "sphere_centers", "state_flags"]
+__all__ = [
+    "BOX",
+    "CAPSULE",
+    "CLEAR",
+    "COARSE",
+    "COLLIDES",
+    "CONTINUE",
+    "CYLINDER",
+    "DONE",
+    "MAYBE",
+    "OTHER",
+    "SPHERE",
+    "edge_count",
+    "edge_pass",
+    "edge_states",
+    "grid_lookup",
+    "sphere_centers",
+    "state_verdicts",
+]

@@ -49,6 +49,10 @@ DEFAULT_GRID_STEP = 0.01
 DEFAULT_SPACING = 0.75
 """Sphere cell length as a multiple of a shape's thinnest extent."""
 _ROUNDING = 1e-9
+PROOF_MARGIN = 1e-5
+"""How much deeper than the padding an inner ball must reach into an object (or another inner ball) for
+the spheres alone to report a collision [m]: far above the exact check's numerical tolerance, so the
+verdict is the exact check's."""
 """Added to every clearance the grid must prove [m]: covers rounding in the distances and lookups."""
 _PRISM_SIDES = 16
 _MIN_CELL = 0.03
@@ -60,10 +64,13 @@ class UnsupportedModel(ValueError):
 
 @dataclass(frozen=True)
 class SphereSet:
-    """Spheres in a geometry's local frame: centers (k, 3) [m] and radii (k,) [m]."""
+    """Spheres in a geometry's local frame: centers (k, 3) [m] and radii (k,) [m], whose union contains the
+    shape, and `inner` (k,) [m]: how deep each center lies inside the shape (the radius of the largest
+    ball around it that the shape contains; -inf when the center is not inside)."""
 
     centers: Array
     radii: Array
+    inner: Array
 
 
 # --- fitting ------------------------------------------------------------------------------------------
@@ -129,8 +136,16 @@ def _enclosing_polytope(vertices: Array, hull: ConvexHull) -> Array:
     return np.asarray(HalfspaceIntersection(halfspaces, inside).intersections, dtype=float)
 
 
+def _depth(equations: Array, P: Array) -> Array:
+    """Distance [m] of points P (k, 3) inside a convex polytope (facet equations n.x + d <= 0, n unit) to
+    its boundary: the minimum over the facet planes; -inf for points not inside."""
+    depth = -np.max(P @ equations[:, :3].T + equations[:, 3], axis=1)
+    return np.asarray(np.where(depth > 0.0, depth, -np.inf))
+
+
 def _fit(vertices: Array, spacing: float, rng: np.random.Generator) -> SphereSet:
     hull = ConvexHull(vertices)
+    shape_equations = hull.equations
     if len(hull.equations) > _MAX_FACETS:
         vertices = _enclosing_polytope(vertices, hull)
         hull = ConvexHull(vertices)
@@ -162,7 +177,8 @@ def _fit(vertices: Array, spacing: float, rng: np.random.Generator) -> SphereSet
         cells.append(verts if len(verts) else vertices)
     centers = _min_enclosing_centers(cells)
     radii = [float(np.sqrt(np.max(np.sum((v - c) ** 2, axis=1)))) + 1e-9 for v, c in zip(cells, centers, strict=True)]
-    return SphereSet(centers, np.asarray(radii))
+    # depth in the shape itself, not in an enclosing polytope that replaced it above
+    return SphereSet(centers, np.asarray(radii), _depth(shape_equations, centers))
 
 
 def fit_spheres(vertices: Array, spacing: float = DEFAULT_SPACING, seed: int = 0) -> SphereSet:
@@ -185,14 +201,15 @@ def _fit_cached(raw: bytes, n: int, spacing: float, seed: int) -> SphereSet:
     path = cache_dir() / "spheres" / f"{key}.npy"
     try:
         packed = np.load(path, allow_pickle=False)
-        if packed.ndim == 2 and packed.shape[1] == 4:
-            return SphereSet(np.ascontiguousarray(packed[:, :3]), np.ascontiguousarray(packed[:, 3]))
+        if packed.ndim == 2 and packed.shape[1] == 5:
+            return SphereSet(np.ascontiguousarray(packed[:, :3]), np.ascontiguousarray(packed[:, 3]),
+                             np.ascontiguousarray(packed[:, 4]))
     except (OSError, ValueError):
         pass
     V = np.frombuffer(raw, dtype=float).reshape(n, 3)
     spheres = _fit(V, spacing, np.random.default_rng(seed))
     buffer = io.BytesIO()
-    np.save(buffer, np.c_[spheres.centers, spheres.radii], allow_pickle=False)
+    np.save(buffer, np.c_[spheres.centers, spheres.radii, spheres.inner], allow_pickle=False)
     with contextlib.suppress(OSError):
         write_atomic(path, buffer.getvalue())
     return spheres
@@ -233,10 +250,16 @@ def shape_vertices(geometry: coal.CollisionGeometry) -> Array | None:
 def geometry_spheres(geometry: coal.CollisionGeometry, spacing: float = DEFAULT_SPACING) -> SphereSet:
     """Conservative spheres of a coal shape in its local frame."""
     if isinstance(geometry, coal.Sphere):
-        return SphereSet(np.zeros((1, 3)), np.array([float(geometry.radius)]))
+        r = float(geometry.radius)
+        return SphereSet(np.zeros((1, 3)), np.array([r]), np.array([r]))
     V = shape_vertices(geometry)
     assert V is not None
-    return fit_spheres(V, spacing)
+    spheres = fit_spheres(V, spacing)
+    if isinstance(geometry, (coal.Cylinder, coal.Capsule)):
+        # the fit covers a circumscribed prism: depths must be measured in the round shape itself
+        depth = -shape_sdf(geometry, spheres.centers)
+        return SphereSet(spheres.centers, spheres.radii, np.where(depth > 0.0, depth, -np.inf))
+    return spheres
 
 
 # --- world distance grid --------------------------------------------------------------------------------
@@ -268,6 +291,21 @@ def shape_sdf(geometry: coal.CollisionGeometry, P_local: Array) -> Array:
     box = geometry.aabb_local
     lo, hi = np.asarray(box.min_, dtype=float), np.asarray(box.max_, dtype=float)
     return _box_sdf(P_local - 0.5 * (lo + hi), 0.5 * (hi - lo))
+
+
+def _object_row(geometry: coal.CollisionGeometry, T_base_object: pin.SE3) -> list[float]:
+    """A static object as the kernels' row: kind, three parameters, rotation (row-major), translation."""
+    if isinstance(geometry, coal.Box):
+        head = [kernels.BOX, *np.asarray(geometry.halfSide, dtype=float)]
+    elif isinstance(geometry, coal.Sphere):
+        head = [kernels.SPHERE, float(geometry.radius), 0.0, 0.0]
+    elif isinstance(geometry, coal.Cylinder):
+        head = [kernels.CYLINDER, float(geometry.radius), float(geometry.halfLength), 0.0]
+    elif isinstance(geometry, coal.Capsule):
+        head = [kernels.CAPSULE, float(geometry.radius), float(geometry.halfLength), 0.0]
+    else:
+        head = [kernels.OTHER, 0.0, 0.0, 0.0]  # no exact distance: the grid's bound decides
+    return [*head, *np.asarray(T_base_object.rotation, dtype=float).ravel(), *np.asarray(T_base_object.translation)]
 
 
 def _local_aabb(geometry: coal.CollisionGeometry) -> tuple[Array, Array]:
@@ -447,7 +485,7 @@ class SphereChecker:
                                 in zip(self._parent_slot, self._slot_cols, kinds, strict=True)],
                                dtype=np.int64).reshape(-1, 3)
         # spheres of every geometry that moves with the group (robot links and attached objects)
-        frames: list[list[tuple[Array, float, int]]] = [[] for _ in range(len(joint_ids) + 1)]
+        frames: list[list[tuple[Array, float, int, float]]] = [[] for _ in range(len(joint_ids) + 1)]
         geom_frame: dict[int, int] = {}
         geom_T: dict[int, pin.SE3] = {}
         moving_geoms: list[GeometryInfo] = []
@@ -462,8 +500,8 @@ class SphereChecker:
                 moving_geoms.append(info)
                 spheres = geometry_spheres(info.geometry, spacing)
                 centers = spheres.centers @ np.asarray(T_frame_geom.rotation).T + np.asarray(T_frame_geom.translation)
-                for c, r in zip(centers, spheres.radii, strict=True):
-                    frames[f + 1].append((c, float(r), info.index))
+                for c, r, depth in zip(centers, spheres.radii, spheres.inner, strict=True):
+                    frames[f + 1].append((c, float(r), info.index, float(depth)))
             else:
                 static_objects.append(info)
         self._static_objects = static_objects
@@ -472,13 +510,15 @@ class SphereChecker:
         sphere_frame: list[int] = []
         sphere_center: list[Array] = []
         radii: list[float] = []
+        depths: list[float] = []
         spheres_of: dict[int, list[int]] = {}
         for f, entries in enumerate(frames):
-            for c, r, g in entries:
+            for c, r, g, depth in entries:
                 spheres_of.setdefault(g, []).append(len(radii))
                 sphere_frame.append(f)
                 sphere_center.append(c)
                 radii.append(r)
+                depths.append(depth)
         self._n_spheres = len(radii)
         bound_of: dict[int, int] = {}
         geom_of = {g: e for e, g in enumerate(spheres_of)}
@@ -490,7 +530,9 @@ class SphereChecker:
             sphere_frame.append(sphere_frame[members[0]])
             sphere_center.append(center)
             radii.append(max(float(np.linalg.norm(sphere_center[s] - center)) + radii[s] for s in members))
+            depths.append(-math.inf)  # bounding spheres prove nothing
         radius = np.asarray(radii, dtype=float)
+        depth = np.asarray(depths, dtype=float)
         padding = snap.padding
         # world objects: spheres grouped by the set of static objects their geometry is checked against
         reach = self._reach_bound(joint_ids, frames)
@@ -528,12 +570,21 @@ class SphereChecker:
         grid_geom_clear: list[tuple[float, float]] = []
         grid_members: list[int] = []
         member_clear: list[tuple[float, float]] = []
+        member_prove: list[float] = []
+        # the static objects as rows for the exact distance, and each grid's objects
+        object_row = {o.index: k for k, o in enumerate(static_objects)}
+        objects = np.array([_object_row(o.geometry, geom_T[o.index]) for o in static_objects],
+                           dtype=np.float64).reshape(-1, 16)
+        grid_objects: list[tuple[int, int]] = []
+        class_objects: list[int] = []
         offset = 0
         for obj_ids, geoms in classes.items():
             grid = build_grid([(infos[o].geometry, geom_T[o]) for o in obj_ids], cap, grid_step,
                               (-np.full(3, reach), np.full(3, reach)))
             if grid is None:
                 continue
+            grid_objects.append((len(class_objects), len(class_objects) + len(obj_ids)))
+            class_objects += [object_row[o] for o in obj_ids]
             grid_index.append([*grid.values.shape, offset, len(grid_geoms), len(grid_geoms) + len(geoms)])
             grid_origin.append([*grid.origin, 1.0 / grid.step, grid.step, grid.unit])
             for g in geoms:
@@ -546,6 +597,8 @@ class SphereChecker:
                     grid_members.append(i)
                     c = float(radius[i]) + padding + _ROUNDING
                     member_clear.append((c, c + grid.slack))
+                    # the inner ball certainly reaches within the padding of an object closer than this
+                    member_prove.append(float(depth[i]) + padding - PROOF_MARGIN)
             values.append(grid.values.ravel())
             offset += grid.values.size
             self._grids.append(grid)
@@ -557,6 +610,8 @@ class SphereChecker:
             np.ascontiguousarray(np.asarray(sphere_center, dtype=np.float64).reshape(-1, 3)),
             # half the padding on each side: two spheres are apart when the sum exceeds their distance
             radius + 0.5 * padding + _ROUNDING,
+            # and two inner balls certainly collide when closer than their sum
+            depth + 0.5 * (padding - PROOF_MARGIN),
             np.array([(bound_of[g], m[0], m[-1] + 1) for g, m in spheres_of.items()], dtype=np.int64).reshape(-1, 3),
             np.concatenate(values) if values else np.zeros(0, dtype=np.uint8),
             np.array(grid_origin, dtype=np.float64).reshape(-1, 6),
@@ -565,6 +620,10 @@ class SphereChecker:
             np.array(grid_geom_clear, dtype=np.float64).reshape(-1, 2),
             np.array(grid_members, dtype=np.int64),
             np.array(member_clear, dtype=np.float64).reshape(-1, 2),
+            np.array(member_prove, dtype=np.float64),
+            objects,
+            np.array(grid_objects, dtype=np.int64).reshape(-1, 2),
+            np.array(class_objects, dtype=np.int64),
             # self-collision pairs of geometries on different frames
             np.array([(geom_of[a], geom_of[b]) for a, b in pairs_self], dtype=np.int64).reshape(-1, 2),
         )
@@ -576,7 +635,7 @@ class SphereChecker:
         self._exact = 0
 
     # --- construction helpers ---------------------------------------------------------------------------
-    def _reach_bound(self, joint_ids: list[int], frames: list[list[tuple[Array, float, int]]]) -> float:
+    def _reach_bound(self, joint_ids: list[int], frames: list[list[tuple[Array, float, int, float]]]) -> float:
         """A half-width of a box around the base origin that contains every sphere center at any
         configuration: the chain's link offsets (plus prismatic travel) added up, plus the center offset."""
         dist = [0.0] * (len(joint_ids) + 1)  # bound on the distance of frame f's origin from the base
@@ -591,7 +650,7 @@ class SphereChecker:
             dist[k + 1] = base + offset
         reach = 0.0
         for f, entries in enumerate(frames):
-            for c, _, _ in entries:
+            for c, _, _, _ in entries:
                 reach = max(reach, dist[f] + float(np.linalg.norm(c)))
         return reach + 0.02
 
@@ -642,13 +701,20 @@ class SphereChecker:
         Q = np.ascontiguousarray(np.atleast_2d(Qg), dtype=np.float64)
         return np.asarray(kernels.sphere_centers(Q, *self._model[:4]))
 
-    def sphere_flags(self, Qg: Array) -> Array:
-        """Per state: whether some sphere may touch something (True) or all are cleared (False)."""
+    def sphere_verdicts(self, Qg: Array) -> Array:
+        """Per state of Qg (m, dof): kernels.CLEAR (no sphere can touch anything), MAYBE (the exact check
+        must decide) or COLLIDES (an inner ball reaches into an object or another link: certain), int8."""
         Q = np.ascontiguousarray(np.atleast_2d(Qg), dtype=np.float64)
-        return np.asarray(kernels.state_flags(Q, *self._model))
+        return np.asarray(kernels.state_verdicts(Q, *self._model))
 
-    def _flags(self, Qg: Array) -> Array:
-        return np.ones(len(Qg), dtype=bool) if self._always_exact else self.sphere_flags(Qg)
+    def sphere_flags(self, Qg: Array) -> Array:
+        """Per state: whether the spheres leave it to the exact check (True) or decide it (False)."""
+        return np.asarray(self._verdicts(Qg) == kernels.MAYBE)
+
+    def _verdicts(self, Qg: Array) -> Array:
+        if self._always_exact:
+            return np.full(len(np.atleast_2d(Qg)), kernels.MAYBE, dtype=np.int8)
+        return self.sphere_verdicts(Qg)
 
     def _collides(self, Q: Array) -> bool:
         """Exact check of full configurations Q (k, nq): whether any collides."""
@@ -660,36 +726,42 @@ class SphereChecker:
         verdict); ab: (2, dof) float64, C-contiguous.
 
         Coarse to fine (see `kernels.edge_pass`): a blocked edge is usually rejected after a sixteenth of
-        the work. Only the states the spheres cannot clear go to coal.
+        the work, and without the exact check when an inner ball proves the collision. Only the states
+        the spheres cannot decide go to coal.
         """
         self._calls += 1
         self._states += n - first + 1
-        Q, done = kernels.edge_pass(ab, n, first, 0, self._always_exact, self.q_base, self._q_index, *self._model)
-        if len(Q) and self._collides(Q):
+        Q, status = kernels.edge_pass(ab, n, first, 0, self._always_exact, self.q_base, self._q_index,
+                                      *self._model)
+        if status == kernels.COLLIDES or (len(Q) and self._collides(Q)):
             return False
-        if done:
+        if status == kernels.DONE:
             return True
-        Q, _ = kernels.edge_pass(ab, n, first, 1, self._always_exact, self.q_base, self._q_index, *self._model)
-        return not (len(Q) and self._collides(Q))
+        Q, status = kernels.edge_pass(ab, n, first, 1, self._always_exact, self.q_base, self._q_index,
+                                      *self._model)
+        return not (status == kernels.COLLIDES or (len(Q) and self._collides(Q)))
 
     def valid(self, Qg: Array) -> bool:
         """Whether every state of Qg (shape (m, dof)) is collision-free (exact verdict)."""
         Qg = np.ascontiguousarray(np.atleast_2d(Qg), dtype=np.float64)
         self._calls += 1
         self._states += len(Qg)
-        flagged = self._flags(Qg)
-        return not (flagged.any() and self._collides(self.full(Qg[flagged])))
+        verdicts = self._verdicts(Qg)
+        if np.any(verdicts == kernels.COLLIDES):
+            return False
+        maybe = verdicts == kernels.MAYBE
+        return not (maybe.any() and self._collides(self.full(Qg[maybe])))
 
     def valid_states(self, Qg: Array) -> Array:
         """Per-state verdicts (True = collision-free), exact."""
         Qg = np.ascontiguousarray(np.atleast_2d(Qg), dtype=np.float64)
-        flagged = self._flags(Qg)
-        out = np.ones(len(Qg), dtype=bool)
-        if flagged.any():
-            self._exact += int(flagged.sum())
-            out[flagged] = ~self.world.in_collision_batch(self.full(Qg[flagged]))
-        return out
-
+        verdicts = self._verdicts(Qg)
+        out = verdicts == kernels.CLEAR
+        maybe = verdicts == kernels.MAYBE
+        if maybe.any():
+            self._exact += int(maybe.sum())
+            out[maybe] = ~self.world.in_collision_batch(self.full(Qg[maybe]))
+        return np.asarray(out)
 
 
 __all__ = [
