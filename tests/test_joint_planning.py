@@ -204,8 +204,8 @@ def test_mimic_followers_fall_back_to_the_exact_checker(panda: RobotModel) -> No
     from manipctl.planning.spheres import SphereChecker
 
     world = CollisionWorld(panda)
-    assert isinstance(make_checker(world, panda.group("hand"), panda.neutral()), ExactChecker)
-    assert isinstance(make_checker(world, panda.group(), panda.neutral()), SphereChecker)
+    assert isinstance(make_checker(world, panda.group("hand"), panda.neutral(), eager=True), ExactChecker)
+    assert isinstance(make_checker(world, panda.group(), panda.neutral(), eager=True), SphereChecker)
     hand = panda.group("hand")
     result = plan_joint(world, hand, JointPlanRequest(np.array([0.0]), np.array([0.04]), planner="PTP"))
     assert isinstance(result, PlanSuccess)
@@ -217,10 +217,37 @@ def test_the_checker_is_shared_until_the_world_changes(panda: RobotModel) -> Non
     q = panda.neutral()
     first = make_checker(world, group, q)
     assert make_checker(world, group, q) is first
+    eager = make_checker(world, group, q, eager=True)
+    assert eager is not first and make_checker(world, group, q, eager=True) is eager
     world.add_object("box", BoxObject(shape="box", size=(0.1, 0.1, 0.1), pose=Pose(xyz=(0.5, 0.0, 0.2)), static=True))
     second = make_checker(world, group, q)
     assert second is not first
-    assert not first.is_current() and second.is_current()  # type: ignore[attr-defined]
+    assert not eager.is_current() and make_checker(world, group, q, eager=True).is_current()  # type: ignore[attr-defined]
+
+
+def test_tiered_checker_moves_to_spheres_without_changing_a_result(panda: RobotModel) -> None:
+    """Exact checks first, the sphere checker after `tier_up` states: the same verdicts, so the same path
+    as a query answered by the sphere checker alone."""
+    from manipctl.planning.joint import TieredChecker
+    from manipctl.planning.spheres import SphereChecker
+
+    world = CollisionWorld(panda)
+    world.add_objects(load_planning_scene(FIXTURES / "bookshelf_thin_panda" / "scene0004.yaml"))
+    group = panda.group()
+    q = panda.neutral()
+    tiered = TieredChecker(world, group, q, tier_up=300)
+    fast = SphereChecker(world, group, q)
+    rng = np.random.default_rng(2)
+    Qg = rng.uniform(group.lower, group.upper, size=(200, group.dof))
+    assert np.array_equal(tiered.valid_states(Qg), fast.valid_states(Qg))
+    assert not tiered.tiered_up
+    assert np.array_equal(tiered.valid_states(Qg), fast.valid_states(Qg))  # 400 states: past the tier
+    assert tiered.tiered_up
+    request = JointPlanRequest(group.mid - 0.3, group.mid + 0.3, params={"range": 1.0}, seed=4)
+    a = plan_joint(world, group, request, q_base=q, checker=TieredChecker(world, group, q, tier_up=500))
+    b = plan_joint(world, group, request, q_base=q, checker=SphereChecker(world, group, q))
+    assert isinstance(a, PlanSuccess) and isinstance(b, PlanSuccess)
+    assert np.array_equal(a.path.waypoints, b.path.waypoints)
 
 
 def test_restarts_are_counted_and_reproducible(panda: RobotModel) -> None:

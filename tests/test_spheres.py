@@ -11,6 +11,7 @@ import pytest
 
 from manipctl.planning import kernels
 from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.edges import edge_count, edge_states
 from manipctl.planning.joint import ExactChecker
 from manipctl.planning.spheres import SphereChecker, shape_sdf
 from manipctl.robot.description import load_description
@@ -121,7 +122,7 @@ def test_edge_verdicts_equal_the_exact_check(panda: RobotModel,
     reference = []
     for k, (a, b) in enumerate(zip(A, B, strict=True)):
         ab = np.array((a, b))
-        n = kernels.edge_count(ab, 0.01, 0.05)
+        n = edge_count(ab, 0.01, 0.05)
         first = k % 2  # with and without the start state
         verdicts.append(checker.valid_edge(ab, n, first))
         reference.append(exact.valid_edge(ab, n, first))
@@ -130,16 +131,25 @@ def test_edge_verdicts_equal_the_exact_check(panda: RobotModel,
     assert np.array_equal(verdicts_a, reference_a)
 
 
-def test_edge_states_are_numpys_interpolation() -> None:
+def test_kernel_states_are_the_edge_cut(cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
+    """The kernel interpolates an edge itself: bit for bit the states of `edges.edge_states`, which is
+    numpy's a + (b - a) * (j / n) with as many states as edge_count says."""
+    _, checker = cluttered
     rng = np.random.default_rng(5)
     for _ in range(50):
         ab = rng.uniform(-3, 3, size=(2, 7))
-        n = kernels.edge_count(ab, 0.01, 0.05)
+        n = edge_count(ab, 0.01, 0.05)
         d = ab[1] - ab[0]
         assert n == max(1, int(np.ceil(np.max(np.abs(d)) / 0.01 - 1e-12)),
                         int(np.ceil(np.linalg.norm(d) / 0.05 - 1e-12)))
         t = np.arange(1, n + 1, dtype=float) / n
-        assert np.array_equal(kernels.edge_states(ab, n, 1), ab[0] + d * t[:, None])
+        assert np.array_equal(edge_states(ab, n, 1), ab[0] + d * t[:, None])
+        # with every state left to the exact check, the kernel returns all of them, in order
+        Q, status = kernels.edge_pass(ab, n, 0, 0, True, checker.q_base, checker._q_index, *checker._model)
+        rows = Q if status == kernels.DONE else np.vstack(
+            [Q, kernels.edge_pass(ab, n, 0, 1, True, checker.q_base, checker._q_index, *checker._model)[0]])
+        expected = checker.full(edge_states(ab, n, 0))
+        assert np.array_equal(rows[np.lexsort(rows.T)], expected[np.lexsort(expected.T)])
 
 
 def test_coarse_pass_returns_undecided_states_first(panda: RobotModel,
@@ -153,8 +163,8 @@ def test_coarse_pass_returns_undecided_states_first(panda: RobotModel,
     for _ in range(300):
         a = rng.uniform(group.lower, group.upper, size=group.dof)
         ab = np.array([a, np.clip(a + rng.uniform(-0.6, 0.6, size=group.dof), group.lower, group.upper)])
-        n = kernels.edge_count(ab, 0.01, np.inf)
-        states = kernels.edge_states(ab, n, 1)
+        n = edge_count(ab, 0.01, np.inf)
+        states = edge_states(ab, n, 1)
         verdicts = checker.sphere_verdicts(states)
         Q0, status = kernels.edge_pass(ab, n, 1, 0, False, checker.q_base, checker._q_index, *checker._model)
         statuses.add(status)

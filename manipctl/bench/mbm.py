@@ -169,7 +169,8 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
                 reasons[prepared.reason.value] += 1
                 continue
             counts["valid"] += 1
-            checker = make_checker(world, group, q_base)
+            # the sphere checker from the start: its construction is setup, timed apart from planning
+            checker = make_checker(world, group, q_base, eager=True)
             setup.append((time.perf_counter() - t0) * 1e3)
             result = plan_joint(world, group, request, q_base=q_base, checker=checker)
             if isinstance(result, PlanSuccess):

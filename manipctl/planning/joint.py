@@ -6,8 +6,9 @@ planner chosen by its MoveIt type name with its parameters, a budgeted shortcutt
 response check that re-validates the final path at `max_step` (0.01 rad) per joint. Pilz's `PTP` (a
 synchronized straight joint-space move) is available as a planner too.
 
-Collision checking goes through an edge checker (`manipctl.planning.spheres.SphereChecker`, exact
-verdicts, many states per call) behind an OMPL MotionValidator: each edge is cut so that consecutive
+Collision checking goes through an edge checker (exact verdicts: `TieredChecker`, which starts with
+batched coal checks and moves to `manipctl.planning.spheres.SphereChecker`, many states per compiled
+call, once a world has seen enough checks) behind an OMPL MotionValidator: each edge is cut so that consecutive
 states are at most `max_step` apart per joint (and no farther than MoveIt's
 `longest_valid_segment_fraction` of the space extent), the same cut the response check makes.
 
@@ -31,6 +32,7 @@ from typing import Protocol
 import numpy as np
 
 from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.edges import edge_count, edge_states
 from manipctl.planning.types import FailureReason, JointPath, PlanFailure, PlanResult, PlanSuccess
 from manipctl.robot.model import Group, RobotModel
 from manipctl.spec.planning import PLANNER_PARAMETERS
@@ -145,8 +147,6 @@ class ExactChecker:
         return not bool(self.world.in_collision_batch(self.full(Qg), stop_at_first=True).any())
 
     def valid_edge(self, ab: Array, n: int, first: int) -> bool:
-        from manipctl.planning.kernels import edge_states
-
         return self.valid(edge_states(ab, n, first))
 
     def valid_states(self, Qg: Array) -> Array:
@@ -154,20 +154,84 @@ class ExactChecker:
         return np.asarray(~self.world.in_collision_batch(self.full(Qg)))
 
 
-def make_checker(world: CollisionWorld, group: Group, q_base: Array) -> StateChecker:
-    """The fast sphere checker when the robot allows it, else the exact one. Kept by the world until
-    it changes, so queries in an unchanged world share it."""
+TIER_UP_STATES = 20_000
+"""Exact state checks in one world after which the tiered checker builds the sphere checker: about what
+its construction costs (distance grid, spheres and, first in a process, loading the compiled kernels:
+0.1-0.5 s) at ~12 us per exact state."""
+
+
+def _sphere_checker(world: CollisionWorld, group: Group, q_base: Array) -> StateChecker | None:
+    """The sphere checker, or None when the robot or world has something it cannot model."""
     from manipctl.planning.spheres import SphereChecker, UnsupportedModel
 
+    try:
+        return SphereChecker(world, group, q_base)
+    except UnsupportedModel:
+        return None
+
+
+class TieredChecker:
+    """Exact checks first, the sphere checker once this world has needed `tier_up` exact state checks.
+
+    A world that sees few queries (a pick-and-place step between two scene changes) never pays for the
+    sphere checker's construction; one that sees many (a hard planning problem, a benchmark) gets it
+    early. Both give exactly the same verdicts, so which one answers never changes a result.
+    """
+
+    def __init__(self, world: CollisionWorld, group: Group, q_base: Array, tier_up: int = TIER_UP_STATES) -> None:
+        self.world = world
+        self.group = group
+        self.q_base = np.asarray(q_base, dtype=float).copy()
+        self._exact = ExactChecker(world, group, self.q_base)
+        self._fast: StateChecker | None = None
+        self._tier_up: float = tier_up
+        self._states = 0
+
+    @property
+    def tiered_up(self) -> bool:
+        """Whether the sphere checker answers now."""
+        return self._fast is not None
+
+    def _checker(self, states: int) -> StateChecker:
+        if self._fast is not None:
+            return self._fast
+        self._states += states
+        if self._states > self._tier_up:
+            fast = _sphere_checker(self.world, self.group, self.q_base)
+            if fast is None:
+                self._tier_up = math.inf  # never again
+                return self._exact
+            self._fast = fast
+        return self._exact
+
+    def full(self, Qg: Array) -> Array:
+        return self._exact.full(Qg)
+
+    def valid(self, Qg: Array) -> bool:
+        Qg = np.atleast_2d(np.asarray(Qg, dtype=float))
+        return self._checker(len(Qg)).valid(Qg)
+
+    def valid_edge(self, ab: Array, n: int, first: int) -> bool:
+        return self._checker(n - first + 1).valid_edge(ab, n, first)
+
+    def valid_states(self, Qg: Array) -> Array:
+        Qg = np.atleast_2d(np.asarray(Qg, dtype=float))
+        return self._checker(len(Qg)).valid_states(Qg)
+
+
+def make_checker(world: CollisionWorld, group: Group, q_base: Array, *, eager: bool = False) -> StateChecker:
+    """The checker of planning queries in this world: tiered (exact, then the sphere checker once the
+    world has seen enough checks), or with `eager` the sphere checker right away (falling back to the
+    exact one where it cannot model the robot). Kept by the world until it changes, so queries in an
+    unchanged world share it."""
     base = np.asarray(q_base, dtype=float)
 
     def build() -> StateChecker:
-        try:
-            return SphereChecker(world, group, base)
-        except UnsupportedModel:
-            return ExactChecker(world, group, base)
+        if eager:
+            return _sphere_checker(world, group, base) or ExactChecker(world, group, base)
+        return TieredChecker(world, group, base)
 
-    return world.derived(("checker", group.name, base.tobytes()), build)
+    return world.derived(("checker", eager, group.name, base.tobytes()), build)
 
 
 @dataclass(frozen=True)
@@ -254,10 +318,6 @@ class _Edges:
     as one C-contiguous float64 array (what the kernels take, made from OMPL's states in one call)."""
 
     def __init__(self, checker: StateChecker, max_step: float, segment_length: float) -> None:
-        from manipctl.planning import kernels  # numba: imported when planning starts, not with the CLI
-
-        self._count = kernels.edge_count
-        self._states = kernels.edge_states
         self.checker = checker
         self.max_step = max_step
         self.segment_length = segment_length
@@ -268,11 +328,11 @@ class _Edges:
     def cut(self, ab: Array, *, segment: bool = True) -> int:
         """The number of steps of edge ab: at most max_step per joint, and at most segment_length long
         unless `segment` is False (the response check's cut)."""
-        return int(self._count(ab, self.max_step, self.segment_length if segment else math.inf))
+        return edge_count(ab, self.max_step, self.segment_length if segment else math.inf)
 
     def states(self, a: Array, b: Array, *, include_start: bool = False) -> Array:
         ab = np.array((a, b), dtype=np.float64)
-        return np.asarray(self._states(ab, self.cut(ab), 0 if include_start else 1))
+        return edge_states(ab, self.cut(ab), 0 if include_start else 1)
 
     def valid_ab(self, ab: Array, *, include_start: bool = False) -> bool:
         """Whether the motion ab[0] -> ab[1] is collision-free (ab[1] included; ab[0] too with include_start)."""
@@ -482,7 +542,7 @@ def _validate(edges: _Edges, path: Array) -> tuple[bool, int]:
             continue
         fresh += 1
         ab = np.array((a, b), dtype=np.float64)
-        parts.append(edges._states(ab, edges.cut(ab, segment=False), 1))
+        parts.append(edge_states(ab, edges.cut(ab, segment=False), 1))
     if fresh == 0:
         return True, 0
     return bool(np.all(checker.valid_states(np.vstack(parts)))), fresh
@@ -713,10 +773,12 @@ __all__ = [
     "PARAMETER_SETTERS",
     "PTP",
     "SETTER_OVERRIDES",
+    "TIER_UP_STATES",
     "ExactChecker",
     "JointPlanRequest",
     "PlanningFailed",
     "StateChecker",
+    "TieredChecker",
     "make_checker",
     "parse_joint_state",
     "path_is_valid",

@@ -292,35 +292,14 @@ def _write_full(q: Array, q_base: Array, q_index: Array, out: Array) -> None:
 
 # --- kernels ---------------------------------------------------------------------------------------------
 @_kernel
-def edge_count(ab: Array, max_step: float, segment: float) -> int:
-    """States of the edge ab[0] -> ab[1] (ab: (2, dof) [rad or m]) so that consecutive ones are at most
-    `max_step` apart per joint and `segment` apart in Euclidean norm (math.inf: no such limit); >= 1."""
-    largest = 0.0
-    square = 0.0
-    for c in range(ab.shape[1]):
-        d = ab[1, c] - ab[0, c]
-        largest = max(largest, abs(d))
-        square += d * d
-    return max(1, math.ceil(largest / max_step - 1e-12), math.ceil(math.sqrt(square) / segment - 1e-12))
-
-
-@_kernel
-def edge_states(ab: Array, n: int, first: int) -> Array:
-    """The states ab[0] + (ab[1] - ab[0]) * j / n for j = first..n, shape (n - first + 1, dof)."""
-    out = np.empty((n - first + 1, ab.shape[1]))
-    for j in range(first, n + 1):
-        _edge_state(ab, n, j, out[j - first])
-    return out
-
-
-@_kernel
 def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base: Array, q_index: Array,
               joint_terms: Array, joint_links: Array, sphere_frame: Array, sphere_center: Array,
               sphere_reach: Array, sphere_prove: Array, geom_index: Array, grid_values: Array,
               grid_origin: Array, grid_index: Array, grid_geoms: Array, grid_geom_clear: Array,
               grid_members: Array, member_clear: Array, member_prove: Array, objects: Array,
               grid_objects: Array, class_objects: Array, pair_index: Array) -> tuple[Array, int]:
-    """Walk the edge `edge_states(ab, n, first)`: (the MAYBE states as full configurations (k, nq), status).
+    """Walk the edge `edges.edge_states(ab, n, first)` (the same states, bit for bit): (the MAYBE states as
+    full configurations (k, nq), status).
 
     Status COLLIDES: a state certainly collides (the edge is invalid, nothing to confirm). DONE: the
     edge is valid unless one of the returned states collides. An edge of m > 2 * COARSE states is walked
@@ -423,9 +402,7 @@ __all__ = [
     "MAYBE",
     "OTHER",
     "SPHERE",
-    "edge_count",
     "edge_pass",
-    "edge_states",
     "grid_lookup",
     "sphere_centers",
     "state_verdicts",

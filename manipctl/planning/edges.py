@@ -1,0 +1,35 @@
+"""How an edge (a straight joint-space motion) is cut into the states that are checked.
+
+Plain Python and numpy, so that exact checking never needs the compiled kernels; `kernels.edge_count` and
+`kernels.edge_states` compute the same numbers with the same arithmetic (bit-identical, tested), so a
+verdict never depends on which checker answered.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+Array = np.ndarray
+
+
+def edge_count(ab: Array, max_step: float, segment: float) -> int:
+    """States of the edge ab[0] -> ab[1] (ab: (2, dof) [rad or m]) so that consecutive ones are at most
+    `max_step` apart per joint and `segment` apart in Euclidean norm (math.inf: no such limit); >= 1."""
+    largest = 0.0
+    square = 0.0
+    for x, y in zip(ab[0].tolist(), ab[1].tolist(), strict=True):
+        d = y - x
+        largest = max(largest, abs(d))
+        square += d * d  # summed in joint order, as the kernel does
+    return max(1, math.ceil(largest / max_step - 1e-12), math.ceil(math.sqrt(square) / segment - 1e-12))
+
+
+def edge_states(ab: Array, n: int, first: int) -> Array:
+    """The states ab[0] + (ab[1] - ab[0]) * (j / n) for j = first..n, shape (n - first + 1, dof)."""
+    t = np.arange(first, n + 1, dtype=float) / n
+    return np.asarray(ab[0] + (ab[1] - ab[0]) * t[:, None])
+
+
+__all__ = ["edge_count", "edge_states"]
