@@ -17,6 +17,8 @@ from manipctl.planning.spheres import SphereChecker, shape_sdf
 from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
 from manipctl.spec.moveit_scene import load_planning_scene
+from manipctl.spec.poses import Pose
+from manipctl.spec.scene import BoxObject
 
 FIXTURES = Path(__file__).parent / "fixtures" / "mbm"
 
@@ -59,7 +61,7 @@ def _reference_verdicts(panda: RobotModel, checker: SphereChecker, Qg: np.ndarra
         for g in range(len(index)):
             for row in range(index[g, 4], index[g, 5]):
                 e = grid_geoms[row, 0]
-                if cleared(geom[e, 0], g, *geom_clear[row]):
+                if cleared(geom[e, 0], g, *geom_clear[row, :2]):
                     continue
                 for t in range(grid_geoms[row, 1], grid_geoms[row, 2]):
                     if cleared(members[t], g, *member_clear[t]):
@@ -69,7 +71,7 @@ def _reference_verdicts(panda: RobotModel, checker: SphereChecker, Qg: np.ndarra
                         d = float(shape_sdf(info.geometry, info.placement.actInv(X[members[t]])))
                         collides |= d < member_prove[t]
                         maybe |= not d > member_clear[t, 0]
-        for a, b in pairs:
+        for a, b, _ in pairs:
             ia, jb = np.arange(geom[a, 1], geom[a, 2]), np.arange(geom[b, 1], geom[b, 2])
             gaps = np.linalg.norm(X[ia][:, None] - X[jb][None], axis=2)
             maybe |= bool(np.any(gaps <= reach[ia][:, None] + reach[jb][None]))
@@ -145,9 +147,9 @@ def test_kernel_states_are_the_edge_cut(cluttered: tuple[CollisionWorld, SphereC
         t = np.arange(1, n + 1, dtype=float) / n
         assert np.array_equal(edge_states(ab, n, 1), ab[0] + d * t[:, None])
         # with every state left to the exact check, the kernel returns all of them, in order
-        Q, status = kernels.edge_pass(ab, n, 0, 0, True, checker.q_base, checker._q_index, *checker._model)
-        rows = Q if status == kernels.DONE else np.vstack(
-            [Q, kernels.edge_pass(ab, n, 0, 1, True, checker.q_base, checker._q_index, *checker._model)[0]])
+        model = (checker.q_base, checker._q_index, checker._joint_reach, *checker._model)
+        Q, status, _ = kernels.edge_pass(ab, n, 0, 0, True, *model)
+        rows = Q if status == kernels.DONE else np.vstack([Q, kernels.edge_pass(ab, n, 0, 1, True, *model)[0]])
         expected = checker.full(edge_states(ab, n, 0))
         assert np.array_equal(rows[np.lexsort(rows.T)], expected[np.lexsort(expected.T)])
 
@@ -155,29 +157,57 @@ def test_kernel_states_are_the_edge_cut(cluttered: tuple[CollisionWorld, SphereC
 def test_coarse_pass_returns_undecided_states_first(panda: RobotModel,
                                                    cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
     """edge_pass: the coarse states (every ceil(m / 16)-th from the end) first, then the rest; together
-    exactly the MAYBE states of the edge, as full configurations, unless a state certainly collides."""
-    _, checker = cluttered
+    the MAYBE states of the edge, as full configurations, unless a state certainly collides. The fine walk
+    skips the states a clear state's clearance covers: those it leaves out are free."""
+    world, checker = cluttered
     group = panda.group()
     rng = np.random.default_rng(8)
     statuses = set()
+    skipped = 0
     for _ in range(300):
         a = rng.uniform(group.lower, group.upper, size=group.dof)
         ab = np.array([a, np.clip(a + rng.uniform(-0.6, 0.6, size=group.dof), group.lower, group.upper)])
         n = edge_count(ab, 0.01, np.inf)
         states = edge_states(ab, n, 1)
         verdicts = checker.sphere_verdicts(states)
-        Q0, status = kernels.edge_pass(ab, n, 1, 0, False, checker.q_base, checker._q_index, *checker._model)
+        model = (checker.q_base, checker._q_index, checker._joint_reach, *checker._model)
+        Q0, status, _ = kernels.edge_pass(ab, n, 1, 0, False, *model)
         statuses.add(status)
         got = Q0
         if status == kernels.CONTINUE:
-            Q1, status = kernels.edge_pass(ab, n, 1, 1, False, checker.q_base, checker._q_index, *checker._model)
+            Q1, status, _ = kernels.edge_pass(ab, n, 1, 1, False, *model)
             assert status != kernels.CONTINUE
             got = np.vstack([Q0, Q1])
         if status == kernels.COLLIDES:
             assert np.any(verdicts == kernels.COLLIDES)
             continue
         assert not np.any(verdicts == kernels.COLLIDES)
-        expected = checker.full(states[verdicts == kernels.MAYBE])
-        key = np.lexsort(got.T)
-        assert np.array_equal(got[key], expected[np.lexsort(expected.T)])
+        maybe = {row.tobytes() for row in checker.full(states[verdicts == kernels.MAYBE])}
+        returned = {row.tobytes() for row in got}
+        assert len(returned) == len(got) and returned <= maybe
+        left = [np.frombuffer(b) for b in maybe - returned]
+        skipped += len(left)
+        if left:
+            assert not world.in_collision_batch(np.array(left)).any()
     assert statuses == {kernels.DONE, kernels.CONTINUE, kernels.COLLIDES}
+
+
+def test_clearance_skips_most_states_in_free_space(panda: RobotModel) -> None:
+    """Far from everything, a clear state's clearance covers the states after it: fewer are evaluated, and
+    the verdicts stay exact."""
+    world = CollisionWorld(panda)
+    world.add_object("post", BoxObject(shape="box", size=(0.1, 0.1, 1.0), pose=Pose(xyz=(-0.6, 0.0, 0.5)),
+                                       static=True))
+    group = panda.group()
+    checker = SphereChecker(world, group, panda.neutral())
+    exact = ExactChecker(world, group, panda.neutral())
+    rng = np.random.default_rng(12)
+    states = 0
+    for _ in range(40):
+        a = np.clip(group.mid + rng.uniform(-0.3, 0.3, size=group.dof), group.lower, group.upper)
+        ab = np.array([a, np.clip(a + rng.uniform(-0.5, 0.5, size=group.dof), group.lower, group.upper)])
+        n = edge_count(ab, 0.01, np.inf)
+        states += n
+        assert checker.valid_edge(ab, n, 1) == exact.valid_edge(ab, n, 1)
+    # without the skip every state is evaluated; the coarse pass (16 states of each longer edge) still is
+    assert checker.stats.visited_states < 0.7 * states

@@ -1,18 +1,19 @@
 """Compiled (numba) query kernels of the sphere checker: forward kinematics of the sphere centers, the
-distance-grid test, the sphere-sphere self-collision test and the coarse-to-fine walk along an edge.
+distance-grid test, exact distances to primitive objects, the sphere-sphere self-collision test, the
+inner-ball collision proofs and the coarse-to-fine walk along an edge.
 
 Why: the checker's numpy version spent ~50 us per edge in ~30 numpy calls whose per-call overhead
-dominates for the few dozen states of an edge. One compiled loop per edge costs about a microsecond
-per state and a microsecond of call overhead. The kernels compute exactly what the numpy version did
-(same spheres, grids, thresholds and pairs; see the soundness argument in `manipctl.planning.spheres`).
+dominates for the few dozen states of an edge. One compiled walk costs ~2 us per evaluated state and
+~8 us per call. Every state gets one of three verdicts: CLEAR (no sphere can touch anything), MAYBE (the
+exact check decides) or COLLIDES (certain, see `manipctl.planning.spheres` for why each is sound).
 
 Compiled on first use and cached on disk (`cache=True`: next to this file in `__pycache__`, or in the
-user's cache directory when that is read-only), so only the first run after an install pays the compile.
-`nogil=True` lets threads run kernels in parallel; the kernels allocate their outputs per call and keep
-no state.
+user's cache directory when that is read-only), so only the first run after an install pays the compile
+(~5 s). `nogil=True` lets threads run kernels in parallel; the kernels allocate their outputs per call
+and keep no state.
 
 The model arrays (built by `SphereChecker`, C-contiguous; S spheres, NE geometries, G joints, NG grids,
-P pairs), in the kernels' argument order:
+NO static objects, P pairs), in the kernels' argument order:
 - joint_terms (G, 4, 12) float64: the rows 0..2 (3x4, row-major) of C, K1, K2, K3 of each joint, whose
   transform in its parent frame is A(q) = C + sin(q) K1 + (1 - cos(q)) K2 + q K3 (revolute: K3 = 0;
   prismatic: K1 = K2 = 0). Joints come in topological order.
@@ -20,27 +21,38 @@ P pairs), in the kernels' argument order:
   configuration that drives the joint, and 1 for a prismatic joint (0: revolute).
 - sphere_frame (S,) int64, sphere_center (S, 3) float64 [m]: each sphere's frame and center there;
   sphere_reach (S,) float64 [m]: its radius plus half the padding (two spheres may touch when their
-  centers are at most the sum of their reaches apart).
+  centers are at most the sum of their reaches apart); sphere_prove (S,) float64 [m]: the depth of its
+  center in its own shape plus half of (padding - PROOF_MARGIN), -inf when the center is not inside (two
+  inner balls certainly collide when their centers are closer than the sum).
 - geom_index (NE, 3) int64: a geometry's bounding sphere (which contains all its spheres) and its first
   and end sphere (a geometry's spheres are consecutive). Bounding spheres are tested first; the centers
   of a geometry's own spheres are computed only when its bounding sphere is not cleared.
 - grid_values (V,) uint8: every grid's node values, concatenated, each grid in C order; a value v
   means the distance there is at least v * unit.
-- grid_origin (NG, 6) float64: a grid's origin xyz [m], 1 / step [1/m], step [m] and unit [m].
+- grid_origin (NG, 7) float64: a grid's origin xyz [m], 1 / step [1/m], step [m], unit [m] and the cap
+  value (nodes at least the cap from every object hold it).
 - grid_index (NG, 6) int64: a grid's node counts xyz, its offset in grid_values, and the first and end
   row of its geometries in grid_geoms.
 - grid_geoms (GG, 3) int64: a geometry looked up in the grid, and the first and end row of its spheres
-  in grid_members; grid_geom_clear (GG, 2) float64 [m]: the clearance its bounding sphere needs (radius
-  + padding + a rounding margin) and that plus the grid's slack (inf: no bound test).
-- grid_members (GM,) int64, member_clear (GM, 2) float64 [m]: a sphere and its clearances (as above).
-- pair_index (P, 2) int64: the two geometries of a self-collision pair. Their bounding spheres are
-  tested first, then each sphere of the first against the bounding sphere of the second, then against
-  its spheres.
+  in grid_members; grid_geom_clear (GG, 3) float64 [m]: the clearance its bounding sphere needs (radius
+  + padding + a rounding margin; inf: too large for the grid, no bound test), that plus the grid's slack,
+  and the clearance itself.
+- grid_members (GM,) int64, member_clear (GM, 2) float64 [m]: a sphere and its clearances (as above);
+  member_prove (GM,) float64 [m]: an exact object distance below which the sphere's inner ball certainly
+  collides (depth + padding - PROOF_MARGIN, -inf when the center is not inside its shape).
+- objects (NO, 16) float64: each static object's kind (BOX, SPHERE, CYLINDER, CAPSULE or OTHER: no exact
+  distance), three parameters (half sizes; radius; radius and half length), its rotation (row-major)
+  and translation in the base frame; grid_objects (NG, 3) int64: the first and end row of a grid's
+  objects in class_objects (NC,) int64 (rows of `objects`), and 1 when all of them have exact distances.
+- pair_index (P, 3) int64: the two geometries of a self-collision pair and 1 when one's frame is an
+  ancestor of the other's. Their bounding spheres are tested first, then each sphere of the first against
+  the bounding sphere of the second, then against its spheres.
 
 A sphere with center p and clearance c is cleared by a grid when v * unit - |p - n| > c for p's nearest
 node n (distance is 1-Lipschitz); v * unit > c + slack (slack = step * sqrt(3) / 2 >= |p - n|) clears it
 without the distance, and points outside the grid read its border, which holds the cap (see
-`manipctl.planning.spheres.DistanceGrid`).
+`manipctl.planning.spheres.DistanceGrid`). A sphere the grid cannot clear is tested against the exact
+distance of each object of the grid.
 """
 
 from __future__ import annotations
@@ -131,9 +143,10 @@ def _node(u: float, n: int) -> int:
 
 
 @_leaf
-def _cleared(X: Array, s: int, g: int, clear: float, fast: float, grid_values: Array, grid_origin: Array,
-             grid_index: Array) -> bool:
-    """Whether grid g clears sphere s (center X[s]) that needs clearance `clear` (`fast`: clear + slack)."""
+def _margin(X: Array, s: int, g: int, clear: float, fast: float, grid_values: Array, grid_origin: Array,
+            grid_index: Array) -> float:
+    """A lower bound of (distance to grid g's objects - `clear`) for sphere s (center X[s]) [m]; positive:
+    the grid clears the sphere (`fast`: clear + the grid's slack)."""
     x, y, z = X[s, 0], X[s, 1], X[s, 2]
     inv = grid_origin[g, 3]
     i = _node((x - grid_origin[g, 0]) * inv + 0.5, grid_index[g, 0])
@@ -141,25 +154,24 @@ def _cleared(X: Array, s: int, g: int, clear: float, fast: float, grid_values: A
     k = _node((z - grid_origin[g, 2]) * inv + 0.5, grid_index[g, 2])
     d = grid_values[grid_index[g, 3] + (i * grid_index[g, 1] + j) * grid_index[g, 2] + k] * grid_origin[g, 5]
     if d > fast:
-        return True
+        return float(d - fast)
     if d <= clear:
-        return False
+        return float(d - clear)
     step = grid_origin[g, 4]
     dx = x - (grid_origin[g, 0] + step * i)
     dy = y - (grid_origin[g, 1] + step * j)
     dz = z - (grid_origin[g, 2] + step * k)
-    margin = d - clear
-    return bool(margin * margin > dx * dx + dy * dy + dz * dz)
+    return float(d - clear - math.sqrt(dx * dx + dy * dy + dz * dz))
 
 
 @_leaf
-def _close(X: Array, i: int, j: int, sphere_reach: Array) -> bool:
-    """Whether spheres i and j may be within the padding of each other."""
+def _gap(X: Array, i: int, j: int, sphere_reach: Array) -> float:
+    """Distance between spheres i and j beyond their reaches [m]; <= 0: they may be within the padding
+    of each other."""
     dx = X[i, 0] - X[j, 0]
     dy = X[i, 1] - X[j, 1]
     dz = X[i, 2] - X[j, 2]
-    r = sphere_reach[i] + sphere_reach[j]
-    return bool(dx * dx + dy * dy + dz * dz <= r * r)
+    return float(math.sqrt(dx * dx + dy * dy + dz * dz) - (sphere_reach[i] + sphere_reach[j]))
 
 
 @_leaf
@@ -191,17 +203,54 @@ def _object_distance(objects: Array, o: int, x: float, y: float, z: float) -> fl
 
 
 @_leaf
+def _saturated(X: Array, s: int, g: int, grid_values: Array, grid_origin: Array, grid_index: Array) -> bool:
+    """Whether sphere s's nearest node of grid g holds the cap (the grid knows only that it is far)."""
+    inv = grid_origin[g, 3]
+    i = _node((X[s, 0] - grid_origin[g, 0]) * inv + 0.5, grid_index[g, 0])
+    j = _node((X[s, 1] - grid_origin[g, 1]) * inv + 0.5, grid_index[g, 1])
+    k = _node((X[s, 2] - grid_origin[g, 2]) * inv + 0.5, grid_index[g, 2])
+    return bool(grid_values[grid_index[g, 3] + (i * grid_index[g, 1] + j) * grid_index[g, 2] + k] >= grid_origin[g, 6])
+
+
+@_leaf
+def _exact_margin(X: Array, s: int, g: int, clear: float, objects: Array, grid_objects: Array,
+                  class_objects: Array) -> float:
+    """min over grid g's objects of (exact distance - clear) for sphere s [m] (all of them have one)."""
+    m = math.inf
+    for r in range(grid_objects[g, 0], grid_objects[g, 1]):
+        m = min(m, _object_distance(objects, class_objects[r], X[s, 0], X[s, 1], X[s, 2]) - clear)
+    return m
+
+
+@_leaf
+def _relative(motion_i: float, motion_j: float, chain: int) -> float:
+    """A bound on how much two spheres approach each other in a step [m], given their motions. On one
+    chain the joints upstream of both move them rigidly together, so the downstream sphere's motion
+    bounds it (it moves relative to the other only through the joints between them)."""
+    return max(motion_i, motion_j) if chain else motion_i + motion_j
+
+
+@_leaf
+def _steps(margin: float, motion: float) -> float:
+    """How many edge steps of `motion` [m] fit in `margin` [m] (inf for a sphere that does not move)."""
+    return margin / motion if motion > 0.0 else math.inf
+
+
+@_leaf
 def _refine(X: Array, s: int, g: int, clear: float, prove: float, objects: Array, grid_objects: Array,
-            class_objects: Array) -> int:
+            class_objects: Array, clearance: Array, motion: Array) -> int:
     """Sphere s, not cleared by grid g, against the exact distance of each of the grid's objects:
     COLLIDES when its inner ball is within the padding of one (`prove`: inner depth + padding - margin),
-    else CLEAR when it keeps `clear` from all of them, else MAYBE."""
+    else CLEAR when it keeps `clear` from all of them (clearance[0] lowered to its smallest margin, in
+    steps of motion[s]), else MAYBE."""
     out = CLEAR
     for r in range(grid_objects[g, 0], grid_objects[g, 1]):
         d = _object_distance(objects, class_objects[r], X[s, 0], X[s, 1], X[s, 2])
         if d < prove:
             return COLLIDES
-        if not d > clear:  # within reach, or no exact distance (nan)
+        if d > clear:
+            clearance[0] = min(clearance[0], _steps(d - clear, motion[s]))
+        else:  # within reach, or no exact distance (nan)
             out = MAYBE
     return out
 
@@ -220,18 +269,24 @@ def _overlap(X: Array, i: int, j: int, sphere_prove: Array) -> bool:
 
 
 @_kernel
-def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, joint_terms: Array, joint_links: Array,
-             sphere_frame: Array, sphere_center: Array, sphere_reach: Array, sphere_prove: Array,
-             geom_index: Array, grid_values: Array, grid_origin: Array, grid_index: Array, grid_geoms: Array,
-             grid_geom_clear: Array, grid_members: Array, member_clear: Array, member_prove: Array,
-             objects: Array, grid_objects: Array, class_objects: Array, pair_index: Array) -> int:
-    """CLEAR, MAYBE or COLLIDES for the state q. The model arrays are described in the module docstring;
-    T, A, X, done are scratch (frame poses (G + 1, 12), a joint transform (12,), sphere centers (S, 3),
-    centers done per geometry (NE,)). Arrays are passed one by one, not in tuples: unpacking a tuple of
-    arrays per state costs reference counting of each.
+def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Array, motion: Array,
+             joint_terms: Array, joint_links: Array, sphere_frame: Array, sphere_center: Array, sphere_reach: Array,
+             sphere_prove: Array, geom_index: Array, grid_values: Array, grid_origin: Array, grid_index: Array,
+             grid_geoms: Array, grid_geom_clear: Array, grid_members: Array, member_clear: Array,
+             member_prove: Array, objects: Array, grid_objects: Array, class_objects: Array,
+             pair_index: Array, want_clearance: bool) -> int:
+    """CLEAR, MAYBE or COLLIDES for the state q; for CLEAR, clearance[0] is set to a lower bound of how many
+    edge steps it takes any sphere to touch an object or a sphere of another link: its margin [m] over
+    its motion per step (`motion` [m], per sphere; for two spheres of a self-collision pair, see
+    `_relative`). The model arrays are described in the module docstring; T, A,
+    X, done are scratch (frame poses (G + 1, 12), a joint transform (12,), sphere centers (S, 3), centers
+    done per geometry (NE,)). Arrays are passed one by one, not in tuples: unpacking a tuple of arrays per
+    state costs reference counting of each.
 
     A MAYBE does not end the scan: a later sphere may still prove a collision, which spares the exact
-    check."""
+    check. `want_clearance`: make the clearance tight where the grid only knows "far" (exact distances of the
+    bounding spheres at the grid's cap; costs a little, pays where states are skipped)."""
+    clearance[0] = math.inf
     for c in range(q.shape[0]):
         if not math.isfinite(q[c]):
             return MAYBE  # no bound holds for such a state: the exact check decides
@@ -243,35 +298,58 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, joint_terms: A
     for g in range(grid_index.shape[0]):
         for r in range(grid_index[g, 4], grid_index[g, 5]):
             e = grid_geoms[r, 0]
-            if _cleared(X, geom_index[e, 0], g, grid_geom_clear[r, 0], grid_geom_clear[r, 1], grid_values,
-                        grid_origin, grid_index):
+            m = _margin(X, geom_index[e, 0], g, grid_geom_clear[r, 0], grid_geom_clear[r, 1], grid_values,
+                        grid_origin, grid_index)
+            unknown = False
+            if want_clearance and grid_objects[g, 2]:
+                if m > 0.0:
+                    unknown = _saturated(X, geom_index[e, 0], g, grid_values, grid_origin, grid_index)
+                else:
+                    unknown = not math.isfinite(grid_geom_clear[r, 0])
+            if unknown:
+                # the grid cannot say how far this bounding sphere is (too large for it, or at its cap):
+                # the exact distances can
+                m = max(m, _exact_margin(X, geom_index[e, 0], g, grid_geom_clear[r, 2], objects, grid_objects,
+                                         class_objects))
+            if m > 0.0:
+                # the bounding sphere contains the geometry's spheres: their margins are at least this
+                clearance[0] = min(clearance[0], _steps(m, motion[geom_index[e, 0]]))
                 continue
             _geometry_centers(e, T, sphere_frame, sphere_center, geom_index, X, done)
             for t in range(grid_geoms[r, 1], grid_geoms[r, 2]):
                 s = grid_members[t]
-                if _cleared(X, s, g, member_clear[t, 0], member_clear[t, 1], grid_values, grid_origin,
-                            grid_index):
+                m = _margin(X, s, g, member_clear[t, 0], member_clear[t, 1], grid_values, grid_origin, grid_index)
+                if m > 0.0:
+                    clearance[0] = min(clearance[0], _steps(m, motion[s]))
                     continue
-                v = _refine(X, s, g, member_clear[t, 0], member_prove[t], objects, grid_objects, class_objects)
+                v = _refine(X, s, g, member_clear[t, 0], member_prove[t], objects, grid_objects, class_objects,
+                            clearance, motion)
                 if v == COLLIDES:
                     return COLLIDES
                 if v == MAYBE:
                     out = MAYBE
     for p in range(pair_index.shape[0]):
-        a, b = pair_index[p, 0], pair_index[p, 1]
+        a, b, chain = pair_index[p, 0], pair_index[p, 1], pair_index[p, 2]
         ba, bb = geom_index[a, 0], geom_index[b, 0]
-        if not _close(X, ba, bb, sphere_reach):
+        m = _gap(X, ba, bb, sphere_reach)
+        if m > 0.0:
+            clearance[0] = min(clearance[0], _steps(m, _relative(motion[ba], motion[bb], chain)))
             continue
         _geometry_centers(a, T, sphere_frame, sphere_center, geom_index, X, done)
         for i in range(geom_index[a, 1], geom_index[a, 2]):
-            if not _close(X, i, bb, sphere_reach):
+            m = _gap(X, i, bb, sphere_reach)
+            if m > 0.0:
+                clearance[0] = min(clearance[0], _steps(m, _relative(motion[i], motion[bb], chain)))
                 continue
             _geometry_centers(b, T, sphere_frame, sphere_center, geom_index, X, done)
             for j in range(geom_index[b, 1], geom_index[b, 2]):
-                if _close(X, i, j, sphere_reach):
-                    if _overlap(X, i, j, sphere_prove):
-                        return COLLIDES
-                    out = MAYBE
+                m = _gap(X, i, j, sphere_reach)
+                if m > 0.0:
+                    clearance[0] = min(clearance[0], _steps(m, _relative(motion[i], motion[j], chain)))
+                    continue
+                if _overlap(X, i, j, sphere_prove):
+                    return COLLIDES
+                out = MAYBE
     return out
 
 
@@ -293,13 +371,14 @@ def _write_full(q: Array, q_base: Array, q_index: Array, out: Array) -> None:
 # --- kernels ---------------------------------------------------------------------------------------------
 @_kernel
 def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base: Array, q_index: Array,
-              joint_terms: Array, joint_links: Array, sphere_frame: Array, sphere_center: Array,
-              sphere_reach: Array, sphere_prove: Array, geom_index: Array, grid_values: Array,
-              grid_origin: Array, grid_index: Array, grid_geoms: Array, grid_geom_clear: Array,
-              grid_members: Array, member_clear: Array, member_prove: Array, objects: Array,
-              grid_objects: Array, class_objects: Array, pair_index: Array) -> tuple[Array, int]:
+              joint_reach: Array, joint_terms: Array, joint_links: Array, sphere_frame: Array,
+              sphere_center: Array, sphere_reach: Array, sphere_prove: Array, geom_index: Array,
+              grid_values: Array, grid_origin: Array, grid_index: Array, grid_geoms: Array,
+              grid_geom_clear: Array, grid_members: Array, member_clear: Array, member_prove: Array,
+              objects: Array, grid_objects: Array, class_objects: Array,
+              pair_index: Array) -> tuple[Array, int, int]:
     """Walk the edge `edges.edge_states(ab, n, first)` (the same states, bit for bit): (the MAYBE states as
-    full configurations (k, nq), status).
+    full configurations (k, nq), status, how many states were evaluated).
 
     Status COLLIDES: a state certainly collides (the edge is invalid, nothing to confirm). DONE: the
     edge is valid unless one of the returned states collides. An edge of m > 2 * COARSE states is walked
@@ -307,40 +386,63 @@ def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base:
     is usually caught after a sixteenth of the work); when some of them are MAYBE it returns those with
     status CONTINUE: after their exact check, phase 1 visits the other states. `flag_all` makes every
     state MAYBE (a constant pair is in contact: only the exact check can answer).
+
+    The fine walk skips states that a CLEAR state's clearance covers: between consecutive states sphere
+    s moves no more than sum_j |dq_j| * joint_reach[s, j] (joint_reach (S, G): how far the sphere's center
+    can be from joint j's axis [m], 1 for a prismatic joint, 0 for a joint that does not move it), so while
+    every sphere's motion stays below its margin, nothing can touch: those states are free without being
+    visited.
     """
     T = np.empty((joint_terms.shape[0] + 1, 12))
     A = np.empty(12)
     X = np.empty((sphere_frame.shape[0], 3))
     done = np.zeros(geom_index.shape[0], dtype=np.bool_)
+    clearance = np.empty(1)
     rows = n - first + 1
     q = np.empty(ab.shape[1])
     out = np.empty((rows, q_base.shape[0]))
     k = 0
+    visited = 0
     stride = 1 if rows <= 2 * COARSE else -(-rows // COARSE)
+    # bound on each sphere's motion from one state to the next [m]
+    motion = np.zeros(sphere_frame.shape[0])
+    for c in range(joint_terms.shape[0]):
+        dq = abs(ab[1, joint_links[c, 1]] - ab[0, joint_links[c, 1]]) / n
+        for i in range(motion.shape[0]):
+            motion[i] += dq * joint_reach[i, c]
     for sweep in range(2):
         if stride == 1 and sweep == 1:
             break
         if sweep == 0 and phase == 1:
             continue
-        for r in range(rows):
+        fine = stride == 1 or sweep == 1
+        r = 0
+        while r < rows:
             coarse = stride == 1 or (rows - 1 - r) % stride == 0
-            if coarse != (sweep == 0):
+            if stride > 1 and coarse == fine:  # coarse states in the fine sweep were seen in phase 0
+                r += 1
                 continue
             _edge_state(ab, n, first + r, q)
+            visited += 1
             v = MAYBE
             if not flag_all:
-                v = _verdict(q, T, A, X, done, joint_terms, joint_links, sphere_frame, sphere_center,
-                             sphere_reach, sphere_prove, geom_index, grid_values, grid_origin, grid_index,
-                             grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove, objects,
-                             grid_objects, class_objects, pair_index)
+                v = _verdict(q, T, A, X, done, clearance, motion, joint_terms, joint_links, sphere_frame,
+                             sphere_center, sphere_reach, sphere_prove, geom_index, grid_values, grid_origin,
+                             grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove,
+                             objects, grid_objects, class_objects, pair_index, fine)
             if v == COLLIDES:
-                return out[:0], COLLIDES
+                return out[:0], COLLIDES, visited
             if v == MAYBE:
                 _write_full(q, q_base, q_index, out[k])
                 k += 1
+            r += 1
+            if fine and v == CLEAR:
+                # the next states while (steps) * motion < margin, for every sphere, are covered
+                steps = clearance[0]
+                r = rows if steps >= rows else r + max(0, math.ceil(steps) - 1)
         if sweep == 0 and k > 0 and stride > 1:
-            return out[:k], CONTINUE
-    return out[:k], DONE
+            return out[:k], CONTINUE, visited
+    return out[:k], DONE, visited
 
 
 @_kernel
@@ -354,12 +456,14 @@ def state_verdicts(Q: Array, joint_terms: Array, joint_links: Array, sphere_fram
     A = np.empty(12)
     X = np.empty((sphere_frame.shape[0], 3))
     done = np.zeros(geom_index.shape[0], dtype=np.bool_)
+    clearance = np.empty(1)
+    motion = np.ones(sphere_frame.shape[0])  # unused: no clearance is asked for
     out = np.empty(Q.shape[0], dtype=np.int8)
     for r in range(Q.shape[0]):
-        out[r] = _verdict(Q[r], T, A, X, done, joint_terms, joint_links, sphere_frame, sphere_center,
-                          sphere_reach, sphere_prove, geom_index, grid_values, grid_origin, grid_index,
-                          grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove, objects,
-                          grid_objects, class_objects, pair_index)
+        out[r] = _verdict(Q[r], T, A, X, done, clearance, motion, joint_terms, joint_links, sphere_frame,
+                          sphere_center, sphere_reach, sphere_prove, geom_index, grid_values, grid_origin,
+                          grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove,
+                          objects, grid_objects, class_objects, pair_index, False)
     return out
 
 

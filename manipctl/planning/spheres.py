@@ -1,13 +1,14 @@
-"""A fast, conservative validity checker: spheres fitted to the robot, a distance grid of the world,
-compiled per-edge queries (`manipctl.planning.kernels`), and exact coal confirmation of every state the
-spheres cannot clear.
+"""A fast validity checker with exact verdicts: spheres fitted to the robot, a distance grid of the world,
+exact distances to primitive objects, compiled per-edge queries (`manipctl.planning.kernels`), and coal
+for every state the spheres cannot decide.
 
 Why: a per-state Python callback into pinocchio + coal costs 16-100 us, and OMPL's RRTConnect plus path
 shortcutting asks for thousands of states per query. Here one compiled call walks a whole edge (forward
-kinematics of the sphere centers, grid lookups, sphere pairs: about a microsecond per state). The
+kinematics of the sphere centers, grid lookups, exact distances, sphere pairs: ~2 us per state). The
 construction below is numpy; it lays out the arrays the kernels read.
 
-Soundness (a state this checker calls valid is collision-free for the exact hull model):
+Soundness. A state is CLEAR (collision-free for the exact hull model), COLLIDES (in collision for it) or
+MAYBE (coal decides):
 - Each robot geometry (convex hull, box, sphere, cylinder as a circumscribed prism) is covered by spheres:
   k-means centers split the convex shape into Voronoi cells; each cell is a convex polytope, whose
   farthest point from any center is one of its vertices (computed exactly by half-space intersection);
@@ -15,9 +16,15 @@ Soundness (a state this checker calls valid is collision-free for the exact hull
 - The world's static objects are sampled on a grid of spacing h as exact signed distances (boxes,
   cylinders, spheres; other shapes by their local bounding box, which contains them). Distance is
   1-Lipschitz, so a point p whose nearest grid node holds d is at least d - h*sqrt(3)/2 from every
-  object. A sphere is cleared when that bound exceeds its radius plus the padding.
+  object. A sphere is cleared when that bound exceeds its radius plus the padding, or else when the exact
+  distance to each primitive object does.
 - Self-collision pairs are cleared by sphere-sphere distances (a bounding sphere per geometry first).
-- Every state with a sphere that is not cleared is checked exactly (CollisionWorld's batched coal check).
+- CLEAR needs every sphere cleared. COLLIDES needs an inner ball (around a sphere center that lies inside
+  its shape, with the center's depth as radius: inside the shape) within the padding of an object by its
+  exact distance, or of another link's inner ball, by more than PROOF_MARGIN (far above coal's tolerance).
+- Along an edge, a CLEAR state's margins also cover the next states while no sphere can have moved that
+  far: each joint step moves a sphere by at most |dq| times its distance from the joint's axis, bounded
+  over all configurations by the chain's link lengths (`_lever_arms`).
 So the verdict equals the exact check's; the spheres only decide how many states reach coal.
 """
 
@@ -421,7 +428,12 @@ class CheckerStats:
 
     calls: int
     states: int
+    """States of the checked edges and batches."""
     exact_states: int
+    """States sent to coal."""
+    visited_states: int
+    """Edge states the kernels evaluated (the others: covered by a clear state's clearance, or after a
+    certain collision)."""
 
 
 class SphereChecker:
@@ -533,6 +545,7 @@ class SphereChecker:
             depths.append(-math.inf)  # bounding spheres prove nothing
         radius = np.asarray(radii, dtype=float)
         depth = np.asarray(depths, dtype=float)
+        self._joint_reach = self._lever_arms(joint_ids, sphere_frame, sphere_center)
         padding = snap.padding
         # world objects: spheres grouped by the set of static objects their geometry is checked against
         reach = self._reach_bound(joint_ids, frames)
@@ -567,7 +580,7 @@ class SphereChecker:
         grid_origin: list[list[float]] = []
         grid_index: list[list[int]] = []
         grid_geoms: list[tuple[int, int, int]] = []
-        grid_geom_clear: list[tuple[float, float]] = []
+        grid_geom_clear: list[tuple[float, float, float]] = []
         grid_members: list[int] = []
         member_clear: list[tuple[float, float]] = []
         member_prove: list[float] = []
@@ -575,7 +588,7 @@ class SphereChecker:
         object_row = {o.index: k for k, o in enumerate(static_objects)}
         objects = np.array([_object_row(o.geometry, geom_T[o.index]) for o in static_objects],
                            dtype=np.float64).reshape(-1, 16)
-        grid_objects: list[tuple[int, int]] = []
+        grid_objects: list[tuple[int, int, int]] = []
         class_objects: list[int] = []
         offset = 0
         for obj_ids, geoms in classes.items():
@@ -583,16 +596,17 @@ class SphereChecker:
                               (-np.full(3, reach), np.full(3, reach)))
             if grid is None:
                 continue
-            grid_objects.append((len(class_objects), len(class_objects) + len(obj_ids)))
+            exact = all(_object_row(infos[o].geometry, geom_T[o])[0] != kernels.OTHER for o in obj_ids)
+            grid_objects.append((len(class_objects), len(class_objects) + len(obj_ids), int(exact)))
             class_objects += [object_row[o] for o in obj_ids]
             grid_index.append([*grid.values.shape, offset, len(grid_geoms), len(grid_geoms) + len(geoms)])
-            grid_origin.append([*grid.origin, 1.0 / grid.step, grid.step, grid.unit])
+            grid_origin.append([*grid.origin, 1.0 / grid.step, grid.step, grid.unit, float(grid.top)])
             for g in geoms:
                 clear = float(radius[bound_of[g]]) + padding + _ROUNDING
                 # a bounding sphere the grid cannot clear (beyond the cap) is not worth a lookup
                 fast = clear + grid.slack if clear + grid.slack < grid.top * grid.unit else math.inf
                 grid_geoms.append((geom_of[g], len(grid_members), len(grid_members) + len(spheres_of[g])))
-                grid_geom_clear.append((clear if math.isfinite(fast) else math.inf, fast))
+                grid_geom_clear.append((clear if math.isfinite(fast) else math.inf, fast, clear))
                 for i in spheres_of[g]:
                     grid_members.append(i)
                     c = float(radius[i]) + padding + _ROUNDING
@@ -614,18 +628,20 @@ class SphereChecker:
             depth + 0.5 * (padding - PROOF_MARGIN),
             np.array([(bound_of[g], m[0], m[-1] + 1) for g, m in spheres_of.items()], dtype=np.int64).reshape(-1, 3),
             np.concatenate(values) if values else np.zeros(0, dtype=np.uint8),
-            np.array(grid_origin, dtype=np.float64).reshape(-1, 6),
+            np.array(grid_origin, dtype=np.float64).reshape(-1, 7),
             np.array(grid_index, dtype=np.int64).reshape(-1, 6),
             np.array(grid_geoms, dtype=np.int64).reshape(-1, 3),
-            np.array(grid_geom_clear, dtype=np.float64).reshape(-1, 2),
+            np.array(grid_geom_clear, dtype=np.float64).reshape(-1, 3),
             np.array(grid_members, dtype=np.int64),
             np.array(member_clear, dtype=np.float64).reshape(-1, 2),
             np.array(member_prove, dtype=np.float64),
             objects,
-            np.array(grid_objects, dtype=np.int64).reshape(-1, 2),
+            np.array(grid_objects, dtype=np.int64).reshape(-1, 3),
             np.array(class_objects, dtype=np.int64),
-            # self-collision pairs of geometries on different frames
-            np.array([(geom_of[a], geom_of[b]) for a, b in pairs_self], dtype=np.int64).reshape(-1, 2),
+            # self-collision pairs of geometries on different frames, and whether one frame is an ancestor of
+            # the other (then only the joints between them move one relative to the other)
+            np.array([(geom_of[a], geom_of[b], self._on_one_chain(geom_frame[a], geom_frame[b]))
+                      for a, b in pairs_self], dtype=np.int64).reshape(-1, 3),
         )
         """The kernels' model arrays, in their argument order (see manipctl.planning.kernels)."""
         self._radius = radius
@@ -633,6 +649,7 @@ class SphereChecker:
         self._calls = 0
         self._states = 0
         self._exact = 0
+        self._visited = 0
 
     # --- construction helpers ---------------------------------------------------------------------------
     def _reach_bound(self, joint_ids: list[int], frames: list[list[tuple[Array, float, int, float]]]) -> float:
@@ -653,6 +670,44 @@ class SphereChecker:
             for c, _, _, _ in entries:
                 reach = max(reach, dist[f] + float(np.linalg.norm(c)))
         return reach + 0.02
+
+    def _lever_arms(self, joint_ids: list[int], sphere_frame: list[int], sphere_center: list[Array]) -> Array:
+        """Per sphere and joint: how far the sphere's center can be from the joint's axis at any
+        configuration [m] (1 for a prismatic joint: its travel moves it one for one; 0 for a joint that
+        does not move it), shape (S, G). A joint step dq then moves sphere s no more than
+        sum_j |dq_j| * arms[s, j]."""
+        G = len(joint_ids)
+        arms = np.zeros((len(sphere_frame), G))
+        model = self.world.robot.model
+        frame = np.asarray(sphere_frame)
+        norm = np.linalg.norm(np.asarray(sphere_center, dtype=float).reshape(-1, 3), axis=1)
+        for k in range(G):
+            # bounds on the distance of each frame's origin from joint k's origin (inf: not moved by it)
+            dist = np.full(G + 1, np.inf)
+            dist[k + 1] = 0.0
+            for m in range(k + 1, G):
+                parent = self._parent_slot[m] + 1
+                if math.isfinite(dist[parent]):
+                    offset = float(np.linalg.norm(self._C[m][:3, 3]))
+                    if _joint_axis(model.joints[joint_ids[m]])[0] == "prismatic":
+                        col = int(self._slot_cols[m])
+                        offset += float(max(abs(self.group.lower[col]), abs(self.group.upper[col])))
+                    dist[m + 1] = dist[parent] + offset
+            moved = np.isfinite(dist[frame])
+            prismatic = _joint_axis(model.joints[joint_ids[k]])[0] == "prismatic"
+            arms[moved, k] = 1.0 if prismatic else dist[frame[moved]] + norm[moved]
+        return np.ascontiguousarray(arms)
+
+    def _on_one_chain(self, fa: int, fb: int) -> bool:
+        """Whether frame fa is an ancestor of frame fb or the other way round (frames: 0 base, k + 1 joint k)."""
+        def ancestors(f: int) -> set[int]:
+            out = {f}
+            while f > 0:
+                f = self._parent_slot[f - 1] + 1
+                out.add(f)
+            return out
+
+        return fa in ancestors(fb) or fb in ancestors(fa)
 
     def _constant_pairs_collide(self, geom_T: dict[int, pin.SE3]) -> bool:
         """Whether a pair whose relative pose never changes (static vs static, or on one moving frame) is
@@ -682,7 +737,7 @@ class SphereChecker:
 
     @property
     def stats(self) -> CheckerStats:
-        return CheckerStats(self._calls, self._states, self._exact)
+        return CheckerStats(self._calls, self._states, self._exact, self._visited)
 
     @property
     def grids(self) -> tuple[DistanceGrid, ...]:
@@ -731,14 +786,16 @@ class SphereChecker:
         """
         self._calls += 1
         self._states += n - first + 1
-        Q, status = kernels.edge_pass(ab, n, first, 0, self._always_exact, self.q_base, self._q_index,
-                                      *self._model)
+        Q, status, visited = kernels.edge_pass(ab, n, first, 0, self._always_exact, self.q_base, self._q_index,
+                                               self._joint_reach, *self._model)
+        self._visited += visited
         if status == kernels.COLLIDES or (len(Q) and self._collides(Q)):
             return False
         if status == kernels.DONE:
             return True
-        Q, status = kernels.edge_pass(ab, n, first, 1, self._always_exact, self.q_base, self._q_index,
-                                      *self._model)
+        Q, status, visited = kernels.edge_pass(ab, n, first, 1, self._always_exact, self.q_base, self._q_index,
+                                               self._joint_reach, *self._model)
+        self._visited += visited
         return not (status == kernels.COLLIDES or (len(Q) and self._collides(Q)))
 
     def valid(self, Qg: Array) -> bool:
