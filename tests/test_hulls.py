@@ -10,7 +10,14 @@ import pytest
 
 from manipctl.planning import spheres
 from manipctl.robot.description import load_description
-from manipctl.robot.hulls import collision_hull_urdf, hull_file, hull_stl, read_stl_vertices
+from manipctl.robot.hulls import (
+    HULL_TOLERANCE,
+    collision_hull_urdf,
+    enclosing_hull,
+    hull_file,
+    hull_stl,
+    read_stl_vertices,
+)
 from manipctl.robot.model import RobotModel
 from manipctl.robot.resources import share_dirs
 
@@ -49,6 +56,18 @@ def test_ascii_and_binary_stl_give_the_same_vertices() -> None:
         read_stl_vertices(b"not a mesh at all")
 
 
+def test_enclosing_hull_contains_the_points_with_fewer_vertices() -> None:
+    rng = np.random.default_rng(6)
+    # a finely tessellated ellipsoid: thousands of hull vertices on a smooth surface
+    d = rng.normal(size=(20000, 3))
+    points = d / np.linalg.norm(d, axis=1, keepdims=True) * [0.05, 0.03, 0.02]
+    E = enclosing_hull(points)
+    assert len(E) < 0.5 * len(points)
+    directions = _directions(500, rng)
+    excess = np.max(E @ directions.T, axis=0) - np.max(points @ directions.T, axis=0)
+    assert excess.min() > -1e-12 and excess.max() < 10 * HULL_TOLERANCE
+
+
 def test_hull_model_has_the_same_solids_and_mesh_names_as_the_urdf() -> None:
     description = load_description("so101")
     robot = RobotModel(description)
@@ -58,6 +77,7 @@ def test_hull_model_has_the_same_solids_and_mesh_names_as_the_urdf() -> None:
     theirs = original.geometryObjects
     assert [g.name for g in ours] == [g.name for g in theirs]
     directions = _directions(200, np.random.default_rng(0))
+    counts = [0, 0]
     for a, b in zip(ours, theirs, strict=True):
         # robot.yaml names meshes by file name (collision_overrides): the hull keeps it
         assert Path(a.meshPath).name == Path(b.meshPath).name
@@ -65,9 +85,14 @@ def test_hull_model_has_the_same_solids_and_mesh_names_as_the_urdf() -> None:
         np.testing.assert_allclose(a.placement.homogeneous, b.placement.homogeneous)
         Va = np.asarray(a.geometry.vertices(), dtype=float)
         Vb = np.asarray(b.geometry.vertices(), dtype=float)
-        assert len(Va) < len(Vb)
-        # the same convex body: equal support in every direction
-        np.testing.assert_allclose(np.max(Va @ directions.T, axis=0), np.max(Vb @ directions.T, axis=0), atol=1e-9)
+        counts[0] += len(Va)
+        counts[1] += len(Vb)
+        # a convex body around the mesh, at most HULL_TOLERANCE-ish outside its exact hull: support in every
+        # direction at least the mesh's, and hardly more
+        excess = np.max(Va @ directions.T, axis=0) - np.max(Vb @ directions.T, axis=0)
+        assert excess.min() > -1e-9
+        assert excess.max() < 10 * HULL_TOLERANCE
+    assert counts[0] < 0.1 * counts[1]
 
 
 def test_hull_cache_is_keyed_by_content_and_optional(tmp_path: Path) -> None:

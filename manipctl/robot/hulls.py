@@ -43,13 +43,48 @@ def read_stl_vertices(raw: bytes) -> np.ndarray:
     return np.asarray(rows, dtype=float).reshape(-1, 3)
 
 
+HULL_TOLERANCE = 2e-5
+"""How far [m] the simplified hull may lie outside the exact one (never inside)."""
+
+
+def enclosing_hull(vertices: np.ndarray, tolerance: float = HULL_TOLERANCE) -> np.ndarray:
+    """Vertices of a convex polytope that contains the convex hull of `vertices` and lies within about
+    `tolerance` [m] outside it, with far fewer vertices.
+
+    Why: a tessellated CAD part's hull has thousands of nearly coplanar facets (the SO-101's 13 meshes:
+    31,687 hull vertices), which every loader and collision query pays for. qhull merges facets whose
+    centrums lie within `tolerance` of their neighbours' planes; each merged facet's plane is then moved
+    out to the farthest hull vertex along its normal, so the result contains every original point (a
+    collision model may grow, never shrink). The SO-101's hulls keep 4,461 vertices, 0.08 mm at most
+    outside the exact hulls.
+    """
+    from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError  # type: ignore[import-untyped]
+
+    points = np.asarray(vertices, dtype=float)
+    exact = np.asarray(points[ConvexHull(points).vertices], dtype=float)
+    try:
+        merged = ConvexHull(exact, qhull_options=f"Qt C-{tolerance:.9f}")
+    except QhullError:
+        return exact
+    normals = np.unique(np.round(merged.equations[:, :3], 12), axis=0)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    offsets = np.max(exact @ normals.T, axis=0)
+    inside = exact.mean(axis=0)
+    try:
+        corners = HalfspaceIntersection(np.c_[normals, -offsets], inside).intersections
+    except QhullError:
+        return exact
+    # keep the exact hull where merging would not reduce it
+    return np.asarray(corners if len(corners) < len(exact) else exact, dtype=float)
+
+
 def hull_stl(vertices: np.ndarray) -> bytes:
-    """A binary STL of the convex hull of `vertices`, triangles wound outwards (MuJoCo computes volume and
-    inertia from the winding)."""
-    from scipy.spatial import ConvexHull  # type: ignore[import-untyped]
+    """A binary STL of a convex hull around `vertices` (`enclosing_hull`), triangles wound outwards
+    (MuJoCo computes volume and inertia from the winding)."""
+    from scipy.spatial import ConvexHull
 
     # STL repeats each vertex per triangle; qhull copes with that faster than np.unique would remove it
-    points = np.asarray(vertices, dtype=np.float32).astype(float)
+    points = np.asarray(enclosing_hull(np.asarray(vertices, dtype=np.float32).astype(float)), dtype=float)
     hull = ConvexHull(points)
     tri = points[hull.simplices]  # (m, 3, 3)
     normals = hull.equations[:, :3]
@@ -108,4 +143,4 @@ def _hull_urdf(urdf_path: Path, mtime_ns: int, size: int, root: Path) -> str:
     return ET.tostring(tree.getroot(), encoding="unicode")
 
 
-__all__ = ["collision_hull_urdf", "hull_file", "hull_stl", "read_stl_vertices"]
+__all__ = ["HULL_TOLERANCE", "collision_hull_urdf", "enclosing_hull", "hull_file", "hull_stl", "read_stl_vertices"]
