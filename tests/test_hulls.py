@@ -1,4 +1,4 @@
-"""Collision meshes replaced by their cached convex hulls: the same solids, read faster; the sphere-fit cache."""
+"""Collision meshes as cached enclosing convex hulls (solids around the meshes, read faster); the sphere-fit cache."""
 
 from __future__ import annotations
 

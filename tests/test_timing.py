@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import itertools
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -183,3 +185,26 @@ def test_zero_tolerance_stretches_time_until_every_sample_is_within_the_limits(a
     assert isinstance(loose, TimingReport)
     # (the finer grid it needs is less conservative elsewhere, so it is not necessarily slower)
     assert abs(traj.duration - loose.trajectory.duration) <= 0.01 * loose.trajectory.duration
+
+
+@pytest.mark.parametrize("use", [
+    "import matplotlib\nmatplotlib.use('Agg')\nimport matplotlib.pyplot as plt\nplt.figure()",
+    "import matplotlib.pyplot as plt\nplt.figure()\nimport matplotlib\nassert matplotlib.pyplot.figure",
+])
+def test_toppra_without_pyplot_until_it_is_used(use: str) -> None:
+    """toppra's import leaves matplotlib unloaded; code that then plots gets the real modules."""
+    script = (
+        "import sys\n"
+        "from manipctl.planning.timing import _defer_pyplot\n"
+        "_defer_pyplot()\n"
+        "import toppra.algorithm\n"
+        "assert 'matplotlib.figure' not in sys.modules\n"
+        f"{use}\n"
+        "import matplotlib, matplotlib.pyplot\n"
+        "assert type(sys.modules['matplotlib']) is type(sys) and type(sys.modules['matplotlib.pyplot']) is type(sys)\n"
+        "assert matplotlib.pyplot.figure is sys.modules['matplotlib.pyplot'].figure\n"
+        "print('ok')\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "ok"

@@ -298,31 +298,39 @@ def _initial_grid(path: BlendedPolyline) -> np.ndarray:
 
 
 class _DeferredModule(types.ModuleType):
-    """Stands in for a module until one of its attributes is read; then imports it and forwards."""
+    """Stands in for a module until an attribute it does not have is read; then imports the real module
+    (in its place in sys.modules) and forwards."""
 
     def __getattr__(self, name: str) -> object:  # called only for names the stand-in does not have
         real_name = self.__name__
         if sys.modules.get(real_name) is self:
             del sys.modules[real_name]
-        return getattr(importlib.import_module(real_name), name)
+        real = importlib.import_module(real_name)
+        parent, _, child = real_name.rpartition(".")
+        if parent and not isinstance(sys.modules.get(parent), _DeferredModule):
+            # `import a.b` then `a.b.x` must find b on the real package
+            setattr(sys.modules[parent], child, real)
+        return getattr(real, name)
 
 
 def _defer_pyplot() -> None:
-    """Let `import matplotlib.pyplot` bind a stand-in that imports pyplot when it is first used.
+    """Let `import matplotlib.pyplot` bind stand-ins that import matplotlib and pyplot when first used.
 
-    toppra imports pyplot at import time only to offer plotting helpers (never called here), and pyplot
-    costs ~0.15 s of every run's start-up. Code that does plot (`replay --plot`) gets the real module: its
-    `import` finds it in place of the stand-in once the stand-in was used, and through the stand-in before.
+    toppra imports pyplot at import time only to offer plotting helpers (never called here), and
+    matplotlib plus pyplot cost ~0.2 s of every run's start-up. Code that does plot (`replay --plot`)
+    gets the real modules: reading any attribute of a stand-in imports the real module in its place.
     """
-    name = "matplotlib.pyplot"
-    if name in sys.modules:
+    if "matplotlib.pyplot" in sys.modules or importlib.util.find_spec("matplotlib") is None:
         return
-    spec = importlib.util.find_spec(name)
-    if spec is None:
+    pyplot = _DeferredModule("matplotlib.pyplot")
+    if "matplotlib" in sys.modules:
+        sys.modules["matplotlib.pyplot"] = pyplot
         return
-    stand_in = _DeferredModule(name)
-    stand_in.__spec__ = spec
-    sys.modules[name] = stand_in
+    package = _DeferredModule("matplotlib")
+    # `import matplotlib.pyplot as plt` reads this attribute: nothing is imported
+    setattr(package, "pyplot", pyplot)  # noqa: B010
+    sys.modules["matplotlib"] = package
+    sys.modules["matplotlib.pyplot"] = pyplot
 
 
 def _run_toppra(path: BlendedPolyline, grid: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> np.ndarray | None:

@@ -3,13 +3,13 @@
 Why: both collision models replace every collision mesh by its convex hull (coal's `buildConvexHull` in the
 collision world; MuJoCo always collides with a mesh's hull). Loading the full meshes only to throw them away
 costs seconds (the SO-101's 20 MB of STL: pinocchio 1.3 s, MuJoCo 0.6 s). So the URDF given to pinocchio and
-to MuJoCo names hull meshes instead: the same solids, a few hundred facets each, stored in the cache under
-the original file name (robot.yaml's `collision_overrides` name meshes by file name).
+to MuJoCo names hull meshes instead: convex solids that contain their meshes (`enclosing_hull`: at most
+~0.13 mm outside the exact hulls, a few hundred vertices each), stored in the cache under the original file
+name (robot.yaml's `collision_overrides` name meshes by file name).
 
 The cache key is the mesh file's content (sha256) and this module's source, so an edited mesh gets a new
-hull. Nothing here is
-required for correctness: when a mesh cannot be read or the cache cannot be written, the URDF keeps the
-original file and both loaders compute the same hull themselves.
+hull. When a mesh cannot be read or the cache cannot be written, the URDF keeps the original file and both
+loaders take its exact hull themselves.
 """
 
 from __future__ import annotations
