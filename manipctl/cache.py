@@ -6,8 +6,10 @@ The cache only saves time: every entry can be recomputed, and a cache that canno
 
 from __future__ import annotations
 
+import hashlib
 import os
 import tempfile
+from functools import lru_cache
 from pathlib import Path
 
 
@@ -33,4 +35,16 @@ def write_atomic(path: Path, data: bytes) -> None:
         raise
 
 
-__all__ = ["cache_dir", "write_atomic"]
+def cache_key(data: bytes, source: str) -> str:
+    """A key for what `data` derives to by the code in the file `source` (a module's `__file__`): a change
+    of the input or of that code gives a new key, so an entry is never read by code that would make it
+    differently."""
+    return hashlib.sha256(data + _source_digest(source)).hexdigest()[:32]
+
+
+@lru_cache(maxsize=16)
+def _source_digest(source: str) -> bytes:
+    return hashlib.sha256(Path(source).read_bytes()).digest()
+
+
+__all__ = ["cache_dir", "cache_key", "write_atomic"]

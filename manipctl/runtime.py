@@ -21,6 +21,7 @@ from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, Ki
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.joint import JointPlanRequest, plan_joint
 from manipctl.planning.targets import (
+    pose_target,
     quat_matrix,
     rpy_matrix,
     top_down_grasps,
@@ -187,20 +188,7 @@ class RunContext:
 
     def pose_target(self, pose: Pose, default: np.ndarray | None = None) -> pin.SE3:
         """`T_world_tcp` for a pose of the file format (orientation: the given one, else `default`, else top-down)."""
-        T_frame = self.frame_pose(pose.frame)
-        if pose.rpy is not None:
-            R = rpy_matrix(pose.rpy)
-        elif pose.quat_xyzw is not None:
-            R = quat_matrix(pose.quat_xyzw)
-        elif pose.orientation == "identity":
-            R = np.eye(3)
-        elif pose.orientation == "top_down":
-            return pin.SE3(self.top_down(pose.yaw or 0.0), T_frame.act(np.asarray(pose.xyz, dtype=float)))
-        else:
-            return pin.SE3(
-                default if default is not None else self.top_down(), T_frame.act(np.asarray(pose.xyz, dtype=float))
-            )
-        return T_frame * pin.SE3(R, np.asarray(pose.xyz, dtype=float))
+        return pose_target(pose, self.frame_pose(pose.frame), self.top_down, default)
 
     def offset_tcp(
         self,

@@ -114,6 +114,21 @@ def _stats(times_ms: list[float]) -> dict[str, float | None]:
     }
 
 
+def _summary(counts: Counter[str], times: list[float], solve: list[float], setup: list[float],
+             reasons: Counter[str]) -> dict[str, Any]:
+    """The JSON of a set (or of all sets): counts, planning times [ms], solve and setup medians [ms]."""
+    return {
+        "problems": counts["problems"],
+        "valid": counts["valid"],
+        "solved": counts["solved"],
+        "invalid_paths": counts["invalid_paths"],
+        **_stats(times),
+        "solve_median_ms": round(float(np.median(solve)), 3) if solve else None,
+        "setup_median_ms": round(float(np.median(setup)), 1) if setup else None,
+        "invalid": dict(sorted(reasons.items())),
+    }
+
+
 def _problem_seed(seed: int, set_name: str, index: int) -> int:
     return int(np.random.default_rng([seed & 0xFFFFFFFF, MBM_SETS.index(set_name), index]).integers(0, 2**31 - 1))
 
@@ -186,17 +201,7 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
                 reasons[f"unsolved_{result.reason.value}"] += 1
         if progress is not None:
             progress(f"{set_name}: {counts['solved']}/{counts['valid']} solved of {counts['problems']}")
-        result_sets[set_name] = {
-            "problems": counts["problems"],
-            "valid": counts["valid"],
-            "solved": counts["solved"],
-            "invalid_paths": counts["invalid_paths"],
-            **_stats(times),
-            "solve_median_ms": round(float(np.median(solve)), 3) if solve else None,
-            "setup_median_ms": round(float(np.median(setup)), 1) if setup else None,
-            "invalid": dict(sorted(reasons.items())),
-            "unsolved": unsolved,
-        }
+        result_sets[set_name] = {**_summary(counts, times, solve, setup, reasons), "unsolved": unsolved}
         all_times += times
         all_solve += solve
         all_setup += setup
@@ -210,16 +215,7 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
         "planning_time_limit_s": planning_time,
         "restart_checks": restart_checks,
         "sets": result_sets,
-        "total": {
-            "problems": totals["problems"],
-            "valid": totals["valid"],
-            "solved": totals["solved"],
-            "invalid_paths": totals["invalid_paths"],
-            **_stats(all_times),
-            "solve_median_ms": round(float(np.median(all_solve)), 3) if all_solve else None,
-            "setup_median_ms": round(float(np.median(all_setup)), 1) if all_setup else None,
-            "invalid": dict(sorted(all_reasons.items())),
-        },
+        "total": _summary(totals, all_times, all_solve, all_setup, all_reasons),
     }
 
 

@@ -15,12 +15,11 @@ import math
 import os
 from dataclasses import dataclass
 from types import TracebackType
-from typing import Any
 
 import mujoco
 import numpy as np
 
-from manipctl.sim.gl import OffscreenGLError, offscreen_gl_context
+from manipctl.sim.gl import OffscreenGLError, OffscreenTarget, offscreen_target
 from manipctl.sim.scene import CameraInfo, Scene
 
 R_MJCAM_OPTICAL = np.diag([1.0, -1.0, -1.0])
@@ -89,11 +88,11 @@ def _camera(scene: Scene, name: str) -> CameraInfo:
     return scene.cameras[name]
 
 
-def _gl_context(width: int, height: int) -> Any:
-    """An offscreen OpenGL context (see manipctl.sim.gl)."""
+def _target(model: mujoco.MjModel, width: int, height: int) -> OffscreenTarget:
+    """An offscreen render target (see manipctl.sim.gl)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     try:
-        return offscreen_gl_context(width, height)
+        return offscreen_target(model, width, height)
     except OffscreenGLError as exc:
         raise PerceptionError(str(exc)) from None
 
@@ -109,19 +108,14 @@ class DepthCamera:
         m = scene.model
         w, h = self.info.width, self.info.height
         self.intrinsics = Intrinsics.from_fovy(w, h, self.info.fovy)
-        m.vis.global_.offwidth = max(int(m.vis.global_.offwidth), w)
-        m.vis.global_.offheight = max(int(m.vis.global_.offheight), h)
-        self._gl = _gl_context(w, h)
+        self._target = _target(m, w, h)
         self._data = mujoco.MjData(m)
-        self._scn = mujoco.MjvScene(m, maxgeom=10_000)
-        self._opt = mujoco.MjvOption()
+        self._scn, self._opt, self._con, self._rect = (self._target.scene, self._target.option,
+                                                       self._target.context, self._target.rect)
         # sites (the TCP marker) and frames are drawing aids, not surfaces a sensor sees
         self._opt.sitegroup[:] = 0
-        self._con = mujoco.MjrContext(m, mujoco.mjtFontScale.mjFONTSCALE_100)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
         # reversed z keeps the depth resolution nearly uniform over the range
         self._con.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
-        self._rect = mujoco.MjrRect(0, 0, w, h)
         self._cam = mujoco.MjvCamera()
         self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self._cam.fixedcamid = self.info.camera_id
@@ -141,7 +135,7 @@ class DepthCamera:
         saved = (float(m.vis.map.znear), float(m.vis.map.zfar))
         # MuJoCo's clip planes are global (fractions of the model extent); set this camera's for the frame
         m.vis.map.znear, m.vis.map.zfar = info.near / extent, info.far / extent
-        self._gl.make_current()
+        self._target.gl.make_current()
         try:
             mujoco.mjv_updateScene(m, d, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, self._scn)
             zbuf = np.empty((h, w), dtype=np.float32)
@@ -182,9 +176,7 @@ class DepthCamera:
         return np.asarray(is_robot[np.clip(segid, 0, len(is_robot) - 1)], dtype=bool)
 
     def close(self) -> None:
-        self._gl.make_current()
-        self._con.free()
-        self._gl.free()
+        self._target.free()
 
     def __enter__(self) -> DepthCamera:
         return self

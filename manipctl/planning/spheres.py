@@ -31,20 +31,18 @@ So the verdict equals the exact check's; the spheres only decide how many states
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import io
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 
 import coal
 import numpy as np
 import pinocchio as pin
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError  # type: ignore[import-untyped]
 
-from manipctl.cache import cache_dir, write_atomic
+from manipctl.cache import cache_dir, cache_key, write_atomic
 from manipctl.planning import kernels
 from manipctl.planning.collision import CollisionWorld, GeometryInfo
 from manipctl.robot.model import Group
@@ -204,7 +202,7 @@ def fit_spheres(vertices: Array, spacing: float = DEFAULT_SPACING, seed: int = 0
 def _fit_cached(raw: bytes, n: int, spacing: float, seed: int) -> SphereSet:
     # fitting a link costs tens of milliseconds; the on-disk cache keeps fits across processes. Its key
     # holds the input, the parameters and this module's source, so a changed fit never reads an old entry.
-    key = hashlib.sha256(raw + f"{n}/{spacing!r}/{seed}".encode() + Path(__file__).read_bytes()).hexdigest()[:32]
+    key = cache_key(raw + f"{n}/{spacing!r}/{seed}".encode(), __file__)
     path = cache_dir() / "spheres" / f"{key}.npy"
     try:
         packed = np.load(path, allow_pickle=False)

@@ -7,11 +7,12 @@ same poses. Pure functions of their inputs; no simulation.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pinocchio as pin
 
+from manipctl.spec.poses import Pose
 from manipctl.spec.robot import RobotConfig
 from manipctl.spec.scene import BoxObject, CylinderObject, SceneObject, SphereObject
 from manipctl.steps.base import GraspGeometry
@@ -66,6 +67,25 @@ def top_down_rotation(robot: RobotConfig, R_world_base: np.ndarray, yaw: float =
     else:
         R_base = np.diag([1.0, -1.0, -1.0])
     return np.asarray(rot_z(yaw) @ R_world_base @ R_base, dtype=float)
+
+
+def pose_target(pose: Pose, T_world_frame: pin.SE3, top_down: Callable[[float], np.ndarray],
+                default: np.ndarray | None = None) -> pin.SE3:
+    """`T_world_tcp` of a file-format pose given in a frame at `T_world_frame`: its rpy, quaternion or named
+    orientation (`top_down(yaw)` gives the world rotation of `top_down`); without one `default`, else
+    top-down. Named orientations are world rotations, the others are in the pose's frame."""
+    xyz = np.asarray(pose.xyz, dtype=float)
+    if pose.rpy is not None:
+        R = rpy_matrix(pose.rpy)
+    elif pose.quat_xyzw is not None:
+        R = quat_matrix(pose.quat_xyzw)
+    elif pose.orientation == "identity":
+        R = np.eye(3)
+    elif pose.orientation == "top_down":
+        return pin.SE3(top_down(pose.yaw or 0.0), T_world_frame.act(xyz))
+    else:
+        return pin.SE3(default if default is not None else top_down(0.0), T_world_frame.act(xyz))
+    return T_world_frame * pin.SE3(R, xyz)
 
 
 def top_down_grasps(

@@ -19,7 +19,7 @@ import numpy as np
 from manipctl.record import schemas as S
 from manipctl.record.reader import RunLog
 from manipctl.record.replay import ReplayError, scene_from_log
-from manipctl.sim.gl import OffscreenGLError, offscreen_gl_context
+from manipctl.sim.gl import OffscreenGLError, OffscreenTarget, offscreen_target
 from manipctl.sim.scene import Scene
 
 
@@ -36,10 +36,10 @@ class RenderOptions:
     (world cameras are often perception cameras close above the table)."""
 
 
-def _gl_context(width: int, height: int) -> Any:
-    """An offscreen OpenGL context (see manipctl.sim.gl)."""
+def _target(model: mujoco.MjModel, width: int, height: int) -> OffscreenTarget:
+    """An offscreen render target (see manipctl.sim.gl)."""
     try:
-        return offscreen_gl_context(width, height)
+        return offscreen_target(model, width, height)
     except OffscreenGLError as exc:
         raise ReplayError(str(exc)) from None
 
@@ -52,16 +52,11 @@ class Renderer:
         self.options = options
         m = scene.model
         w, h = options.width, options.height
-        m.vis.global_.offwidth = max(int(m.vis.global_.offwidth), w)
-        m.vis.global_.offheight = max(int(m.vis.global_.offheight), h)
-        self._gl = _gl_context(w, h)
+        self._target = _target(m, w, h)
         self.data = mujoco.MjData(m)
-        self._scn = mujoco.MjvScene(m, maxgeom=10_000)
-        self._opt = mujoco.MjvOption()
+        self._scn, self._opt, self._con, self._rect = (self._target.scene, self._target.option,
+                                                       self._target.context, self._target.rect)
         self._pert = mujoco.MjvPerturb()
-        self._con = mujoco.MjrContext(m, mujoco.mjtFontScale.mjFONTSCALE_100)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
-        self._rect = mujoco.MjrRect(0, 0, w, h)
         self._rgb = np.empty((h, w, 3), dtype=np.uint8)
         self.camera = self._camera(options.camera)
         self._qpos = scene.joint_qpos
@@ -111,8 +106,7 @@ class Renderer:
         return np.flipud(self._rgb).copy()
 
     def close(self) -> None:
-        self._con.free()
-        self._gl.free()
+        self._target.free()
 
 
 _Poses = dict[str, tuple[list[float], list[float]]]

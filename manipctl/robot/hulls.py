@@ -14,14 +14,13 @@ loaders take its exact hull themselves.
 
 from __future__ import annotations
 
-import hashlib
 import xml.etree.ElementTree as ET
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-from manipctl.cache import cache_dir, write_atomic
+from manipctl.cache import cache_dir, cache_key, write_atomic
 from manipctl.robot.resources import resolve_uri
 
 _BINARY_STL_HEADER = 84
@@ -106,7 +105,7 @@ def hull_file(mesh: Path, root: Path | None = None) -> Path:
     """
     raw = mesh.read_bytes()
     # this module's source is part of the key: a change of how hulls are made never reads an old one
-    digest = hashlib.sha256(raw + Path(__file__).read_bytes()).hexdigest()[:32]
+    digest = cache_key(raw, __file__)
     target = (root if root is not None else cache_dir()) / "hulls" / digest / mesh.name
     if target.is_file():
         return target

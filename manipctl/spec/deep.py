@@ -43,7 +43,7 @@ import pinocchio as pin
 
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, CartesianResult, cartesian_path
 from manipctl.planning.collision import CollisionWorld
-from manipctl.planning.targets import quat_matrix, rpy_matrix, top_down_grasps, top_down_rotation, yaw_of
+from manipctl.planning.targets import pose_target, quat_matrix, rpy_matrix, top_down_grasps, top_down_rotation, yaw_of
 from manipctl.planning.types import FailureReason
 from manipctl.resolve import ResolvedTask, resolve_task
 from manipctl.robot.description import RobotDescription
@@ -289,20 +289,7 @@ class _DryRun:
     def pose_target(self, pose: Pose, default: FloatArray | None = None) -> pin.SE3 | None:
         """`T_world_tcp` of a file-format pose (RunContext.pose_target), None if its frame is not known."""
         T_frame = self.frame_pose(pose.frame)
-        if T_frame is None:
-            return None
-        xyz = np.asarray(pose.xyz, dtype=float)
-        if pose.rpy is not None:
-            R = rpy_matrix(pose.rpy)
-        elif pose.quat_xyzw is not None:
-            R = quat_matrix(pose.quat_xyzw)
-        elif pose.orientation == "identity":
-            R = np.eye(3)
-        elif pose.orientation == "top_down":
-            return pin.SE3(self.top_down(pose.yaw or 0.0), T_frame.act(xyz))
-        else:
-            return pin.SE3(default if default is not None else self.top_down(), T_frame.act(xyz))
-        return T_frame * pin.SE3(R, xyz)
+        return None if T_frame is None else pose_target(pose, T_frame, self.top_down, default)
 
     def offset_tcp(
         self, translation: Sequence[float], rotation_rpy: Sequence[float], frame: str, T_now: pin.SE3
