@@ -548,7 +548,6 @@ class SphereChecker:
         # world objects: spheres grouped by the set of static objects their geometry is checked against
         reach = self._reach_bound(joint_ids, frames)
         r_max = float(np.max(radius[:self._n_spheres])) if self._n_spheres else 0.0
-        self._grid_step = grid_step
         cap = r_max + padding + grid_step * math.sqrt(3.0) / 2.0 + grid_step
         static_index = {o.index for o in static_objects}
         against: dict[int, list[int]] = {}
@@ -614,7 +613,6 @@ class SphereChecker:
             values.append(grid.values.ravel())
             offset += grid.values.size
             self._grids.append(grid)
-        self._reach = reach
         self._model: tuple[Array, ...] = (
             joint_terms,
             joint_links,
@@ -642,7 +640,6 @@ class SphereChecker:
                       for a, b in pairs_self], dtype=np.int64).reshape(-1, 3),
         )
         """The kernels' model arrays, in their argument order (see manipctl.planning.kernels)."""
-        self._radius = radius
         self._q_index = np.asarray(group.q_indices, dtype=np.int64)
         self._calls = 0
         self._states = 0
