@@ -11,12 +11,12 @@ from manipctl.spec.diagnostics import DiagnosticError
 from manipctl.spec.loader import LoadedYaml, load_file
 from manipctl.spec.planning import (
     PILZ_PLANNERS,
-    PLANNER_PARAMETERS,
     KinematicsConfig,
     PlannerConfig,
     PlanningConfig,
     PlanRequestParams,
     merge_planning,
+    planner_type,
 )
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import BoxObject, Camera, FrameSpec, MoveItScene, Region, SceneObject, World
@@ -89,8 +89,8 @@ class ResolvedTask:
             return PlannerChoice(name, cfg.type, dict(cfg.params))
         if name in PILZ_PLANNERS:
             return PlannerChoice(name, name, {})
-        full = name if name in PLANNER_PARAMETERS else f"geometric::{name}"
-        if full not in PLANNER_PARAMETERS:
+        full = planner_type(name)
+        if full is None:
             raise ValueError(f"unknown planner '{name}' (validation should have caught this)")
         return PlannerChoice(name, full, {})
 

@@ -5,15 +5,16 @@ from __future__ import annotations
 
 import itertools
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
+from mbm_problems import FIXTURES, mbm_problem
 from typer.testing import CliRunner
 
 from manipctl.cli import app
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.joint import (
+    COMPILED_RRTCONNECT,
     OMPL_CLASSES,
     PARAMETER_SETTERS,
     JointPlanRequest,
@@ -25,30 +26,15 @@ from manipctl.planning.joint import (
 from manipctl.planning.types import FailureReason, PlanFailure, PlanSuccess
 from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
-from manipctl.spec.moveit_scene import load_planning_scene, read_motion_plan_request
+from manipctl.spec.moveit_scene import load_planning_scene
 from manipctl.spec.planning import PLANNER_PARAMETERS
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import BoxObject
-
-FIXTURES = Path(__file__).parent / "fixtures" / "mbm"
 
 
 @pytest.fixture(scope="module")
 def panda() -> RobotModel:
     return RobotModel(load_description("panda"))
-
-
-def _mbm(robot: RobotModel, name: str) -> tuple[CollisionWorld, np.ndarray, np.ndarray, np.ndarray]:
-    set_name, index = name.rsplit("_", 1)
-    world = CollisionWorld(robot)
-    world.add_objects(load_planning_scene(FIXTURES / f"{set_name}_panda" / f"scene{index}.yaml"))
-    request = read_motion_plan_request(FIXTURES / f"{set_name}_panda" / f"request{index}.yaml")
-    group = robot.group()
-    start = np.array([request.start[j] for j in group.joint_names])
-    goal = np.array([request.goal[j].position for j in group.joint_names])
-    q_base = robot.neutral()
-    q_base[robot.joint_index("panda_finger_joint1")] = 0.04
-    return world, start, goal, q_base
 
 
 def _states(robot: RobotModel, *names: str) -> list[np.ndarray]:
@@ -60,7 +46,7 @@ def test_planner_table_matches_the_bindings() -> None:
     from ompl import base as ob
     from ompl import geometric as og
 
-    assert set(OMPL_CLASSES) == set(PLANNER_PARAMETERS)
+    assert set(OMPL_CLASSES) == set(PLANNER_PARAMETERS) - {COMPILED_RRTCONNECT}
     space = ob.RealVectorStateSpace(2)
     bounds = ob.RealVectorBounds(2)
     bounds.setLow(-1.0)
@@ -70,6 +56,8 @@ def test_planner_table_matches_the_bindings() -> None:
     si.setStateValidityChecker(lambda state: True)
     si.setup()
     for planner_type, params in PLANNER_PARAMETERS.items():
+        if planner_type == COMPILED_RRTCONNECT:
+            continue
         planner = getattr(og, OMPL_CLASSES[planner_type])(si)
         for param in params:
             assert param in PARAMETER_SETTERS, (planner_type, param)
@@ -78,7 +66,7 @@ def test_planner_table_matches_the_bindings() -> None:
 
 
 def test_rrtconnect_on_an_mbm_problem_is_valid_and_deterministic(panda: RobotModel) -> None:
-    world, start, goal, q_base = _mbm(panda, "box_0002")
+    world, start, goal, q_base = mbm_problem(panda, "box_0002")
     group = panda.group()
     checker = make_checker(world, group, q_base)
     request = JointPlanRequest(start, goal, params={"range": 1.0}, planning_time=10.0, seed=11)
@@ -95,7 +83,7 @@ def test_rrtconnect_on_an_mbm_problem_is_valid_and_deterministic(panda: RobotMod
 
 
 def test_narrow_shelf_problem(panda: RobotModel) -> None:
-    world, start, goal, q_base = _mbm(panda, "bookshelf_thin_0004")
+    world, start, goal, q_base = mbm_problem(panda, "bookshelf_thin_0004")
     group = panda.group()
     result = plan_joint(world, group, JointPlanRequest(start, goal, params={"range": 1.0}, seed=2,
                                                        planning_time=20.0), q_base=q_base)
@@ -251,7 +239,7 @@ def test_tiered_checker_moves_to_spheres_without_changing_a_result(panda: RobotM
 
 
 def test_restarts_are_counted_and_reproducible(panda: RobotModel) -> None:
-    world, start, goal, q_base = _mbm(panda, "box_0002")
+    world, start, goal, q_base = mbm_problem(panda, "box_0002")
     group = panda.group()
     request = JointPlanRequest(start, goal, params={"range": 1.0}, planning_time=20.0, seed=3, restart_checks=3)
     first = plan_joint(world, group, request, q_base=q_base)

@@ -27,7 +27,7 @@ import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -35,7 +35,10 @@ from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.edges import edge_count, edge_states
 from manipctl.planning.types import FailureReason, JointPath, PlanFailure, PlanResult, PlanSuccess
 from manipctl.robot.model import Group, RobotModel
-from manipctl.spec.planning import PLANNER_PARAMETERS
+from manipctl.spec.planning import PLANNER_PARAMETERS, planner_type
+
+if TYPE_CHECKING:
+    from manipctl.planning.spheres import SphereChecker
 
 Array = np.ndarray
 ParamValue = float | int | bool | str
@@ -110,6 +113,9 @@ def setter_name(planner_type: str, param: str) -> str:
     return SETTER_OVERRIDES.get((planner_type, param), PARAMETER_SETTERS[param])
 
 PTP = "PTP"
+COMPILED_RRTCONNECT = "manipctl::CompiledRRTConnect"
+"""The compiled RRTConnect (`manipctl.planning.rrtc`) on the sphere model, with OMPL's RRTConnect and exact
+checks as its fallback."""
 _LAZY_STATE_PLANNERS = frozenset({"geometric::RRTConnect"})
 _MAX_RESTARTS = 1000
 
@@ -269,12 +275,12 @@ def resolve_planner_type(name: str) -> str:
     """`RRTConnect` or `geometric::RRTConnect` -> `geometric::RRTConnect`; `PTP` stays. ValueError if unknown."""
     if name == PTP:
         return PTP
-    full = name if name.startswith("geometric::") else f"geometric::{name}"
-    if full not in OMPL_CLASSES:
+    full = planner_type(name)
+    if full is None:
         from manipctl.spec.suggest import closest
 
-        known = [*(t.removeprefix("geometric::") for t in OMPL_CLASSES), PTP]
-        hint = closest(name.removeprefix("geometric::"), known)
+        known = [*(t.split("::", 1)[1] for t in PLANNER_PARAMETERS), PTP]
+        hint = closest(name.split("::")[-1], known)
         did = f" (did you mean '{hint}'?)" if hint else ""
         raise ValueError(f"unknown planner '{name}'{did}; planners: {', '.join(known)}")
     return full
@@ -345,6 +351,10 @@ class _Edges:
     def valid(self, a: Array, b: Array, *, include_start: bool = False) -> bool:
         """Whether the motion a -> b is collision-free (b included; a too with include_start)."""
         return self.valid_ab(np.array((a, b), dtype=np.float64), include_start=include_start)
+
+    def mark_valid(self, a: Array, b: Array) -> None:
+        """Record the motion a -> b as found valid at this cut (by a planner that checked it itself)."""
+        self._valid.add(np.array((a, b), dtype=np.float64).tobytes())
 
     def checked(self, a: Array, b: Array) -> bool:
         """Whether the motion a -> b (either direction) was checked valid, at least as finely as the
@@ -548,6 +558,41 @@ def _validate(edges: _Edges, path: Array) -> tuple[bool, int]:
     return bool(np.all(checker.valid_states(np.vstack(parts)))), fresh
 
 
+def _range(params: Mapping[str, ParamValue], group: Group) -> float:
+    """RRTConnect's `range` [rad]; 0 or unset: OMPL's default, 0.2 x the space's extent."""
+    value = float(params.get("range", 0.0))
+    return value if value > 0 else 0.2 * _space_extent(group)
+
+
+def _compiled_model(world: CollisionWorld, group: Group, q_base: Array,
+                    checker: StateChecker) -> SphereChecker | None:
+    """The sphere checker that the compiled planner searches with: `checker` itself, or the world's
+    sphere checker of this group and base; None when the spheres cannot model this robot or world."""
+    from manipctl.planning.spheres import SphereChecker
+
+    fast = checker if isinstance(checker, SphereChecker) else make_checker(world, group, q_base, eager=True)
+    return fast if isinstance(fast, SphereChecker) and fast.decides else None
+
+
+def _solve_restarting(planner_type: str, request: JointPlanRequest, group: Group, start: Array, goal: Array,
+                      edges: _Edges, attempt: int, time_left: float, counts: dict[str, float]) -> Array | None:
+    """OMPL's planner (RRTConnect for the compiled one) within `time_left` [s], restarted from a new seed
+    after `request.restart_checks` edge checks: heavy-tailed planners (RRTConnect in narrow passages) often
+    finish sooner from a new seed than from a long run. The raw path, or None."""
+    ompl_type = "geometric::RRTConnect" if planner_type == COMPILED_RRTCONNECT else planner_type
+    t1 = time.perf_counter()
+    for restart in range(_MAX_RESTARTS if request.restart_checks else 1):
+        remaining = time_left - (time.perf_counter() - t1)
+        if remaining <= 0:
+            break
+        raw = _solve_ompl(ompl_type, request.params, group, start, goal, edges, remaining,
+                          _ompl_seed(request.seed, attempt * _MAX_RESTARTS + restart), request.restart_checks)
+        if raw is not None:
+            return raw
+        counts["restarts"] += 1
+    return None
+
+
 def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *, q_base: Array | None = None,
                checker: StateChecker | None = None) -> PlanResult:
     """Plan a collision-free joint path for `group` from request.start to request.goal.
@@ -586,30 +631,49 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
     invalid = 0
     attempts = max(1, int(request.planning_attempts))
     spent = {"solve_time": 0.0, "simplify_time": 0.0, "validate_time": 0.0}
-    restarts = 0
+    counts = {"restarts": 0.0, "compiled_edges": 0.0, "exact_edges": 0.0}
+    spheres = _compiled_model(world, group, prepared.q_base, checker) if planner_type == COMPILED_RRTCONNECT else None
     for attempt in range(attempts):
         t1 = time.perf_counter()
-        raw = None
-        # restarts: heavy-tailed planners (RRTConnect in narrow passages) often finish sooner from a new
-        # seed than from a long run; each restart is cut after `restart_checks` edge checks
-        for restart in range(_MAX_RESTARTS if request.restart_checks else 1):
-            remaining = request.planning_time - (time.perf_counter() - t1)
-            if remaining <= 0:
-                break
-            raw = _solve_ompl(planner_type, request.params, group, start, goal, edges, remaining,
-                              _ompl_seed(request.seed, attempt * _MAX_RESTARTS + restart), request.restart_checks)
-            if raw is not None:
-                break
-            restarts += 1
+        raw: Array | None = None
+        certified = False
+        rng = np.random.default_rng([int(request.seed) & 0xFFFFFFFF, attempt, 1])
+        if spheres is not None:
+            from manipctl.planning import rrtc
+
+            found = rrtc.solve(spheres.kernel_model(), start, goal, group.lower, group.upper,
+                               _range(request.params, group), request.max_step, segment, request.planning_time,
+                               rng, edges.valid_ab, request.restart_checks)
+            spheres.count(found.edges, found.visited)
+            counts["compiled_edges"] += found.edges
+            counts["restarts"] += found.restarts
+            counts["exact_edges"] += found.exact_edges
+            if found.solved:
+                raw, certified = found.path, True
+        elif planner_type == COMPILED_RRTCONNECT:
+            counts["ompl_fallback"] = 1.0  # the spheres cannot model this robot or world
+        if raw is None and spheres is None:
+            raw = _solve_restarting(planner_type, request, group, start, goal, edges, attempt,
+                                    request.planning_time - (time.perf_counter() - t1), counts)
         t2 = time.perf_counter()
         spent["solve_time"] += t2 - t1
         if raw is None:
             continue
         raw_count = len(raw)
         path = raw
-        if request.simplify:
-            rng = np.random.default_rng([int(request.seed) & 0xFFFFFFFF, attempt, 1])
+        if request.simplify and certified and spheres is not None:
+            from manipctl.planning import rrtc
+
+            path, used, visited = rrtc.shorten(spheres.kernel_model(), raw, rng, request.simplify_checks,
+                                               request.max_step, segment)
+            spheres.count(used, visited)
+            counts["compiled_edges"] += used
+        elif request.simplify:
             path = _shortcut(raw, edges, request.simplify_checks, rng)
+        if certified:
+            # every edge of the compiled planner's path was found free at the planner's cut
+            for a, b in itertools.pairwise(path):
+                edges.mark_valid(a, b)
         t3 = time.perf_counter()
         spent["simplify_time"] += t3 - t2
         ok, _ = _validate(edges, path)
@@ -632,8 +696,8 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
         return PlanFailure(FailureReason.NO_SOLUTION,
                            f"{planner_type} found no path in {attempts} attempt(s) of {request.planning_time} s",
                            elapsed)
-    details = {"edge_checks": float(edges.calls), "attempts": float(attempts), "raw_waypoints": float(raw_count),
-               "restarts": float(restarts), **spent}
+    details = {"edge_checks": float(edges.calls) + counts["compiled_edges"], "attempts": float(attempts),
+               "raw_waypoints": float(raw_count), **counts, **spent}
     return PlanSuccess(JointPath(group.joint_names, best), name, elapsed, details)
 
 

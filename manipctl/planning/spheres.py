@@ -731,6 +731,23 @@ class SphereChecker:
         return self._n_spheres
 
     @property
+    def decides(self) -> bool:
+        """Whether the spheres can decide states at all (False when a pair whose pose never changes is in
+        contact: then every state goes to the exact check)."""
+        return not self._always_exact
+
+    def kernel_model(self) -> tuple[Array, ...]:
+        """The arrays the compiled planner (`manipctl.planning.rrtc`) takes: the lever arms, then the
+        kernels' model arrays in their argument order."""
+        return (self._joint_reach, *self._model)
+
+    def count(self, calls: int, visited: int) -> None:
+        """Add edges checked and states evaluated with `kernel_model` elsewhere (the compiled planner) to
+        `stats`."""
+        self._calls += calls
+        self._visited += visited
+
+    @property
     def stats(self) -> CheckerStats:
         return CheckerStats(self._calls, self._states, self._exact, self._visited)
 

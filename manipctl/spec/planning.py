@@ -42,7 +42,23 @@ PLANNER_PARAMETERS: dict[str, tuple[str, ...]] = {
         "use_just_in_time_sampling", "drop_unconnected_samples_on_prune", "stop_on_each_solution_improvement",
         "use_strict_queue_ordering", "find_approximate_solutions",
     ),
+    "manipctl::CompiledRRTConnect": ("range",),
 }
+"""Planner types and their parameters: OMPL's geometric planners by their MoveIt names, and manipctl's
+compiled RRTConnect (`manipctl.planning.rrtc`: the whole search in compiled code on the sphere model,
+OMPL's RRTConnect with exact checks where the spheres cannot find a path)."""
+
+
+def planner_type(name: str) -> str | None:
+    """The planner type that `name` means: a type (`geometric::RRTConnect`) or its short name
+    (`RRTConnect`); None when it is neither."""
+    if name in PLANNER_PARAMETERS:
+        return name
+    for full in PLANNER_PARAMETERS:
+        if full.split("::", 1)[1] == name:
+            return full
+    return None
+
 
 PILZ_PLANNERS: tuple[str, ...] = ("PTP", "LIN")
 """Pilz industrial motion planner ids: synchronized joint-space move and Cartesian straight line."""
@@ -315,4 +331,5 @@ __all__ = [
     "PlannerConfig",
     "PlanningConfig",
     "merge_planning",
+    "planner_type",
 ]

@@ -13,7 +13,7 @@ from manipctl.robot.description import RobotDescription, RobotNotFound, load_des
 from manipctl.robot.resources import available_worlds, project_root, worlds_dir
 from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath
 from manipctl.spec.loader import LoadedYaml, load_file
-from manipctl.spec.planning import PILZ_PLANNERS, PLANNER_PARAMETERS, PlanningConfig, merge_planning
+from manipctl.spec.planning import PILZ_PLANNERS, PLANNER_PARAMETERS, PlanningConfig, merge_planning, planner_type
 from manipctl.spec.poses import Pose
 from manipctl.spec.robot import RobotConfig
 from manipctl.spec.scene import MeshObject, MoveItScene, World
@@ -210,7 +210,7 @@ class _Checker:
     def planner_name(self, cfg: PlanningConfig | None, path: FieldPath, name: str) -> None:
         short = {t.split("::")[-1] for t in PLANNER_PARAMETERS}
         configs = set(cfg.planner_configs) if cfg is not None else set()
-        if name in configs or name in PILZ_PLANNERS or name in PLANNER_PARAMETERS or name in short:
+        if name in configs or name in PILZ_PLANNERS or planner_type(name) is not None:
             return
         hint = closest(name, [*configs, *PILZ_PLANNERS, *PLANNER_PARAMETERS, *short])
         did = f" (did you mean '{hint}'?)" if hint else ""

@@ -58,10 +58,11 @@ planning:
       - default_planning_response_adapters/ValidateSolution
   planner_configs:
     RRTConnect: {type: geometric::RRTConnect, range: 1.0}
+    CompiledRRTConnect: {type: manipctl::CompiledRRTConnect, range: 1.0}
     RRTstar: {type: geometric::RRTstar, range: 0.0, goal_bias: 0.05}
     PRM: {type: geometric::PRM, max_nearest_neighbors: 10}
   arm:
-    planner_configs: [RRTConnect, RRTstar, PRM]
+    planner_configs: [RRTConnect, CompiledRRTConnect, RRTstar, PRM]
     default_planner_config: RRTConnect
     longest_valid_segment_fraction: 0.005
   kinematics:

@@ -1,0 +1,484 @@
+"""A compiled RRTConnect: the whole search (sampling, nearest neighbours, extend and connect, edge checks)
+and the path shortcutting run inside numba kernels on the sphere checker's model.
+
+Why: with OMPL's RRTConnect every edge check is a callback from C++ into Python and then a call into
+the compiled kernels, ~20-30 us of overhead per edge against ~2 us per checked state; most MotionBenchMaker
+problems need 50-500 edges, so the overhead is about half of the planning time. Here one kernel call
+runs thousands of edges.
+
+The algorithm is OMPL's RRTConnect (Kuffner & LaValle 2000): two trees, rooted at the start and the goal,
+grow in turns toward a uniform sample, each extension at most `range` long (Euclidean, in joint space);
+after a successful extension the other tree is grown toward the new state until it is reached or the
+motion is blocked. Before the search the direct start-goal motion is tried. Nearest neighbours are found
+by a linear scan (fast for the trees these problems grow; the trees are capped).
+
+Edges are checked by the sphere model alone and conservatively: an edge is free only when every state
+is CLEAR (no sphere can touch anything) or covered by a clear state's clearance; a state the spheres
+cannot decide (MAYBE) blocks the edge like a collision. A CLEAR state is collision-free for the exact
+model (see `manipctl.planning.spheres`), so every edge this planner returns is collision-free; the
+states are the ones `manipctl.planning.edges.edge_states` gives (the same cut as the exact planner's). A
+problem whose only passages need states closer to contact than the spheres can clear is left to the
+exact planner (`plan_joint` falls back to OMPL's RRTConnect).
+
+Randomness comes from the caller's `numpy.random.Generator` (numba draws from its bit generator), so
+the same seed gives the same path. The search returns to Python every `chunk` edge checks, so the
+caller can keep its wall-clock limit; the trees and the generator carry the state over.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from manipctl.planning import kernels
+from manipctl.planning.kernels import CLEAR, COLLIDES, _kernel
+
+Array = np.ndarray
+
+SOLVED, BUDGET, FULL, NEED_EXACT = 0, 1, 2, 3
+"""Search statuses: a path connects the trees; the chunk's edge budget is used up; a tree is full; an
+edge needs the exact check (see `search`)."""
+TRAPPED, ADVANCED, REACHED, NO_ROOM, PENDING = 0, 1, 2, 3, 4
+"""Outcomes of growing a tree toward a state (OMPL's GrowState), and: the tree is full; the edge needs
+the exact check."""
+BLOCKED, FREE, UNSURE = 0, 1, 2
+"""Edge verdicts of the spheres."""
+_EXTEND, _CONNECT, _DIRECT = 0, 1, 2
+"""Search phases: extending the tree of this iteration toward a sample; connecting the other tree to
+the new node; the direct start-goal motion (before the first iteration)."""
+
+
+@_kernel
+def _edge_count(a: Array, b: Array, max_step: float, segment: float) -> int:
+    # the arithmetic of manipctl.planning.edges.edge_count
+    largest = 0.0
+    length = 0.0
+    for c in range(a.shape[0]):
+        d = b[c] - a[c]
+        largest = max(largest, abs(d))
+        length += d * d
+    return max(1, math.ceil(largest / max_step - 1e-12), math.ceil(math.sqrt(length) / segment - 1e-12))
+
+
+@_kernel
+def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array, joint_reach: Array,
+              joint_terms: Array, joint_links: Array, sphere_frame: Array, sphere_center: Array,
+              sphere_reach: Array, sphere_prove: Array, geom_index: Array, grid_values: Array,
+              grid_origin: Array, grid_index: Array, grid_geoms: Array, grid_geom_clear: Array,
+              grid_members: Array, member_clear: Array, member_prove: Array, objects: Array,
+              grid_objects: Array, class_objects: Array, pair_index: Array) -> int:
+    """The motion a -> b (a excluded) by the spheres alone: FREE when every state of
+    `edge_states((a, b), n, 1)` is CLEAR or covered by a clear state's clearance (see `kernels.edge_pass`
+    for the motion bound), BLOCKED at the first state that certainly collides, UNSURE at the first state
+    the spheres cannot decide (the exact check must). stats[0] += 1 (edges), stats[1] += evaluated states."""
+    n = _edge_count(a, b, max_step, segment)
+    stats[0] += 1
+    T = np.empty((joint_terms.shape[0] + 1, 12))
+    A = np.empty(12)
+    X = np.empty((sphere_frame.shape[0], 3))
+    done = np.zeros(geom_index.shape[0], dtype=np.bool_)
+    clearance = np.empty(1)
+    ab = np.empty((2, a.shape[0]))
+    ab[0, :] = a
+    ab[1, :] = b
+    q = np.empty(a.shape[0])
+    motion = np.zeros(sphere_frame.shape[0])
+    for c in range(joint_terms.shape[0]):
+        dq = abs(b[joint_links[c, 1]] - a[joint_links[c, 1]]) / n
+        for i in range(motion.shape[0]):
+            motion[i] += dq * joint_reach[i, c]
+    # coverage by bisection: a clear state's clearance covers the states up to ceil(steps) - 1 away on both
+    # sides (every sphere moves less than its margin), so only the uncovered runs are split further. The
+    # runs are taken first in first out: coarse to fine, so a blocked edge is caught early.
+    runs = np.empty((n + 1, 2), dtype=np.int64)
+    head = 0
+    tail = 1
+    runs[0, 0] = 1
+    runs[0, 1] = n
+    first_pick = True
+    while head < tail:
+        lo = runs[head % (n + 1), 0]
+        hi = runs[head % (n + 1), 1]
+        head += 1
+        if lo > hi:
+            continue
+        # the new state first (the end of the motion: where a blocked extension usually collides)
+        mid = hi if first_pick else (lo + hi) // 2
+        first_pick = False
+        kernels._edge_state(ab, n, mid, q)
+        stats[1] += 1
+        v = kernels._verdict(q, T, A, X, done, clearance, motion, joint_terms, joint_links, sphere_frame,
+                             sphere_center, sphere_reach, sphere_prove, geom_index, grid_values, grid_origin,
+                             grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear,
+                             member_prove, objects, grid_objects, class_objects, pair_index, True)
+        if v != CLEAR:
+            return BLOCKED if v == COLLIDES else UNSURE
+        steps = clearance[0]
+        cover = n if steps >= n else max(0, math.ceil(steps) - 1)
+        if mid - cover - 1 >= lo:
+            runs[tail % (n + 1), 0] = lo
+            runs[tail % (n + 1), 1] = mid - cover - 1
+            tail += 1
+        if mid + cover + 1 <= hi:
+            runs[tail % (n + 1), 0] = mid + cover + 1
+            runs[tail % (n + 1), 1] = hi
+            tail += 1
+    return FREE
+
+
+@_kernel
+def _nearest(trees: Array, size: int, t: int, x: Array) -> int:
+    best = 0
+    best_d = math.inf
+    for k in range(size):
+        d = 0.0
+        for c in range(x.shape[0]):
+            e = trees[t, k, c] - x[c]
+            d += e * e
+        if d < best_d:
+            best_d = d
+            best = k
+    return best
+
+
+@_kernel
+def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random.Generator, step: float,
+           max_step: float, segment: float, chunk: int, answer: int, trees: Array, parents: Array, sizes: Array,
+           state: Array, buf: Array, joint_reach: Array, joint_terms: Array, joint_links: Array,
+           sphere_frame: Array, sphere_center: Array, sphere_reach: Array, sphere_prove: Array,
+           geom_index: Array, grid_values: Array, grid_origin: Array, grid_index: Array, grid_geoms: Array,
+           grid_geom_clear: Array, grid_members: Array, member_clear: Array, member_prove: Array,
+           objects: Array, grid_objects: Array, class_objects: Array, pair_index: Array) -> int:
+    """Grow the trees for at most about `chunk` more edge checks: SOLVED, BUDGET, FULL or NEED_EXACT.
+
+    trees (2, cap, dof) and parents (2, cap) int64 hold the start tree (0) and the goal tree (1); sizes
+    (2,) their node counts (0 before the first call: the roots and the direct motion come first). `state`
+    (10,) int64: edges checked, states evaluated, iterations, the tree this iteration extends, the join
+    nodes (below), the phase, the node the other tree connects to, and the pending edge's tree node;
+    buf (3, dof): the sample, the pending edge's end, the state the other tree connects to.
+
+    NEED_EXACT: the spheres cannot decide the motion from node state[8] of the pending tree (the
+    iteration's tree while extending, the other one while connecting, the start tree for the direct
+    motion) to buf[1]; call again with `answer` 1 (free) or 0 (collides), else -1. On SOLVED the path
+    runs from the start tree's root to its node state[4], then from the goal tree's node state[5] to its
+    root (the same configuration, or the two roots joined by the direct motion). `step` is the range
+    [rad]; `max_step` [rad] and `segment` [rad] cut the edges (see `edges.edge_count`)."""
+    dof = start.shape[0]
+    first = state[0]
+    stats = state[0:2]
+    model = (joint_reach, joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove,
+             geom_index, grid_values, grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members,
+             member_clear, member_prove, objects, grid_objects, class_objects, pair_index)
+    if sizes[0] == 0:
+        trees[0, 0, :] = start
+        trees[1, 0, :] = goal
+        parents[0, 0] = -1
+        parents[1, 0] = -1
+        sizes[0] = 1
+        sizes[1] = 1
+        state[3] = 0
+        verdict = edge_free(start, goal, max_step, segment, stats, *model)
+        if verdict == UNSURE:
+            state[6] = _DIRECT
+            state[8] = 0
+            buf[1, :] = goal
+            return NEED_EXACT
+        answer = -1
+        if verdict == FREE:
+            state[4] = 0
+            state[5] = 0
+            return SOLVED
+        state[6] = _EXTEND
+    resume = answer >= 0
+    if resume and state[6] == _DIRECT:
+        if answer == 1:
+            state[4] = 0
+            state[5] = 0
+            return SOLVED
+        state[6] = _EXTEND
+        resume = False
+    while True:
+        t = state[3]
+        if state[6] == _EXTEND:
+            if resume:
+                grown, k = _settle(trees, parents, sizes, t, state[8], buf[1], buf[0], answer == 1)
+            else:
+                if state[0] - first >= chunk:
+                    return BUDGET
+                state[2] += 1
+                for c in range(dof):
+                    buf[0, c] = lower[c] + (upper[c] - lower[c]) * rng.random()
+                grown, k = _grow(trees, parents, sizes, t, buf[0], step, max_step, segment, buf[1], stats, model)
+            resume = False
+            if grown == PENDING:
+                state[8] = k
+                return NEED_EXACT
+            if grown == NO_ROOM:
+                return FULL
+            if grown == TRAPPED:
+                state[3] = 1 - t
+                continue
+            state[7] = k
+            buf[2, :] = trees[t, k]
+            state[6] = _CONNECT
+        o = 1 - t
+        if resume:
+            reached, j = _settle(trees, parents, sizes, o, state[8], buf[1], buf[2], answer == 1)
+        else:
+            reached, j = _grow(trees, parents, sizes, o, buf[2], step, max_step, segment, buf[1], stats, model)
+        resume = False
+        if reached == PENDING:
+            state[8] = j
+            return NEED_EXACT
+        if reached == NO_ROOM:
+            return FULL
+        if reached == ADVANCED:
+            continue
+        if reached == REACHED:
+            # node state[7] of tree t and node j of tree o hold the same configuration
+            k = state[7]
+            state[4] = k if t == 0 else j
+            state[5] = j if t == 0 else k
+            return SOLVED
+        state[6] = _EXTEND
+        state[3] = 1 - t
+
+
+@_kernel
+def _settle(trees: Array, parents: Array, sizes: Array, t: int, near: int, new: Array, target: Array,
+            free: bool) -> tuple[int, int]:
+    """The outcome of a pending extension of tree t from node `near` to `new` toward `target`, once the
+    exact check has answered (`free`)."""
+    if not free:
+        return TRAPPED, -1
+    size = sizes[t]
+    trees[t, size, :] = new
+    parents[t, size] = near
+    sizes[t] = size + 1
+    reach = True
+    for c in range(new.shape[0]):
+        reach = reach and new[c] == target[c]
+    return (REACHED if reach else ADVANCED), size
+
+
+@_kernel
+def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, step: float, max_step: float,
+          segment: float, new: Array, stats: Array,
+          model: tuple[Array, Array, Array, Array, Array, Array, Array, Array, Array, Array, Array, Array,
+                       Array, Array, Array, Array, Array, Array, Array, Array]) -> tuple[int, int]:
+    """Grow tree t toward `target` by at most `step` (the new state in `new`): (TRAPPED | ADVANCED |
+    REACHED, the new node), (NO_ROOM, -1), or (PENDING, the near node) when the exact check must decide."""
+    size = sizes[t]
+    if size >= trees.shape[1]:
+        return NO_ROOM, -1
+    near = _nearest(trees, size, t, target)
+    d = 0.0
+    for c in range(target.shape[0]):
+        e = target[c] - trees[t, near, c]
+        d += e * e
+    d = math.sqrt(d)
+    if d <= 1e-12:
+        return REACHED, near
+    reach = d <= step
+    f = 1.0 if reach else step / d
+    for c in range(target.shape[0]):
+        new[c] = target[c] if reach else trees[t, near, c] + (target[c] - trees[t, near, c]) * f
+    verdict = edge_free(trees[t, near], new, max_step, segment, stats, *model)
+    if verdict == UNSURE:
+        return PENDING, near
+    return _settle(trees, parents, sizes, t, near, new, target, verdict == FREE)
+
+
+@_kernel
+def shortcut(path: Array, rng: np.random.Generator, budget: int, max_step: float, segment: float, stats: Array,
+             joint_reach: Array, joint_terms: Array, joint_links: Array, sphere_frame: Array,
+             sphere_center: Array, sphere_reach: Array, sphere_prove: Array, geom_index: Array,
+             grid_values: Array, grid_origin: Array, grid_index: Array, grid_geoms: Array,
+             grid_geom_clear: Array, grid_members: Array, member_clear: Array, member_prove: Array,
+             objects: Array, grid_objects: Array, class_objects: Array, pair_index: Array) -> Array:
+    """Shorten a free path with at most `budget` edge checks (by the spheres, as in the search): greedy
+    vertex reduction (from each kept vertex, the farthest vertex it connects to, trying the direct
+    start-goal edge first), then random shortcuts between two points on different segments."""
+    model = (joint_reach, joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove,
+             geom_index, grid_values, grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members,
+             member_clear, member_prove, objects, grid_objects, class_objects, pair_index)
+    m = path.shape[0]
+    dof = path.shape[1]
+    used = 0
+    keep = np.empty(m, dtype=np.int64)
+    keep[0] = 0
+    kept = 1
+    i = 0
+    while i < m - 1:
+        j = m - 1
+        while j > i + 1:
+            if used >= budget:
+                j = i + 1
+                break
+            used += 1
+            if edge_free(path[i], path[j], max_step, segment, stats, *model) == FREE:
+                break
+            j -= 1
+        keep[kept] = j
+        kept += 1
+        i = j
+    P = np.empty((kept, dof))
+    for r in range(kept):
+        P[r, :] = path[keep[r]]
+    while used < budget and P.shape[0] > 2:
+        n = P.shape[0]
+        s = np.zeros(n)
+        for r in range(1, n):
+            d = 0.0
+            for c in range(dof):
+                e = P[r, c] - P[r - 1, c]
+                d += e * e
+            s[r] = s[r - 1] + math.sqrt(d)
+        total = s[n - 1]
+        if total <= 0.0:
+            break
+        u = rng.random() * total
+        v = rng.random() * total
+        if v < u:
+            u, v = v, u
+        ia = min(int(np.searchsorted(s, u, side="right")) - 1, n - 2)
+        ib = min(int(np.searchsorted(s, v, side="right")) - 1, n - 2)
+        used += 1
+        if ib <= ia:
+            continue
+        a = P[ia] + (P[ia + 1] - P[ia]) * ((u - s[ia]) / max(s[ia + 1] - s[ia], 1e-12))
+        b = P[ib] + (P[ib + 1] - P[ib]) * ((v - s[ib]) / max(s[ib + 1] - s[ib], 1e-12))
+        if not (edge_free(P[ia], a, max_step, segment, stats, *model) == FREE
+                and edge_free(a, b, max_step, segment, stats, *model) == FREE
+                and edge_free(b, P[ib + 1], max_step, segment, stats, *model) == FREE):
+            continue
+        Q = np.empty((ia + 3 + (n - ib - 1), dof))
+        Q[: ia + 1] = P[: ia + 1]
+        Q[ia + 1] = a
+        Q[ia + 2] = b
+        Q[ia + 3:] = P[ib + 1:]
+        P = Q
+    return P
+
+
+
+
+# --- drivers --------------------------------------------------------------------------------------------
+NODE_CAPACITY = 20_000
+"""Nodes per tree (the nearest-neighbour scan is linear); a search that fills a tree starts over."""
+CHUNK_EDGES = 1_000
+"""Edge checks per kernel call between wall-clock checks (~2-20 ms)."""
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """A compiled search: the path (waypoints (k, dof), start to goal) when `solved`, and its counts."""
+
+    solved: bool
+    path: Array
+    edges: int
+    visited: int
+    iterations: int
+    restarts: int
+    exact_edges: int
+    """Edges the spheres could not decide (checked by the exact checker)."""
+    full: bool
+    """Whether a tree reached NODE_CAPACITY (and the search restarted)."""
+
+
+def _branch(trees: Array, parents: Array, t: int, k: int) -> list[Array]:
+    out = []
+    while k >= 0:
+        out.append(trees[t, k])
+        k = int(parents[t, k])
+    return out
+
+
+def solve(model: tuple[Array, ...], start: Array, goal: Array, lower: Array, upper: Array, step: float,
+          max_step: float, segment: float, time_limit: float, rng: np.random.Generator,
+          exact_edge: Callable[[Array], bool], restart_edges: int | None = None,
+          capacity: int = NODE_CAPACITY) -> SearchResult:
+    """Run the compiled RRTConnect from `start` to `goal` (group configurations, both collision-free)
+    within `time_limit` [s]; `model`: the sphere checker's kernel arrays with its lever arms first
+    (`SphereChecker.kernel_model`); `exact_edge(ab)`: the exact verdict of the motion ab[0] -> ab[1]
+    ((2, dof), ab[0] excluded, the same cut), asked for the edges the spheres cannot decide. The trees are
+    dropped and grown again (the generator carries on, so this stays reproducible) after `restart_edges`
+    edge checks without a path, and when a tree is full."""
+    dof = start.shape[0]
+    t0 = time.perf_counter()
+    s0 = np.ascontiguousarray(start, dtype=np.float64)
+    g0 = np.ascontiguousarray(goal, dtype=np.float64)
+    lo = np.ascontiguousarray(lower, dtype=np.float64)
+    hi = np.ascontiguousarray(upper, dtype=np.float64)
+    edges = visited = iterations = restarts = exact = 0
+    full = False
+    while True:
+        trees = np.empty((2, capacity, dof))
+        parents = np.empty((2, capacity), dtype=np.int64)
+        sizes = np.zeros(2, dtype=np.int64)
+        state = np.zeros(10, dtype=np.int64)
+        buf = np.zeros((3, dof))
+        answer = -1
+        status = BUDGET
+        while True:
+            chunk = CHUNK_EDGES if restart_edges is None else min(CHUNK_EDGES, restart_edges - int(state[0]))
+            status = search(s0, g0, lo, hi, rng, step, max_step, segment, chunk, answer, trees, parents, sizes,
+                            state, buf, *model)
+            answer = -1
+            if status == NEED_EXACT:
+                # the pending tree: the direct motion and extensions start from the iteration's tree
+                t = int(state[3]) if state[6] != 1 else 1 - int(state[3])
+                exact += 1
+                answer = int(exact_edge(np.array((trees[t, int(state[8])], buf[1]))))
+                continue
+            if status != BUDGET or time.perf_counter() - t0 >= time_limit:
+                break
+            if restart_edges is not None and state[0] >= restart_edges:
+                break
+        edges += int(state[0])
+        visited += int(state[1])
+        iterations += int(state[2])
+        if status == SOLVED:
+            forward = _branch(trees, parents, 0, int(state[4]))[::-1]
+            backward = _branch(trees, parents, 1, int(state[5]))
+            points = [forward[0]]
+            for q in forward[1:] + backward:
+                if not np.array_equal(q, points[-1]):
+                    points.append(q)
+            return SearchResult(True, np.asarray(points), edges, visited, iterations, restarts, exact, full)
+        full = full or status == FULL
+        if time.perf_counter() - t0 >= time_limit or (restart_edges is None and status != FULL):
+            return SearchResult(False, np.empty((0, dof)), edges, visited, iterations, restarts, exact, full)
+        restarts += 1
+
+
+def shorten(model: tuple[Array, ...], path: Array, rng: np.random.Generator, budget: int, max_step: float,
+            segment: float) -> tuple[Array, int, int]:
+    """`shortcut` of a free path with at most `budget` edge checks: (path, edges checked, states evaluated)."""
+    stats = np.zeros(2, dtype=np.int64)
+    out = shortcut(np.ascontiguousarray(path, dtype=np.float64), rng, budget, max_step, segment, stats, *model)
+    return np.asarray(out), int(stats[0]), int(stats[1])
+
+
+__all__ = [
+    "ADVANCED",
+    "BUDGET",
+    "CHUNK_EDGES",
+    "FULL",
+    "NEED_EXACT",
+    "NODE_CAPACITY",
+    "NO_ROOM",
+    "REACHED",
+    "SOLVED",
+    "TRAPPED",
+    "SearchResult",
+    "edge_free",
+    "search",
+    "shortcut",
+    "shorten",
+    "solve",
+]

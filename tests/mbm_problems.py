@@ -1,0 +1,28 @@
+"""The MotionBenchMaker problems in tests/fixtures/mbm as planning inputs (shared by the planning tests)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from manipctl.planning.collision import CollisionWorld
+from manipctl.robot.model import RobotModel
+from manipctl.spec.moveit_scene import load_planning_scene, read_motion_plan_request
+
+FIXTURES = Path(__file__).parent / "fixtures" / "mbm"
+
+
+def mbm_problem(robot: RobotModel, name: str) -> tuple[CollisionWorld, np.ndarray, np.ndarray, np.ndarray]:
+    """Problem `<set>_<index>` (e.g. `box_0002`): its world, start and goal of the arm group, and the
+    full configuration the other joints are held at (fingers open at 0.04 m, as `bench mbm`)."""
+    set_name, index = name.rsplit("_", 1)
+    world = CollisionWorld(robot)
+    world.add_objects(load_planning_scene(FIXTURES / f"{set_name}_panda" / f"scene{index}.yaml"))
+    request = read_motion_plan_request(FIXTURES / f"{set_name}_panda" / f"request{index}.yaml")
+    group = robot.group()
+    start = np.array([request.start[j] for j in group.joint_names])
+    goal = np.array([request.goal[j].position for j in group.joint_names])
+    q_base = robot.neutral()
+    q_base[robot.joint_index("panda_finger_joint1")] = 0.04
+    return world, start, goal, q_base

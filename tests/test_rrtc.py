@@ -1,0 +1,116 @@
+"""The compiled RRTConnect: its sphere edge verdicts against the exact (coal) check, and its paths on
+MotionBenchMaker problems re-checked exactly at 0.01 rad, reproducible from the seed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from mbm_problems import FIXTURES, mbm_problem
+
+from manipctl.planning import rrtc
+from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.edges import edge_count
+from manipctl.planning.joint import (
+    COMPILED_RRTCONNECT,
+    ExactChecker,
+    JointPlanRequest,
+    make_checker,
+    path_is_valid,
+    plan_joint,
+    resolve_planner_type,
+)
+from manipctl.planning.spheres import SphereChecker
+from manipctl.planning.types import PlanSuccess
+from manipctl.robot.description import load_description
+from manipctl.robot.model import RobotModel
+from manipctl.spec.moveit_scene import load_planning_scene
+from manipctl.spec.planning import PlannerConfig
+
+
+@pytest.fixture(scope="module")
+def panda() -> RobotModel:
+    return RobotModel(load_description("panda"))
+
+
+@pytest.mark.parametrize("padding", [0.0, 0.01])
+def test_edge_verdicts_are_sound(panda: RobotModel, padding: float) -> None:
+    world = CollisionWorld(panda, padding)
+    world.add_objects(load_planning_scene(FIXTURES / "bookshelf_thin_panda" / "scene0004.yaml"))
+    group = panda.group()
+    checker = SphereChecker(world, group, panda.neutral())
+    exact = ExactChecker(world, group, panda.neutral())
+    rng = np.random.default_rng(5)
+    A = rng.uniform(group.lower, group.upper, size=(1500, group.dof))
+    B = np.clip(A + rng.uniform(-0.5, 0.5, size=A.shape), group.lower, group.upper)
+    counts = {rrtc.FREE: 0, rrtc.BLOCKED: 0, rrtc.UNSURE: 0}
+    stats = np.zeros(2, dtype=np.int64)
+    for a, b in zip(A, B, strict=True):
+        verdict = rrtc.edge_free(a, b, 0.01, 0.05, stats, *checker.kernel_model())
+        counts[verdict] += 1
+        if verdict == rrtc.UNSURE:
+            continue
+        n = edge_count(np.array((a, b)), 0.01, 0.05)
+        assert exact.valid_edge(np.array((a, b)), n, 1) == (verdict == rrtc.FREE)
+    assert stats[0] == len(A)
+    # all three verdicts occur, and the spheres decide most edges
+    assert counts[rrtc.FREE] > 100 and counts[rrtc.BLOCKED] > 100 and counts[rrtc.UNSURE] > 0
+    assert counts[rrtc.UNSURE] < 0.2 * len(A)
+
+
+@pytest.mark.parametrize("name", ["box_0002", "table_pick_0001", "bookshelf_thin_0004"])
+def test_compiled_paths_are_collision_free_and_reproducible(panda: RobotModel, name: str) -> None:
+    world, start, goal, q_base = mbm_problem(panda, name)
+    group = panda.group()
+    request = JointPlanRequest(start, goal, planner=COMPILED_RRTCONNECT, params={"range": 1.0}, planning_time=20.0,
+                               seed=3)
+    first = plan_joint(world, group, request, q_base=q_base)
+    assert isinstance(first, PlanSuccess), first
+    assert np.allclose(first.path.start, start) and np.allclose(first.path.goal, goal)
+    assert np.all(first.path.waypoints >= group.lower) and np.all(first.path.waypoints <= group.upper)
+    assert path_is_valid(world, group, first.path, q_base, max_step=0.01)
+    assert first.details["compiled_edges"] > 0
+    # the same seed in a fresh world (a new checker): the same path
+    again_world, *_ = mbm_problem(panda, name)
+    second = plan_joint(again_world, group, request, q_base=q_base)
+    assert isinstance(second, PlanSuccess)
+    assert np.array_equal(first.path.waypoints, second.path.waypoints)
+
+
+def test_undecided_edges_go_to_the_exact_check(panda: RobotModel) -> None:
+    # the narrow shelf needs motions close to contact: some edges reach coal, and the result is still exact
+    world, start, goal, q_base = mbm_problem(panda, "bookshelf_thin_0004")
+    group = panda.group()
+    checker = make_checker(world, group, q_base, eager=True)
+    assert isinstance(checker, SphereChecker)
+    total = 0.0
+    for seed in range(3):
+        request = JointPlanRequest(start, goal, planner=COMPILED_RRTCONNECT, params={"range": 1.0},
+                                   planning_time=20.0, seed=seed)
+        result = plan_joint(world, group, request, q_base=q_base, checker=checker)
+        assert isinstance(result, PlanSuccess), result
+        assert path_is_valid(world, group, result.path, q_base, max_step=0.01)
+        total += result.details["exact_edges"]
+    assert total > 0
+    assert checker.stats.exact_states > 0
+
+
+def test_restarts_from_an_edge_budget_are_reproducible(panda: RobotModel) -> None:
+    world, start, goal, q_base = mbm_problem(panda, "bookshelf_thin_0004")
+    group = panda.group()
+    request = JointPlanRequest(start, goal, planner=COMPILED_RRTCONNECT, params={"range": 1.0}, planning_time=20.0,
+                               seed=1, restart_checks=40)
+    first = plan_joint(world, group, request, q_base=q_base)
+    second = plan_joint(world, group, request, q_base=q_base)
+    assert isinstance(first, PlanSuccess) and isinstance(second, PlanSuccess)
+    assert first.details["restarts"] > 0
+    assert first.details["restarts"] == second.details["restarts"]
+    assert np.array_equal(first.path.waypoints, second.path.waypoints)
+    assert path_is_valid(world, group, first.path, q_base, max_step=0.01)
+
+
+def test_the_planner_is_named_like_the_others() -> None:
+    assert resolve_planner_type("CompiledRRTConnect") == COMPILED_RRTCONNECT
+    assert resolve_planner_type(COMPILED_RRTCONNECT) == COMPILED_RRTCONNECT
+    assert PlannerConfig.model_validate({"type": COMPILED_RRTCONNECT, "range": 0.5}).params == {"range": 0.5}
+    with pytest.raises(ValueError, match="did you mean 'CompiledRRTConnect'"):
+        resolve_planner_type("CompiledRRTConect")
