@@ -43,14 +43,21 @@ def test_edge_verdicts_are_sound(panda: RobotModel, padding: float) -> None:
     A = rng.uniform(group.lower, group.upper, size=(1500, group.dof))
     B = np.clip(A + rng.uniform(-0.5, 0.5, size=A.shape), group.lower, group.upper)
     counts = {rrtc.FREE: 0, rrtc.BLOCKED: 0, rrtc.UNSURE: 0}
-    stats = np.zeros(2, dtype=np.int64)
-    for a, b in zip(A, B, strict=True):
-        verdict = rrtc.edge_free(a, b, 0.01, 0.05, stats, *checker.kernel_model())
+    stats = np.zeros(3, dtype=np.int64)
+    undecided = np.empty((120, group.dof))
+    for k, (a, b) in enumerate(zip(A, B, strict=True)):
+        # every other edge without room for undecided states: UNSURE at the first one, the whole edge to coal
+        room = undecided if k % 2 else undecided[:0]
+        verdict = rrtc.edge_free(a, b, 0.01, 0.05, stats, room, *checker.kernel_model())
         counts[verdict] += 1
-        if verdict == rrtc.UNSURE:
-            continue
         n = edge_count(np.array((a, b)), 0.01, 0.05)
-        assert exact.valid_edge(np.array((a, b)), n, 1) == (verdict == rrtc.FREE)
+        free = exact.valid_edge(np.array((a, b)), n, 1)
+        if verdict == rrtc.UNSURE and stats[2] >= 0:
+            # free exactly when none of the undecided states collides
+            assert stats[2] > 0 and room is undecided
+            assert free == exact.valid(undecided[: stats[2]])
+        elif verdict != rrtc.UNSURE:
+            assert free == (verdict == rrtc.FREE)
     assert stats[0] == len(A)
     # all three verdicts occur, and the spheres decide most edges
     assert counts[rrtc.FREE] > 100 and counts[rrtc.BLOCKED] > 100 and counts[rrtc.UNSURE] > 0

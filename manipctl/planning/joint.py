@@ -643,7 +643,7 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
 
             found = rrtc.solve(spheres.kernel_model(), start, goal, group.lower, group.upper,
                                _range(request.params, group), request.max_step, segment, request.planning_time,
-                               rng, edges.valid_ab, request.restart_checks)
+                               rng, edges.valid_ab, spheres.exact_free, request.restart_checks)
             spheres.count(found.edges, found.visited)
             counts["compiled_edges"] += found.edges
             counts["restarts"] += found.restarts

@@ -63,6 +63,8 @@ from typing import Any, TypeVar, cast
 
 import numpy as np
 from numba import njit
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 Array = np.ndarray
 F = TypeVar("F", bound=Callable[..., Any])
@@ -87,6 +89,32 @@ def _leaf(fn: F) -> F:
     # per-sphere helpers are inlined at numba's level: a call that passes arrays updates the reference
     # count of each (atomics), which cost more than the helper's work (measured: 27 vs 10 ns a lookup)
     return cast(F, njit(cache=True, nogil=True, inline="always")(fn))
+
+
+@intrinsic
+def _borrow(typingctx: Any, arr: Any) -> Any:
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        source = context.make_array(arr)(context, builder, value=args[0])
+        view = context.make_array(arr)(context, builder)
+        null = cast(Any, cgutils).get_null_value
+        view.meminfo = null(view.meminfo.type)
+        view.parent = null(view.parent.type)
+        view.nitems = source.nitems
+        view.itemsize = source.itemsize
+        view.data = source.data
+        view.shape = source.shape
+        view.strides = source.strides
+        return view._getvalue()
+
+    return arr(arr), codegen
+
+
+borrowed = cast(Callable[[Array], Array], _borrow)
+"""The same array without a reference count (compiled code only). Every compiled call that passes arrays
+increments and decrements each one's count (an atomic operation); the per-state verdict takes 26
+arrays, and the counting was ~30 % of a state's cost (1.8 -> 1.25 us measured). Only for arrays that
+outlive the borrowed view: a kernel's own arguments (its caller holds them), or a local array borrowed
+in the call it is passed to."""
 
 
 # --- helpers (compiled into the kernels that call them) ------------------------------------------------
@@ -393,6 +421,14 @@ def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base:
     every sphere's motion stays below its margin, nothing can touch: those states are free without being
     visited.
     """
+    ab, q_base, q_index, joint_reach = borrowed(ab), borrowed(q_base), borrowed(q_index), borrowed(joint_reach)
+    joint_terms, joint_links, sphere_frame = borrowed(joint_terms), borrowed(joint_links), borrowed(sphere_frame)
+    sphere_center, sphere_reach, sphere_prove = borrowed(sphere_center), borrowed(sphere_reach), borrowed(sphere_prove)
+    geom_index, grid_values, grid_origin = borrowed(geom_index), borrowed(grid_values), borrowed(grid_origin)
+    grid_index, grid_geoms, grid_geom_clear = borrowed(grid_index), borrowed(grid_geoms), borrowed(grid_geom_clear)
+    grid_members, member_clear, member_prove = borrowed(grid_members), borrowed(member_clear), borrowed(member_prove)
+    objects, grid_objects, class_objects = borrowed(objects), borrowed(grid_objects), borrowed(class_objects)
+    pair_index = borrowed(pair_index)
     T = np.empty((joint_terms.shape[0] + 1, 12))
     A = np.empty(12)
     X = np.empty((sphere_frame.shape[0], 3))
@@ -422,18 +458,19 @@ def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base:
             if stride > 1 and coarse == fine:  # coarse states in the fine sweep were seen in phase 0
                 r += 1
                 continue
-            _edge_state(ab, n, first + r, q)
+            _edge_state(ab, n, first + r, borrowed(q))
             visited += 1
             v = MAYBE
             if not flag_all:
-                v = _verdict(q, T, A, X, done, clearance, motion, joint_terms, joint_links, sphere_frame,
+                v = _verdict(borrowed(q), borrowed(T), borrowed(A), borrowed(X), borrowed(done), borrowed(clearance),
+                             borrowed(motion), joint_terms, joint_links, sphere_frame,
                              sphere_center, sphere_reach, sphere_prove, geom_index, grid_values, grid_origin,
                              grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove,
                              objects, grid_objects, class_objects, pair_index, fine)
             if v == COLLIDES:
                 return out[:0], COLLIDES, visited
             if v == MAYBE:
-                _write_full(q, q_base, q_index, out[k])
+                _write_full(borrowed(q), q_base, q_index, borrowed(out[k]))
                 k += 1
             r += 1
             if fine and v == CLEAR:
@@ -452,6 +489,14 @@ def state_verdicts(Q: Array, joint_terms: Array, joint_links: Array, sphere_fram
                    grid_members: Array, member_clear: Array, member_prove: Array, objects: Array,
                    grid_objects: Array, class_objects: Array, pair_index: Array) -> Array:
     """Per row of Q (m, dof): CLEAR, MAYBE or COLLIDES (int8 (m,))."""
+    Q = borrowed(Q)
+    joint_terms, joint_links, sphere_frame = borrowed(joint_terms), borrowed(joint_links), borrowed(sphere_frame)
+    sphere_center, sphere_reach, sphere_prove = borrowed(sphere_center), borrowed(sphere_reach), borrowed(sphere_prove)
+    geom_index, grid_values, grid_origin = borrowed(geom_index), borrowed(grid_values), borrowed(grid_origin)
+    grid_index, grid_geoms, grid_geom_clear = borrowed(grid_index), borrowed(grid_geoms), borrowed(grid_geom_clear)
+    grid_members, member_clear, member_prove = borrowed(grid_members), borrowed(member_clear), borrowed(member_prove)
+    objects, grid_objects, class_objects = borrowed(objects), borrowed(grid_objects), borrowed(class_objects)
+    pair_index = borrowed(pair_index)
     T = np.empty((joint_terms.shape[0] + 1, 12))
     A = np.empty(12)
     X = np.empty((sphere_frame.shape[0], 3))
@@ -460,7 +505,8 @@ def state_verdicts(Q: Array, joint_terms: Array, joint_links: Array, sphere_fram
     motion = np.ones(sphere_frame.shape[0])  # unused: no clearance is asked for
     out = np.empty(Q.shape[0], dtype=np.int8)
     for r in range(Q.shape[0]):
-        out[r] = _verdict(Q[r], T, A, X, done, clearance, motion, joint_terms, joint_links, sphere_frame,
+        out[r] = _verdict(Q[r], borrowed(T), borrowed(A), borrowed(X), borrowed(done), borrowed(clearance),
+                          borrowed(motion), joint_terms, joint_links, sphere_frame,
                           sphere_center, sphere_reach, sphere_prove, geom_index, grid_values, grid_origin,
                           grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove,
                           objects, grid_objects, class_objects, pair_index, False)
@@ -506,6 +552,7 @@ __all__ = [
     "MAYBE",
     "OTHER",
     "SPHERE",
+    "borrowed",
     "edge_pass",
     "grid_lookup",
     "sphere_centers",

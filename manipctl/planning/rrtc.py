@@ -35,7 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from manipctl.planning import kernels
-from manipctl.planning.kernels import CLEAR, COLLIDES, _kernel
+from manipctl.planning.edges import edge_count
+from manipctl.planning.kernels import CLEAR, COLLIDES, _kernel, borrowed
 
 Array = np.ndarray
 
@@ -65,18 +66,34 @@ def _edge_count(a: Array, b: Array, max_step: float, segment: float) -> int:
 
 
 @_kernel
-def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array, joint_reach: Array,
+def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array, undecided: Array,
+              joint_reach: Array,
               joint_terms: Array, joint_links: Array, sphere_frame: Array, sphere_center: Array,
               sphere_reach: Array, sphere_prove: Array, geom_index: Array, grid_values: Array,
               grid_origin: Array, grid_index: Array, grid_geoms: Array, grid_geom_clear: Array,
               grid_members: Array, member_clear: Array, member_prove: Array, objects: Array,
               grid_objects: Array, class_objects: Array, pair_index: Array) -> int:
-    """The motion a -> b (a excluded) by the spheres alone: FREE when every state of
-    `edge_states((a, b), n, 1)` is CLEAR or covered by a clear state's clearance (see `kernels.edge_pass`
-    for the motion bound), BLOCKED at the first state that certainly collides, UNSURE at the first state
-    the spheres cannot decide (the exact check must). stats[0] += 1 (edges), stats[1] += evaluated states."""
+    """The motion a -> b (a excluded) by the spheres: FREE when every state of `edge_states((a, b), n, 1)`
+    is CLEAR or covered by a clear state's clearance (see `kernels.edge_pass` for the motion bound),
+    BLOCKED at the first state that certainly collides, UNSURE when the exact check must decide.
+
+    The states the spheres cannot decide (MAYBE) go to `undecided` (rows: group configurations) and the
+    walk goes on, since a later state may prove a collision; UNSURE then means: free unless one of the
+    stats[2] states in `undecided` collides. With no room left in `undecided` (or none given), UNSURE
+    comes at the first such state with stats[2] = -1: the whole edge needs the exact check. stats[0] += 1
+    (edges), stats[1] += evaluated states."""
+    a, b, stats, undecided = borrowed(a), borrowed(b), borrowed(stats), borrowed(undecided)
+    joint_reach = borrowed(joint_reach)
+    joint_terms, joint_links, sphere_frame = borrowed(joint_terms), borrowed(joint_links), borrowed(sphere_frame)
+    sphere_center, sphere_reach, sphere_prove = borrowed(sphere_center), borrowed(sphere_reach), borrowed(sphere_prove)
+    geom_index, grid_values, grid_origin = borrowed(geom_index), borrowed(grid_values), borrowed(grid_origin)
+    grid_index, grid_geoms, grid_geom_clear = borrowed(grid_index), borrowed(grid_geoms), borrowed(grid_geom_clear)
+    grid_members, member_clear, member_prove = borrowed(grid_members), borrowed(member_clear), borrowed(member_prove)
+    objects, grid_objects, class_objects = borrowed(objects), borrowed(grid_objects), borrowed(class_objects)
+    pair_index = borrowed(pair_index)
     n = _edge_count(a, b, max_step, segment)
     stats[0] += 1
+    stats[2] = 0
     T = np.empty((joint_terms.shape[0] + 1, 12))
     A = np.empty(12)
     X = np.empty((sphere_frame.shape[0], 3))
@@ -109,16 +126,26 @@ def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array,
         # the new state first (the end of the motion: where a blocked extension usually collides)
         mid = hi if first_pick else (lo + hi) // 2
         first_pick = False
-        kernels._edge_state(ab, n, mid, q)
+        kernels._edge_state(borrowed(ab), n, mid, borrowed(q))
         stats[1] += 1
-        v = kernels._verdict(q, T, A, X, done, clearance, motion, joint_terms, joint_links, sphere_frame,
+        v = kernels._verdict(borrowed(q), borrowed(T), borrowed(A), borrowed(X), borrowed(done), borrowed(clearance),
+                             borrowed(motion), joint_terms, joint_links, sphere_frame,
                              sphere_center, sphere_reach, sphere_prove, geom_index, grid_values, grid_origin,
                              grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear,
                              member_prove, objects, grid_objects, class_objects, pair_index, True)
-        if v != CLEAR:
-            return BLOCKED if v == COLLIDES else UNSURE
-        steps = clearance[0]
-        cover = n if steps >= n else max(0, math.ceil(steps) - 1)
+        if v == COLLIDES:
+            return BLOCKED
+        cover = 0
+        if v == CLEAR:
+            steps = clearance[0]
+            cover = n if steps >= n else max(0, math.ceil(steps) - 1)
+        elif stats[2] >= undecided.shape[0]:
+            stats[2] = -1
+            return UNSURE
+        else:
+            for c in range(q.shape[0]):
+                undecided[stats[2], c] = q[c]
+            stats[2] += 1
         if mid - cover - 1 >= lo:
             runs[tail % (n + 1), 0] = lo
             runs[tail % (n + 1), 1] = mid - cover - 1
@@ -127,7 +154,7 @@ def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array,
             runs[tail % (n + 1), 0] = mid + cover + 1
             runs[tail % (n + 1), 1] = hi
             tail += 1
-    return FREE
+    return UNSURE if stats[2] > 0 else FREE
 
 
 @_kernel
@@ -148,7 +175,7 @@ def _nearest(trees: Array, size: int, t: int, x: Array) -> int:
 @_kernel
 def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random.Generator, step: float,
            max_step: float, segment: float, chunk: int, answer: int, trees: Array, parents: Array, sizes: Array,
-           state: Array, buf: Array, joint_reach: Array, joint_terms: Array, joint_links: Array,
+           state: Array, buf: Array, undecided: Array, joint_reach: Array, joint_terms: Array, joint_links: Array,
            sphere_frame: Array, sphere_center: Array, sphere_reach: Array, sphere_prove: Array,
            geom_index: Array, grid_values: Array, grid_origin: Array, grid_index: Array, grid_geoms: Array,
            grid_geom_clear: Array, grid_members: Array, member_clear: Array, member_prove: Array,
@@ -157,19 +184,33 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
 
     trees (2, cap, dof) and parents (2, cap) int64 hold the start tree (0) and the goal tree (1); sizes
     (2,) their node counts (0 before the first call: the roots and the direct motion come first). `state`
-    (10,) int64: edges checked, states evaluated, iterations, the tree this iteration extends, the join
-    nodes (below), the phase, the node the other tree connects to, and the pending edge's tree node;
-    buf (3, dof): the sample, the pending edge's end, the state the other tree connects to.
+    (10,) int64: edges checked, states evaluated, the undecided states of the pending edge, iterations,
+    the tree this iteration extends, the join nodes (below), the phase, the node the other tree connects
+    to, and the pending edge's tree node; buf (3, dof): the sample, the pending edge's end, the state the
+    other tree connects to; `undecided` (m, dof): room for the states the spheres cannot decide.
 
-    NEED_EXACT: the spheres cannot decide the motion from node state[8] of the pending tree (the
+    NEED_EXACT: the spheres cannot decide the motion from node state[9] of the pending tree (the
     iteration's tree while extending, the other one while connecting, the start tree for the direct
-    motion) to buf[1]; call again with `answer` 1 (free) or 0 (collides), else -1. On SOLVED the path
-    runs from the start tree's root to its node state[4], then from the goal tree's node state[5] to its
+    motion) to buf[1]: it is free unless one of its first state[2] undecided states collides (state[2]
+    = -1: the whole motion needs the exact check, see `edge_free`). Call again with `answer` 1 (free)
+    or 0 (collides), else -1. On SOLVED the path
+    runs from the start tree's root to its node state[5], then from the goal tree's node state[6] to its
     root (the same configuration, or the two roots joined by the direct motion). `step` is the range
     [rad]; `max_step` [rad] and `segment` [rad] cut the edges (see `edges.edge_count`)."""
+    start, goal, lower, upper = borrowed(start), borrowed(goal), borrowed(lower), borrowed(upper)
+    trees, parents, sizes, state = borrowed(trees), borrowed(parents), borrowed(sizes), borrowed(state)
+    buf, undecided = borrowed(buf), borrowed(undecided)
+    joint_reach, joint_terms, joint_links = borrowed(joint_reach), borrowed(joint_terms), borrowed(joint_links)
+    sphere_frame, sphere_center, sphere_reach = borrowed(sphere_frame), borrowed(sphere_center), borrowed(sphere_reach)
+    sphere_prove, geom_index, grid_values = borrowed(sphere_prove), borrowed(geom_index), borrowed(grid_values)
+    grid_origin, grid_index, grid_geoms = borrowed(grid_origin), borrowed(grid_index), borrowed(grid_geoms)
+    grid_geom_clear, grid_members = borrowed(grid_geom_clear), borrowed(grid_members)
+    member_clear = borrowed(member_clear)
+    member_prove, objects, grid_objects = borrowed(member_prove), borrowed(objects), borrowed(grid_objects)
+    class_objects, pair_index = borrowed(class_objects), borrowed(pair_index)
     dof = start.shape[0]
     first = state[0]
-    stats = state[0:2]
+    stats = state[0:3]
     model = (joint_reach, joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove,
              geom_index, grid_values, grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members,
              member_clear, member_prove, objects, grid_objects, class_objects, pair_index)
@@ -180,72 +221,74 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
         parents[1, 0] = -1
         sizes[0] = 1
         sizes[1] = 1
-        state[3] = 0
-        verdict = edge_free(start, goal, max_step, segment, stats, *model)
+        state[4] = 0
+        verdict = edge_free(start, goal, max_step, segment, stats, undecided, *model)
         if verdict == UNSURE:
-            state[6] = _DIRECT
-            state[8] = 0
+            state[7] = _DIRECT
+            state[9] = 0
             buf[1, :] = goal
             return NEED_EXACT
         answer = -1
         if verdict == FREE:
-            state[4] = 0
             state[5] = 0
+            state[6] = 0
             return SOLVED
-        state[6] = _EXTEND
+        state[7] = _EXTEND
     resume = answer >= 0
-    if resume and state[6] == _DIRECT:
+    if resume and state[7] == _DIRECT:
         if answer == 1:
-            state[4] = 0
             state[5] = 0
+            state[6] = 0
             return SOLVED
-        state[6] = _EXTEND
+        state[7] = _EXTEND
         resume = False
     while True:
-        t = state[3]
-        if state[6] == _EXTEND:
+        t = state[4]
+        if state[7] == _EXTEND:
             if resume:
-                grown, k = _settle(trees, parents, sizes, t, state[8], buf[1], buf[0], answer == 1)
+                grown, k = _settle(trees, parents, sizes, t, state[9], buf[1], buf[0], answer == 1)
             else:
                 if state[0] - first >= chunk:
                     return BUDGET
-                state[2] += 1
+                state[3] += 1
                 for c in range(dof):
                     buf[0, c] = lower[c] + (upper[c] - lower[c]) * rng.random()
-                grown, k = _grow(trees, parents, sizes, t, buf[0], step, max_step, segment, buf[1], stats, model)
+                grown, k = _grow(trees, parents, sizes, t, buf[0], step, max_step, segment, buf[1], stats,
+                                 undecided, model)
             resume = False
             if grown == PENDING:
-                state[8] = k
+                state[9] = k
                 return NEED_EXACT
             if grown == NO_ROOM:
                 return FULL
             if grown == TRAPPED:
-                state[3] = 1 - t
+                state[4] = 1 - t
                 continue
-            state[7] = k
+            state[8] = k
             buf[2, :] = trees[t, k]
-            state[6] = _CONNECT
+            state[7] = _CONNECT
         o = 1 - t
         if resume:
-            reached, j = _settle(trees, parents, sizes, o, state[8], buf[1], buf[2], answer == 1)
+            reached, j = _settle(trees, parents, sizes, o, state[9], buf[1], buf[2], answer == 1)
         else:
-            reached, j = _grow(trees, parents, sizes, o, buf[2], step, max_step, segment, buf[1], stats, model)
+            reached, j = _grow(trees, parents, sizes, o, buf[2], step, max_step, segment, buf[1], stats,
+                               undecided, model)
         resume = False
         if reached == PENDING:
-            state[8] = j
+            state[9] = j
             return NEED_EXACT
         if reached == NO_ROOM:
             return FULL
         if reached == ADVANCED:
             continue
         if reached == REACHED:
-            # node state[7] of tree t and node j of tree o hold the same configuration
-            k = state[7]
-            state[4] = k if t == 0 else j
-            state[5] = j if t == 0 else k
+            # node state[8] of tree t and node j of tree o hold the same configuration
+            k = state[8]
+            state[5] = k if t == 0 else j
+            state[6] = j if t == 0 else k
             return SOLVED
-        state[6] = _EXTEND
-        state[3] = 1 - t
+        state[7] = _EXTEND
+        state[4] = 1 - t
 
 
 @_kernel
@@ -267,7 +310,7 @@ def _settle(trees: Array, parents: Array, sizes: Array, t: int, near: int, new: 
 
 @_kernel
 def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, step: float, max_step: float,
-          segment: float, new: Array, stats: Array,
+          segment: float, new: Array, stats: Array, undecided: Array,
           model: tuple[Array, Array, Array, Array, Array, Array, Array, Array, Array, Array, Array, Array,
                        Array, Array, Array, Array, Array, Array, Array, Array]) -> tuple[int, int]:
     """Grow tree t toward `target` by at most `step` (the new state in `new`): (TRAPPED | ADVANCED |
@@ -287,7 +330,7 @@ def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, ste
     f = 1.0 if reach else step / d
     for c in range(target.shape[0]):
         new[c] = target[c] if reach else trees[t, near, c] + (target[c] - trees[t, near, c]) * f
-    verdict = edge_free(trees[t, near], new, max_step, segment, stats, *model)
+    verdict = edge_free(trees[t, near], new, max_step, segment, stats, undecided, *model)
     if verdict == UNSURE:
         return PENDING, near
     return _settle(trees, parents, sizes, t, near, new, target, verdict == FREE)
@@ -303,11 +346,21 @@ def shortcut(path: Array, rng: np.random.Generator, budget: int, max_step: float
     """Shorten a free path with at most `budget` edge checks (by the spheres, as in the search): greedy
     vertex reduction (from each kept vertex, the farthest vertex it connects to, trying the direct
     start-goal edge first), then random shortcuts between two points on different segments."""
+    stats = borrowed(stats)
+    joint_reach, joint_terms, joint_links = borrowed(joint_reach), borrowed(joint_terms), borrowed(joint_links)
+    sphere_frame, sphere_center, sphere_reach = borrowed(sphere_frame), borrowed(sphere_center), borrowed(sphere_reach)
+    sphere_prove, geom_index, grid_values = borrowed(sphere_prove), borrowed(geom_index), borrowed(grid_values)
+    grid_origin, grid_index, grid_geoms = borrowed(grid_origin), borrowed(grid_index), borrowed(grid_geoms)
+    grid_geom_clear, grid_members = borrowed(grid_geom_clear), borrowed(grid_members)
+    member_clear = borrowed(member_clear)
+    member_prove, objects, grid_objects = borrowed(member_prove), borrowed(objects), borrowed(grid_objects)
+    class_objects, pair_index = borrowed(class_objects), borrowed(pair_index)
     model = (joint_reach, joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove,
              geom_index, grid_values, grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members,
              member_clear, member_prove, objects, grid_objects, class_objects, pair_index)
     m = path.shape[0]
     dof = path.shape[1]
+    none = np.empty((0, dof))  # an undecided state ends a shortcut's check: it is not free
     used = 0
     keep = np.empty(m, dtype=np.int64)
     keep[0] = 0
@@ -320,7 +373,7 @@ def shortcut(path: Array, rng: np.random.Generator, budget: int, max_step: float
                 j = i + 1
                 break
             used += 1
-            if edge_free(path[i], path[j], max_step, segment, stats, *model) == FREE:
+            if edge_free(path[i], path[j], max_step, segment, stats, none, *model) == FREE:
                 break
             j -= 1
         keep[kept] = j
@@ -352,9 +405,9 @@ def shortcut(path: Array, rng: np.random.Generator, budget: int, max_step: float
             continue
         a = P[ia] + (P[ia + 1] - P[ia]) * ((u - s[ia]) / max(s[ia + 1] - s[ia], 1e-12))
         b = P[ib] + (P[ib + 1] - P[ib]) * ((v - s[ib]) / max(s[ib + 1] - s[ib], 1e-12))
-        if not (edge_free(P[ia], a, max_step, segment, stats, *model) == FREE
-                and edge_free(a, b, max_step, segment, stats, *model) == FREE
-                and edge_free(b, P[ib + 1], max_step, segment, stats, *model) == FREE):
+        if not (edge_free(P[ia], a, max_step, segment, stats, none, *model) == FREE
+                and edge_free(a, b, max_step, segment, stats, none, *model) == FREE
+                and edge_free(b, P[ib + 1], max_step, segment, stats, none, *model) == FREE):
             continue
         Q = np.empty((ia + 3 + (n - ib - 1), dof))
         Q[: ia + 1] = P[: ia + 1]
@@ -400,12 +453,14 @@ def _branch(trees: Array, parents: Array, t: int, k: int) -> list[Array]:
 
 def solve(model: tuple[Array, ...], start: Array, goal: Array, lower: Array, upper: Array, step: float,
           max_step: float, segment: float, time_limit: float, rng: np.random.Generator,
-          exact_edge: Callable[[Array], bool], restart_edges: int | None = None,
-          capacity: int = NODE_CAPACITY) -> SearchResult:
+          exact_edge: Callable[[Array], bool], exact_states: Callable[[Array], bool],
+          restart_edges: int | None = None, capacity: int = NODE_CAPACITY) -> SearchResult:
     """Run the compiled RRTConnect from `start` to `goal` (group configurations, both collision-free)
     within `time_limit` [s]; `model`: the sphere checker's kernel arrays with its lever arms first
-    (`SphereChecker.kernel_model`); `exact_edge(ab)`: the exact verdict of the motion ab[0] -> ab[1]
-    ((2, dof), ab[0] excluded, the same cut), asked for the edges the spheres cannot decide. The trees are
+    (`SphereChecker.kernel_model`); `exact_states(Qg)`: whether the group configurations Qg (k, dof) are
+    all collision-free by the exact check, asked for the states the spheres cannot decide;
+    `exact_edge(ab)`: the exact verdict of the motion ab[0] -> ab[1] ((2, dof), ab[0] excluded, the same
+    cut), for an edge with more such states than there is room for. The trees are
     dropped and grown again (the generator carries on, so this stays reproducible) after `restart_edges`
     edge checks without a path, and when a tree is full."""
     dof = start.shape[0]
@@ -416,6 +471,10 @@ def solve(model: tuple[Array, ...], start: Array, goal: Array, lower: Array, upp
     hi = np.ascontiguousarray(upper, dtype=np.float64)
     edges = visited = iterations = restarts = exact = 0
     full = False
+    # room for every state of the longest edge the search checks: the direct motion, or one of `step`
+    n_max = max(edge_count(np.array((s0, g0)), max_step, segment), math.ceil(step / max_step) + 1,
+                math.ceil(step / segment) + 1)
+    undecided = np.empty((n_max, dof))
     while True:
         trees = np.empty((2, capacity, dof))
         parents = np.empty((2, capacity), dtype=np.int64)
@@ -427,13 +486,16 @@ def solve(model: tuple[Array, ...], start: Array, goal: Array, lower: Array, upp
         while True:
             chunk = CHUNK_EDGES if restart_edges is None else min(CHUNK_EDGES, restart_edges - int(state[0]))
             status = search(s0, g0, lo, hi, rng, step, max_step, segment, chunk, answer, trees, parents, sizes,
-                            state, buf, *model)
+                            state, buf, undecided, *model)
             answer = -1
             if status == NEED_EXACT:
-                # the pending tree: the direct motion and extensions start from the iteration's tree
-                t = int(state[3]) if state[6] != 1 else 1 - int(state[3])
                 exact += 1
-                answer = int(exact_edge(np.array((trees[t, int(state[8])], buf[1]))))
+                if state[2] >= 0:
+                    answer = int(exact_states(undecided[: int(state[2])]))
+                else:
+                    # the pending tree: the direct motion and extensions start from the iteration's tree
+                    t = int(state[4]) if state[7] != _CONNECT else 1 - int(state[4])
+                    answer = int(exact_edge(np.array((trees[t, int(state[9])], buf[1]))))
                 continue
             if status != BUDGET or time.perf_counter() - t0 >= time_limit:
                 break
@@ -441,10 +503,10 @@ def solve(model: tuple[Array, ...], start: Array, goal: Array, lower: Array, upp
                 break
         edges += int(state[0])
         visited += int(state[1])
-        iterations += int(state[2])
+        iterations += int(state[3])
         if status == SOLVED:
-            forward = _branch(trees, parents, 0, int(state[4]))[::-1]
-            backward = _branch(trees, parents, 1, int(state[5]))
+            forward = _branch(trees, parents, 0, int(state[5]))[::-1]
+            backward = _branch(trees, parents, 1, int(state[6]))
             points = [forward[0]]
             for q in forward[1:] + backward:
                 if not np.array_equal(q, points[-1]):
@@ -459,7 +521,7 @@ def solve(model: tuple[Array, ...], start: Array, goal: Array, lower: Array, upp
 def shorten(model: tuple[Array, ...], path: Array, rng: np.random.Generator, budget: int, max_step: float,
             segment: float) -> tuple[Array, int, int]:
     """`shortcut` of a free path with at most `budget` edge checks: (path, edges checked, states evaluated)."""
-    stats = np.zeros(2, dtype=np.int64)
+    stats = np.zeros(3, dtype=np.int64)
     out = shortcut(np.ascontiguousarray(path, dtype=np.float64), rng, budget, max_step, segment, stats, *model)
     return np.asarray(out), int(stats[0]), int(stats[1])
 

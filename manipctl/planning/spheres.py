@@ -741,6 +741,11 @@ class SphereChecker:
         kernels' model arrays in their argument order."""
         return (self._joint_reach, *self._model)
 
+    def exact_free(self, Qg: Array) -> bool:
+        """Whether the group configurations Qg (k, dof), states the spheres left undecided, are all
+        collision-free by the exact check."""
+        return len(Qg) == 0 or not self._collides(self.full(Qg))
+
     def count(self, calls: int, visited: int) -> None:
         """Add edges checked and states evaluated with `kernel_model` elsewhere (the compiled planner) to
         `stats`."""
