@@ -114,8 +114,8 @@ def setter_name(planner_type: str, param: str) -> str:
 
 PTP = "PTP"
 COMPILED_RRTCONNECT = "manipctl::CompiledRRTConnect"
-"""The compiled RRTConnect (`manipctl.planning.rrtc`) on the sphere model, with OMPL's RRTConnect and exact
-checks as its fallback."""
+"""The compiled RRTConnect (`manipctl.planning.rrtc`) on the sphere checker (exact verdicts); OMPL's
+RRTConnect where the spheres cannot model the robot or world."""
 _LAZY_STATE_PLANNERS = frozenset({"geometric::RRTConnect"})
 _MAX_RESTARTS = 1000
 

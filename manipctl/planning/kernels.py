@@ -112,7 +112,7 @@ def _borrow(typingctx: Any, arr: Any) -> Any:
 borrowed = cast(Callable[[Array], Array], _borrow)
 """The same array without a reference count (compiled code only). Every compiled call that passes arrays
 increments and decrements each one's count (an atomic operation); the per-state verdict takes 26
-arrays, and the counting was ~30 % of a state's cost (1.8 -> 1.25 us measured). Only for arrays that
+arrays, and the counting was ~30 % of a state's cost (measured on MBM edge states: 1.8 -> 1.3 us). For arrays that
 outlive the borrowed view: a kernel's own arguments (its caller holds them), or a local array borrowed
 in the call it is passed to."""
 
