@@ -163,7 +163,7 @@ class ExactChecker:
 TIER_UP_STATES = 20_000
 """Exact state checks in one world after which the tiered checker builds the sphere checker: about what
 its construction costs (distance grid, spheres and, first in a process, loading the compiled kernels:
-0.1-0.5 s) at ~12 us per exact state."""
+0.1-0.3 s) at ~12 us per exact state."""
 
 
 def _sphere_checker(world: CollisionWorld, group: Group, q_base: Array) -> StateChecker | None:
