@@ -147,7 +147,7 @@ def test_kernel_states_are_the_edge_cut(cluttered: tuple[CollisionWorld, SphereC
         t = np.arange(1, n + 1, dtype=float) / n
         assert np.array_equal(edge_states(ab, n, 1), ab[0] + d * t[:, None])
         # with every state left to the exact check, the kernel returns all of them, in order
-        model = (checker.q_base, checker._q_index, checker._joint_reach, *checker._model)
+        model = (checker.q_base, checker._q_index, checker._joint_reach, checker._model)
         Q, status, _ = kernels.edge_pass(ab, n, 0, 0, True, *model)
         rows = Q if status == kernels.DONE else np.vstack([Q, kernels.edge_pass(ab, n, 0, 1, True, *model)[0]])
         expected = checker.full(edge_states(ab, n, 0))
@@ -170,7 +170,7 @@ def test_coarse_pass_returns_undecided_states_first(panda: RobotModel,
         n = edge_count(ab, 0.01, np.inf)
         states = edge_states(ab, n, 1)
         verdicts = checker.sphere_verdicts(states)
-        model = (checker.q_base, checker._q_index, checker._joint_reach, *checker._model)
+        model = (checker.q_base, checker._q_index, checker._joint_reach, checker._model)
         Q0, status, _ = kernels.edge_pass(ab, n, 1, 0, False, *model)
         statuses.add(status)
         got = Q0

@@ -67,6 +67,8 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 Array = np.ndarray
+Model = tuple[Array, ...]
+"""The model arrays (joint_terms ... pair_index, in the order above) as one tuple."""
 F = TypeVar("F", bound=Callable[..., Any])
 
 COARSE = 16
@@ -115,6 +117,16 @@ increments and decrements each one's count (an atomic operation); the per-state 
 arrays, and the counting was ~30 % of a state's cost (measured on MBM edge states: 1.8 -> 1.3 us). For arrays that
 outlive the borrowed view: a kernel's own arguments (its caller holds them), or a local array borrowed
 in the call it is passed to."""
+
+
+@_kernel
+def borrowed_model(model: Model) -> Model:
+    """The model arrays, each `borrowed` (a kernel unpacks them once; the per-state verdict takes them one
+    by one, as a call with a tuple would copy it)."""
+    return (borrowed(model[0]), borrowed(model[1]), borrowed(model[2]), borrowed(model[3]), borrowed(model[4]),
+            borrowed(model[5]), borrowed(model[6]), borrowed(model[7]), borrowed(model[8]), borrowed(model[9]),
+            borrowed(model[10]), borrowed(model[11]), borrowed(model[12]), borrowed(model[13]), borrowed(model[14]),
+            borrowed(model[15]), borrowed(model[16]), borrowed(model[17]), borrowed(model[18]))
 
 
 # --- helpers (compiled into the kernels that call them) ------------------------------------------------
@@ -399,14 +411,9 @@ def _write_full(q: Array, q_base: Array, q_index: Array, out: Array) -> None:
 # --- kernels ---------------------------------------------------------------------------------------------
 @_kernel
 def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base: Array, q_index: Array,
-              joint_reach: Array, joint_terms: Array, joint_links: Array, sphere_frame: Array,
-              sphere_center: Array, sphere_reach: Array, sphere_prove: Array, geom_index: Array,
-              grid_values: Array, grid_origin: Array, grid_index: Array, grid_geoms: Array,
-              grid_geom_clear: Array, grid_members: Array, member_clear: Array, member_prove: Array,
-              objects: Array, grid_objects: Array, class_objects: Array,
-              pair_index: Array) -> tuple[Array, int, int]:
-    """Walk the edge `edges.edge_states(ab, n, first)` (the same states, bit for bit): (the MAYBE states as
-    full configurations (k, nq), status, how many states were evaluated).
+              joint_reach: Array, model: Model) -> tuple[Array, int, int]:
+    """Walk the edge `edges.edge_states(ab, n, first)` (the same states, bit for bit) with the model arrays
+    `model`: (the MAYBE states as full configurations (k, nq), status, how many states were evaluated).
 
     Status COLLIDES: a state certainly collides (the edge is invalid, nothing to confirm). DONE: the
     edge is valid unless one of the returned states collides. An edge of m > 2 * COARSE states is walked
@@ -422,13 +429,9 @@ def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base:
     visited.
     """
     ab, q_base, q_index, joint_reach = borrowed(ab), borrowed(q_base), borrowed(q_index), borrowed(joint_reach)
-    joint_terms, joint_links, sphere_frame = borrowed(joint_terms), borrowed(joint_links), borrowed(sphere_frame)
-    sphere_center, sphere_reach, sphere_prove = borrowed(sphere_center), borrowed(sphere_reach), borrowed(sphere_prove)
-    geom_index, grid_values, grid_origin = borrowed(geom_index), borrowed(grid_values), borrowed(grid_origin)
-    grid_index, grid_geoms, grid_geom_clear = borrowed(grid_index), borrowed(grid_geoms), borrowed(grid_geom_clear)
-    grid_members, member_clear, member_prove = borrowed(grid_members), borrowed(member_clear), borrowed(member_prove)
-    objects, grid_objects, class_objects = borrowed(objects), borrowed(grid_objects), borrowed(class_objects)
-    pair_index = borrowed(pair_index)
+    (joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove, geom_index, grid_values,
+     grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove, objects,
+     grid_objects, class_objects, pair_index) = borrowed_model(model)
     T = np.empty((joint_terms.shape[0] + 1, 12))
     A = np.empty(12)
     X = np.empty((sphere_frame.shape[0], 3))
@@ -483,20 +486,12 @@ def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base:
 
 
 @_kernel
-def state_verdicts(Q: Array, joint_terms: Array, joint_links: Array, sphere_frame: Array, sphere_center: Array,
-                   sphere_reach: Array, sphere_prove: Array, geom_index: Array, grid_values: Array,
-                   grid_origin: Array, grid_index: Array, grid_geoms: Array, grid_geom_clear: Array,
-                   grid_members: Array, member_clear: Array, member_prove: Array, objects: Array,
-                   grid_objects: Array, class_objects: Array, pair_index: Array) -> Array:
-    """Per row of Q (m, dof): CLEAR, MAYBE or COLLIDES (int8 (m,))."""
+def state_verdicts(Q: Array, model: Model) -> Array:
+    """Per row of Q (m, dof): CLEAR, MAYBE or COLLIDES (int8 (m,)); `model`: the model arrays."""
     Q = borrowed(Q)
-    joint_terms, joint_links, sphere_frame = borrowed(joint_terms), borrowed(joint_links), borrowed(sphere_frame)
-    sphere_center, sphere_reach, sphere_prove = borrowed(sphere_center), borrowed(sphere_reach), borrowed(sphere_prove)
-    geom_index, grid_values, grid_origin = borrowed(geom_index), borrowed(grid_values), borrowed(grid_origin)
-    grid_index, grid_geoms, grid_geom_clear = borrowed(grid_index), borrowed(grid_geoms), borrowed(grid_geom_clear)
-    grid_members, member_clear, member_prove = borrowed(grid_members), borrowed(member_clear), borrowed(member_prove)
-    objects, grid_objects, class_objects = borrowed(objects), borrowed(grid_objects), borrowed(class_objects)
-    pair_index = borrowed(pair_index)
+    (joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove, geom_index, grid_values,
+     grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove, objects,
+     grid_objects, class_objects, pair_index) = borrowed_model(model)
     T = np.empty((joint_terms.shape[0] + 1, 12))
     A = np.empty(12)
     X = np.empty((sphere_frame.shape[0], 3))
@@ -552,7 +547,9 @@ __all__ = [
     "MAYBE",
     "OTHER",
     "SPHERE",
+    "Model",
     "borrowed",
+    "borrowed_model",
     "edge_pass",
     "grid_lookup",
     "sphere_centers",

@@ -36,7 +36,7 @@ import numpy as np
 
 from manipctl.planning import kernels
 from manipctl.planning.edges import edge_count
-from manipctl.planning.kernels import CLEAR, COLLIDES, _kernel, borrowed
+from manipctl.planning.kernels import CLEAR, COLLIDES, Model, _kernel, borrowed, borrowed_model
 
 Array = np.ndarray
 
@@ -67,12 +67,7 @@ def _edge_count(a: Array, b: Array, max_step: float, segment: float) -> int:
 
 @_kernel
 def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array, undecided: Array,
-              joint_reach: Array,
-              joint_terms: Array, joint_links: Array, sphere_frame: Array, sphere_center: Array,
-              sphere_reach: Array, sphere_prove: Array, geom_index: Array, grid_values: Array,
-              grid_origin: Array, grid_index: Array, grid_geoms: Array, grid_geom_clear: Array,
-              grid_members: Array, member_clear: Array, member_prove: Array, objects: Array,
-              grid_objects: Array, class_objects: Array, pair_index: Array) -> int:
+              joint_reach: Array, model: Model) -> int:
     """The motion a -> b (a excluded) by the spheres: FREE when every state of `edge_states((a, b), n, 1)`
     is CLEAR or covered by a clear state's clearance (see `kernels.edge_pass` for the motion bound),
     BLOCKED at the first state that certainly collides, UNSURE when the exact check must decide.
@@ -84,13 +79,9 @@ def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array,
     (edges), stats[1] += evaluated states."""
     a, b, stats, undecided = borrowed(a), borrowed(b), borrowed(stats), borrowed(undecided)
     joint_reach = borrowed(joint_reach)
-    joint_terms, joint_links, sphere_frame = borrowed(joint_terms), borrowed(joint_links), borrowed(sphere_frame)
-    sphere_center, sphere_reach, sphere_prove = borrowed(sphere_center), borrowed(sphere_reach), borrowed(sphere_prove)
-    geom_index, grid_values, grid_origin = borrowed(geom_index), borrowed(grid_values), borrowed(grid_origin)
-    grid_index, grid_geoms, grid_geom_clear = borrowed(grid_index), borrowed(grid_geoms), borrowed(grid_geom_clear)
-    grid_members, member_clear, member_prove = borrowed(grid_members), borrowed(member_clear), borrowed(member_prove)
-    objects, grid_objects, class_objects = borrowed(objects), borrowed(grid_objects), borrowed(class_objects)
-    pair_index = borrowed(pair_index)
+    (joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove, geom_index, grid_values,
+     grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove, objects,
+     grid_objects, class_objects, pair_index) = borrowed_model(model)
     n = _edge_count(a, b, max_step, segment)
     stats[0] += 1
     stats[2] = 0
@@ -175,11 +166,7 @@ def _nearest(trees: Array, size: int, t: int, x: Array) -> int:
 @_kernel
 def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random.Generator, step: float,
            max_step: float, segment: float, chunk: int, answer: int, trees: Array, parents: Array, sizes: Array,
-           state: Array, buf: Array, undecided: Array, joint_reach: Array, joint_terms: Array, joint_links: Array,
-           sphere_frame: Array, sphere_center: Array, sphere_reach: Array, sphere_prove: Array,
-           geom_index: Array, grid_values: Array, grid_origin: Array, grid_index: Array, grid_geoms: Array,
-           grid_geom_clear: Array, grid_members: Array, member_clear: Array, member_prove: Array,
-           objects: Array, grid_objects: Array, class_objects: Array, pair_index: Array) -> int:
+           state: Array, buf: Array, undecided: Array, joint_reach: Array, model: Model) -> int:
     """Grow the trees for at most about `chunk` more edge checks: SOLVED, BUDGET, FULL or NEED_EXACT.
 
     trees (2, cap, dof) and parents (2, cap) int64 hold the start tree (0) and the goal tree (1); sizes
@@ -199,21 +186,11 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
     [rad]; `max_step` [rad] and `segment` [rad] cut the edges (see `edges.edge_count`)."""
     start, goal, lower, upper = borrowed(start), borrowed(goal), borrowed(lower), borrowed(upper)
     trees, parents, sizes, state = borrowed(trees), borrowed(parents), borrowed(sizes), borrowed(state)
-    buf, undecided = borrowed(buf), borrowed(undecided)
-    joint_reach, joint_terms, joint_links = borrowed(joint_reach), borrowed(joint_terms), borrowed(joint_links)
-    sphere_frame, sphere_center, sphere_reach = borrowed(sphere_frame), borrowed(sphere_center), borrowed(sphere_reach)
-    sphere_prove, geom_index, grid_values = borrowed(sphere_prove), borrowed(geom_index), borrowed(grid_values)
-    grid_origin, grid_index, grid_geoms = borrowed(grid_origin), borrowed(grid_index), borrowed(grid_geoms)
-    grid_geom_clear, grid_members = borrowed(grid_geom_clear), borrowed(grid_members)
-    member_clear = borrowed(member_clear)
-    member_prove, objects, grid_objects = borrowed(member_prove), borrowed(objects), borrowed(grid_objects)
-    class_objects, pair_index = borrowed(class_objects), borrowed(pair_index)
+    buf, undecided, joint_reach = borrowed(buf), borrowed(undecided), borrowed(joint_reach)
+    model = borrowed_model(model)
     dof = start.shape[0]
     first = state[0]
     stats = state[0:3]
-    model = (joint_reach, joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove,
-             geom_index, grid_values, grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members,
-             member_clear, member_prove, objects, grid_objects, class_objects, pair_index)
     if sizes[0] == 0:
         trees[0, 0, :] = start
         trees[1, 0, :] = goal
@@ -222,7 +199,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
         sizes[0] = 1
         sizes[1] = 1
         state[4] = 0
-        verdict = edge_free(start, goal, max_step, segment, stats, undecided, *model)
+        verdict = edge_free(start, goal, max_step, segment, stats, undecided, joint_reach, model)
         if verdict == UNSURE:
             state[7] = _DIRECT
             state[9] = 0
@@ -254,7 +231,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
                 for c in range(dof):
                     buf[0, c] = lower[c] + (upper[c] - lower[c]) * rng.random()
                 grown, k = _grow(trees, parents, sizes, t, buf[0], step, max_step, segment, buf[1], stats,
-                                 undecided, model)
+                                 undecided, joint_reach, model)
             resume = False
             if grown == PENDING:
                 state[9] = k
@@ -272,7 +249,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
             reached, j = _settle(trees, parents, sizes, o, state[9], buf[1], buf[2], answer == 1)
         else:
             reached, j = _grow(trees, parents, sizes, o, buf[2], step, max_step, segment, buf[1], stats,
-                               undecided, model)
+                               undecided, joint_reach, model)
         resume = False
         if reached == PENDING:
             state[9] = j
@@ -310,9 +287,8 @@ def _settle(trees: Array, parents: Array, sizes: Array, t: int, near: int, new: 
 
 @_kernel
 def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, step: float, max_step: float,
-          segment: float, new: Array, stats: Array, undecided: Array,
-          model: tuple[Array, Array, Array, Array, Array, Array, Array, Array, Array, Array, Array, Array,
-                       Array, Array, Array, Array, Array, Array, Array, Array]) -> tuple[int, int]:
+          segment: float, new: Array, stats: Array, undecided: Array, joint_reach: Array,
+          model: Model) -> tuple[int, int]:
     """Grow tree t toward `target` by at most `step` (the new state in `new`): (TRAPPED | ADVANCED |
     REACHED, the new node), (NO_ROOM, -1), or (PENDING, the near node) when the exact check must decide."""
     size = sizes[t]
@@ -330,7 +306,7 @@ def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, ste
     f = 1.0 if reach else step / d
     for c in range(target.shape[0]):
         new[c] = target[c] if reach else trees[t, near, c] + (target[c] - trees[t, near, c]) * f
-    verdict = edge_free(trees[t, near], new, max_step, segment, stats, undecided, *model)
+    verdict = edge_free(trees[t, near], new, max_step, segment, stats, undecided, joint_reach, model)
     if verdict == UNSURE:
         return PENDING, near
     return _settle(trees, parents, sizes, t, near, new, target, verdict == FREE)
@@ -338,26 +314,12 @@ def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, ste
 
 @_kernel
 def shortcut(path: Array, rng: np.random.Generator, budget: int, max_step: float, segment: float, stats: Array,
-             joint_reach: Array, joint_terms: Array, joint_links: Array, sphere_frame: Array,
-             sphere_center: Array, sphere_reach: Array, sphere_prove: Array, geom_index: Array,
-             grid_values: Array, grid_origin: Array, grid_index: Array, grid_geoms: Array,
-             grid_geom_clear: Array, grid_members: Array, member_clear: Array, member_prove: Array,
-             objects: Array, grid_objects: Array, class_objects: Array, pair_index: Array) -> Array:
+             joint_reach: Array, model: Model) -> Array:
     """Shorten a free path with at most `budget` edge checks (by the spheres, as in the search): greedy
     vertex reduction (from each kept vertex, the farthest vertex it connects to, trying the direct
     start-goal edge first), then random shortcuts between two points on different segments."""
-    stats = borrowed(stats)
-    joint_reach, joint_terms, joint_links = borrowed(joint_reach), borrowed(joint_terms), borrowed(joint_links)
-    sphere_frame, sphere_center, sphere_reach = borrowed(sphere_frame), borrowed(sphere_center), borrowed(sphere_reach)
-    sphere_prove, geom_index, grid_values = borrowed(sphere_prove), borrowed(geom_index), borrowed(grid_values)
-    grid_origin, grid_index, grid_geoms = borrowed(grid_origin), borrowed(grid_index), borrowed(grid_geoms)
-    grid_geom_clear, grid_members = borrowed(grid_geom_clear), borrowed(grid_members)
-    member_clear = borrowed(member_clear)
-    member_prove, objects, grid_objects = borrowed(member_prove), borrowed(objects), borrowed(grid_objects)
-    class_objects, pair_index = borrowed(class_objects), borrowed(pair_index)
-    model = (joint_reach, joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove,
-             geom_index, grid_values, grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members,
-             member_clear, member_prove, objects, grid_objects, class_objects, pair_index)
+    stats, joint_reach = borrowed(stats), borrowed(joint_reach)
+    model = borrowed_model(model)
     m = path.shape[0]
     dof = path.shape[1]
     none = np.empty((0, dof))  # an undecided state ends a shortcut's check: it is not free
@@ -373,7 +335,7 @@ def shortcut(path: Array, rng: np.random.Generator, budget: int, max_step: float
                 j = i + 1
                 break
             used += 1
-            if edge_free(path[i], path[j], max_step, segment, stats, none, *model) == FREE:
+            if edge_free(path[i], path[j], max_step, segment, stats, none, joint_reach, model) == FREE:
                 break
             j -= 1
         keep[kept] = j
@@ -405,9 +367,9 @@ def shortcut(path: Array, rng: np.random.Generator, budget: int, max_step: float
             continue
         a = P[ia] + (P[ia + 1] - P[ia]) * ((u - s[ia]) / max(s[ia + 1] - s[ia], 1e-12))
         b = P[ib] + (P[ib + 1] - P[ib]) * ((v - s[ib]) / max(s[ib + 1] - s[ib], 1e-12))
-        if not (edge_free(P[ia], a, max_step, segment, stats, none, *model) == FREE
-                and edge_free(a, b, max_step, segment, stats, none, *model) == FREE
-                and edge_free(b, P[ib + 1], max_step, segment, stats, none, *model) == FREE):
+        if not (edge_free(P[ia], a, max_step, segment, stats, none, joint_reach, model) == FREE
+                and edge_free(a, b, max_step, segment, stats, none, joint_reach, model) == FREE
+                and edge_free(b, P[ib + 1], max_step, segment, stats, none, joint_reach, model) == FREE):
             continue
         Q = np.empty((ia + 3 + (n - ib - 1), dof))
         Q[: ia + 1] = P[: ia + 1]
@@ -451,12 +413,12 @@ def _branch(trees: Array, parents: Array, t: int, k: int) -> list[Array]:
     return out
 
 
-def solve(model: tuple[Array, ...], start: Array, goal: Array, lower: Array, upper: Array, step: float,
+def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, upper: Array, step: float,
           max_step: float, segment: float, time_limit: float, rng: np.random.Generator,
           exact_edge: Callable[[Array], bool], exact_states: Callable[[Array], bool],
           restart_edges: int | None = None, capacity: int = NODE_CAPACITY) -> SearchResult:
     """Run the compiled RRTConnect from `start` to `goal` (group configurations, both collision-free)
-    within `time_limit` [s]; `model`: the sphere checker's kernel arrays with its lever arms first
+    within `time_limit` [s]; `model`: the sphere checker's lever arms and kernel model arrays
     (`SphereChecker.kernel_model`); `exact_states(Qg)`: whether the group configurations Qg (k, dof) are
     all collision-free by the exact check, asked for the states the spheres cannot decide;
     `exact_edge(ab)`: the exact verdict of the motion ab[0] -> ab[1] ((2, dof), ab[0] excluded, the same
@@ -518,7 +480,7 @@ def solve(model: tuple[Array, ...], start: Array, goal: Array, lower: Array, upp
         restarts += 1
 
 
-def shorten(model: tuple[Array, ...], path: Array, rng: np.random.Generator, budget: int, max_step: float,
+def shorten(model: tuple[Array, Model], path: Array, rng: np.random.Generator, budget: int, max_step: float,
             segment: float) -> tuple[Array, int, int]:
     """`shortcut` of a free path with at most `budget` edge checks: (path, edges checked, states evaluated)."""
     stats = np.zeros(3, dtype=np.int64)

@@ -737,10 +737,10 @@ class SphereChecker:
         contact: then every state goes to the exact check)."""
         return not self._always_exact
 
-    def kernel_model(self) -> tuple[Array, ...]:
-        """The arrays the compiled planner (`manipctl.planning.rrtc`) takes: the lever arms, then the
-        kernels' model arrays in their argument order."""
-        return (self._joint_reach, *self._model)
+    def kernel_model(self) -> tuple[Array, tuple[Array, ...]]:
+        """What the compiled planner (`manipctl.planning.rrtc`) takes: the lever arms and the kernels'
+        model arrays."""
+        return self._joint_reach, self._model
 
     def exact_free(self, Qg: Array) -> bool:
         """Whether the group configurations Qg (k, dof), states the spheres left undecided, are all
@@ -778,7 +778,7 @@ class SphereChecker:
         """Per state of Qg (m, dof): kernels.CLEAR (no sphere can touch anything), MAYBE (the exact check
         must decide) or COLLIDES (an inner ball reaches into an object or another link: certain), int8."""
         Q = np.ascontiguousarray(np.atleast_2d(Qg), dtype=np.float64)
-        return np.asarray(kernels.state_verdicts(Q, *self._model))
+        return np.asarray(kernels.state_verdicts(Q, self._model))
 
     def sphere_flags(self, Qg: Array) -> Array:
         """Per state: whether the spheres leave it to the exact check (True) or decide it (False)."""
@@ -805,14 +805,14 @@ class SphereChecker:
         self._calls += 1
         self._states += n - first + 1
         Q, status, visited = kernels.edge_pass(ab, n, first, 0, self._always_exact, self.q_base, self._q_index,
-                                               self._joint_reach, *self._model)
+                                               self._joint_reach, self._model)
         self._visited += visited
         if status == kernels.COLLIDES or (len(Q) and self._collides(Q)):
             return False
         if status == kernels.DONE:
             return True
         Q, status, visited = kernels.edge_pass(ab, n, first, 1, self._always_exact, self.q_base, self._q_index,
-                                               self._joint_reach, *self._model)
+                                               self._joint_reach, self._model)
         self._visited += visited
         return not (status == kernels.COLLIDES or (len(Q) and self._collides(Q)))
 
