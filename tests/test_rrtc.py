@@ -121,3 +121,25 @@ def test_the_planner_is_named_like_the_others() -> None:
     assert PlannerConfig.model_validate({"type": COMPILED_RRTCONNECT, "range": 0.5}).params == {"range": 0.5}
     with pytest.raises(ValueError, match="did you mean 'CompiledRRTConnect'"):
         resolve_planner_type("CompiledRRTConect")
+
+
+def test_plan_and_bench_commands_take_the_compiled_planner(panda: RobotModel) -> None:
+    import json
+
+    from typer.testing import CliRunner
+
+    from manipctl.cli import app
+
+    goal = json.dumps({"joint_names": [f"panda_joint{k}" for k in range(1, 8)],
+                       "positions": [1.2, 0.3, 0.2, -1.5, 0.1, 1.8, 0.5]})
+    result = CliRunner().invoke(app, ["plan", "--robot", "panda", "--world", "tabletop", "--start", "home",
+                                      "--goal", goal, "--planner", "CompiledRRTConnect", "--seed", "4"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert data["planner"] == COMPILED_RRTCONNECT
+    assert np.allclose(data["points"][-1]["q"], json.loads(goal)["positions"], atol=1e-6)
+    bench = CliRunner().invoke(app, ["bench", "mbm", "--archive", str(FIXTURES), "--sets", "box,table_pick",
+                                     "--planner", "CompiledRRTConnect", "--format", "json"])
+    assert bench.exit_code == 0, bench.output
+    total = json.loads(bench.stdout)["total"]
+    assert total["valid"] == total["solved"] == 2 and total["invalid_paths"] == 0
