@@ -2,9 +2,9 @@
 and the path shortcutting run inside numba kernels on the sphere checker's model.
 
 Why: with OMPL's RRTConnect every edge check is a callback from C++ into Python and then a call into
-the compiled kernels, ~20-30 us of overhead per edge against ~2 us per checked state; most MotionBenchMaker
-problems need 50-500 edges, so the overhead is about half of the planning time. Here one kernel call
-runs thousands of edges.
+the compiled kernels, ~20-30 us of overhead per edge against ~1-2 us per checked state; most
+MotionBenchMaker problems need 50-500 edges, so the overhead was a quarter to a third of the planning time.
+Here one kernel call runs up to CHUNK_EDGES edges.
 
 The algorithm is OMPL's RRTConnect (Kuffner & LaValle 2000): two trees, rooted at the start and the goal,
 grow in turns toward a uniform sample, each extension at most `range` long (Euclidean, in joint space);
@@ -12,17 +12,18 @@ after a successful extension the other tree is grown toward the new state until 
 motion is blocked. Before the search the direct start-goal motion is tried. Nearest neighbours are found
 by a linear scan (fast for the trees these problems grow; the trees are capped).
 
-Edges are checked by the sphere model alone and conservatively: an edge is free only when every state
-is CLEAR (no sphere can touch anything) or covered by a clear state's clearance; a state the spheres
-cannot decide (MAYBE) blocks the edge like a collision. A CLEAR state is collision-free for the exact
-model (see `manipctl.planning.spheres`), so every edge this planner returns is collision-free; the
-states are the ones `manipctl.planning.edges.edge_states` gives (the same cut as the exact planner's). A
-problem whose only passages need states closer to contact than the spheres can clear is left to the
-exact planner (`plan_joint` falls back to OMPL's RRTConnect).
+Edges are checked by the sphere model first: an edge is free when every state is CLEAR (no sphere can
+touch anything) or covered by a clear state's clearance (each clear state covers its neighbours on both
+sides; the uncovered runs are bisected, coarse to fine), and blocked at a state that certainly collides.
+The states the spheres cannot decide (MAYBE, near contact) are collected; the search then returns to
+Python, the exact check (coal) decides them, and the search resumes with the answer. So every verdict is
+the exact checker's (see `manipctl.planning.spheres` for why CLEAR and COLLIDES are sound), and the states
+are the ones `manipctl.planning.edges.edge_states` gives (the same cut as the exact planner's).
+Shortcutting counts an undecided state as blocked: it only gives up a shortcut.
 
 Randomness comes from the caller's `numpy.random.Generator` (numba draws from its bit generator), so
-the same seed gives the same path. The search returns to Python every `chunk` edge checks, so the
-caller can keep its wall-clock limit; the trees and the generator carry the state over.
+the same seed gives the same path. The search also returns to Python every `chunk` edge checks, so the
+caller can keep its wall-clock limit; the trees, the search's state array and the generator carry over.
 """
 
 from __future__ import annotations
