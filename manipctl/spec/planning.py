@@ -45,8 +45,8 @@ PLANNER_PARAMETERS: dict[str, tuple[str, ...]] = {
     "manipctl::CompiledRRTConnect": ("range",),
 }
 """Planner types and their parameters: OMPL's geometric planners by their MoveIt names, and manipctl's
-compiled RRTConnect (`manipctl.planning.rrtc`: the whole search in compiled code on the sphere model,
-OMPL's RRTConnect with exact checks where the spheres cannot find a path)."""
+compiled RRTConnect (`manipctl.planning.rrtc`: the whole search in compiled code on the sphere checker,
+OMPL's RRTConnect where the spheres cannot model the robot or world)."""
 
 
 def planner_type(name: str) -> str | None:
