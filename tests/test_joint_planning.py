@@ -62,6 +62,9 @@ def test_planner_table_matches_the_bindings() -> None:
         for param in params:
             assert param in PARAMETER_SETTERS, (planner_type, param)
             assert hasattr(planner, setter_name(planner_type, param)), (planner_type, param)
+        # AORRTC crashes when destroyed before its setup
+        planner.setProblemDefinition(ob.ProblemDefinition(si))
+        planner.setup()
         del planner
 
 
@@ -91,7 +94,8 @@ def test_narrow_shelf_problem(panda: RobotModel) -> None:
     assert path_is_valid(world, group, result.path, q_base, max_step=0.01)
 
 
-@pytest.mark.parametrize("planner", ["RRT", "KPIECE", "BKPIECE", "LBKPIECE", "PRM", "RRTstar", "BITstar"])
+@pytest.mark.parametrize("planner", ["RRT", "KPIECE", "BKPIECE", "LBKPIECE", "PRM", "RRTstar", "BITstar",
+                                     "InformedRRTstar", "SORRTstar", "AORRTC"])
 def test_other_planners_in_a_tabletop_world(panda: RobotModel, planner: str) -> None:
     world = CollisionWorld(panda)
     world.add_object("table", BoxObject(shape="box", size=(1.2, 1.2, 0.04), pose=Pose(xyz=(0.3, 0.0, -0.02)),
@@ -248,3 +252,12 @@ def test_restarts_are_counted_and_reproducible(panda: RobotModel) -> None:
     assert first.details["restarts"] == second.details["restarts"] > 0
     assert np.array_equal(first.path.waypoints, second.path.waypoints)
     assert path_is_valid(world, group, first.path, q_base)
+
+
+def test_a_bad_parameter_value_is_an_error_for_every_planner(panda: RobotModel) -> None:
+    # AORRTC crashes the process when destroyed before its setup: a bad value must unwind cleanly
+    start, goal = _states(panda, "home", "ready")
+    world = CollisionWorld(panda)
+    for planner in ("AORRTC", "RRTConnect"):
+        with pytest.raises(ValueError):
+            plan_joint(world, panda.group(), JointPlanRequest(start, goal, planner=planner, params={"range": "far"}))

@@ -58,9 +58,13 @@ OMPL_CLASSES: dict[str, str] = {
     "geometric::FMT": "FMT",
     "geometric::BFMT": "BFMT",
     "geometric::BITstar": "BITstar",
+    "geometric::InformedRRTstar": "InformedRRTstar",
+    "geometric::SORRTstar": "SORRTstar",
+    "geometric::AORRTC": "AORRTC",
 }
-"""MoveIt planner type -> class name in `ompl.geometric` (the bindings expose no ParamSet, so parameters
-are set through each class's setters, see PARAMETER_SETTERS)."""
+"""MoveIt planner type -> class name in `ompl.geometric`: every geometric planner the OMPL 2.0 bindings
+expose (they have no LazyPRM, EST, BiTRRT or SBL). The bindings expose no ParamSet either, so parameters
+are set through each class's setters, see PARAMETER_SETTERS."""
 
 PARAMETER_SETTERS: dict[str, str] = {
     "range": "setRange",
@@ -512,7 +516,13 @@ def _solve_ompl(planner_type: str, params: Mapping[str, ParamValue], group: Grou
         s1[k] = float(goal[k])
     setup.setStartAndGoalStates(s0, s1)
     planner = getattr(og, OMPL_CLASSES[planner_type])(si)
-    _set_params(planner, planner_type, params)
+    try:
+        _set_params(planner, planner_type, params)
+    except (ValueError, TypeError):
+        # AORRTC crashes when destroyed before its setup: set it up before the error unwinds
+        planner.setProblemDefinition(setup.getProblemDefinition())
+        planner.setup()
+        raise
     setup.setPlanner(planner)
     # optimizing planners (RRTstar, BITstar, ...) stop at their first solution too: any cost satisfies
     objective = ob.PathLengthOptimizationObjective(si)

@@ -19,15 +19,17 @@ from manipctl.spec.base import Bool, Float, Int, Model, Name, NonNegFloat, PosFl
 # ompl_planning.yaml documents for it, limited to what the OMPL 2.0 Python bindings expose (a setter per
 # parameter; KPIECE/BKPIECE/LBKPIECE are the bindings' KPIECE1/BKPIECE1/LBKPIECE1). A test checks this
 # table against the bindings.
+_RRTSTAR_PARAMETERS = (
+    "range", "goal_bias", "delay_collision_checking", "rewire_factor", "use_k_nearest", "tree_pruning",
+    "prune_threshold", "pruned_measure", "focus_search", "number_sampling_attempts", "new_state_rejection",
+    "use_admissible_heuristic", "sample_rejection", "informed_sampling", "ordered_sampling", "ordering_batch_size",
+)
+"""RRTstar's parameters, shared by its informed variants (InformedRRTstar, SORRTstar)."""
+
 PLANNER_PARAMETERS: dict[str, tuple[str, ...]] = {
     "geometric::RRTConnect": ("range", "intermediate_states"),
     "geometric::RRT": ("range", "goal_bias", "intermediate_states"),
-    "geometric::RRTstar": (
-        "range", "goal_bias", "delay_collision_checking", "rewire_factor", "use_k_nearest", "tree_pruning",
-        "prune_threshold", "pruned_measure", "focus_search", "number_sampling_attempts", "new_state_rejection",
-        "use_admissible_heuristic", "sample_rejection", "informed_sampling", "ordered_sampling",
-        "ordering_batch_size",
-    ),
+    "geometric::RRTstar": _RRTSTAR_PARAMETERS,
     "geometric::KPIECE": ("range", "goal_bias", "border_fraction", "failed_expansion_score_factor",
                           "min_valid_path_fraction"),
     "geometric::BKPIECE": ("range", "border_fraction", "failed_expansion_score_factor", "min_valid_path_fraction"),
@@ -42,6 +44,9 @@ PLANNER_PARAMETERS: dict[str, tuple[str, ...]] = {
         "use_just_in_time_sampling", "drop_unconnected_samples_on_prune", "stop_on_each_solution_improvement",
         "use_strict_queue_ordering", "find_approximate_solutions",
     ),
+    "geometric::InformedRRTstar": _RRTSTAR_PARAMETERS,
+    "geometric::SORRTstar": _RRTSTAR_PARAMETERS,
+    "geometric::AORRTC": ("range",),
     "manipctl::CompiledRRTConnect": ("range",),
 }
 """Planner types and their parameters: OMPL's geometric planners by their MoveIt names, and manipctl's
