@@ -316,9 +316,11 @@ def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, ste
 @_kernel
 def shortcut(path: Array, rng: np.random.Generator, budget: int, max_step: float, segment: float, stats: Array,
              joint_reach: Array, model: Model) -> Array:
-    """Shorten a free path with at most `budget` edge checks (by the spheres, as in the search): greedy
+    """Shorten a free path with at most `budget` tries, checked by the spheres as in the search: greedy
     vertex reduction (from each kept vertex, the farthest vertex it connects to, trying the direct
-    start-goal edge first), then random shortcuts between two points on different segments."""
+    start-goal edge first; a try checks one edge), then random shortcuts between two points on different
+    segments (a try checks the three edges the shortcut puts in, so that every edge of the result was
+    found free). stats[0] counts the edges checked."""
     stats, joint_reach = borrowed(stats), borrowed(joint_reach)
     model = borrowed_model(model)
     m = path.shape[0]
@@ -483,7 +485,7 @@ def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, u
 
 def shorten(model: tuple[Array, Model], path: Array, rng: np.random.Generator, budget: int, max_step: float,
             segment: float) -> tuple[Array, int, int]:
-    """`shortcut` of a free path with at most `budget` edge checks: (path, edges checked, states evaluated)."""
+    """`shortcut` of a free path with at most `budget` tries: (path, edges checked, states evaluated)."""
     stats = np.zeros(3, dtype=np.int64)
     out = shortcut(np.ascontiguousarray(path, dtype=np.float64), rng, budget, max_step, segment, stats, *model)
     return np.asarray(out), int(stats[0]), int(stats[1])
