@@ -143,3 +143,14 @@ def test_plan_and_bench_commands_take_the_compiled_planner(panda: RobotModel) ->
     assert bench.exit_code == 0, bench.output
     total = json.loads(bench.stdout)["total"]
     assert total["valid"] == total["solved"] == 2 and total["invalid_paths"] == 0
+
+
+def test_a_group_the_spheres_cannot_model_gets_ompl(panda: RobotModel) -> None:
+    # the hand's second finger mimics the first: no sphere model, so OMPL's RRTConnect plans with coal
+    world = CollisionWorld(panda)
+    hand = panda.group("hand")
+    request = JointPlanRequest(np.array([0.0]), np.array([0.04]), planner=COMPILED_RRTCONNECT, seed=1)
+    result = plan_joint(world, hand, request)
+    assert isinstance(result, PlanSuccess), result
+    assert result.details["ompl_fallback"] == 1.0 and result.details["compiled_edges"] == 0
+    assert path_is_valid(world, hand, result.path, panda.neutral())
