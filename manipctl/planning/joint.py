@@ -603,6 +603,34 @@ def _solve_restarting(planner_type: str, request: JointPlanRequest, group: Group
     return None
 
 
+def _solve_compiled(spheres: SphereChecker, request: JointPlanRequest, group: Group, start: Array, goal: Array,
+                    segment: float, edges: _Edges, rng: np.random.Generator, counts: dict[str, float]) -> Array | None:
+    """One attempt of the compiled RRTConnect (`manipctl.planning.rrtc`): the raw path, or None. Undecided
+    edges get the exact verdict through `edges`, undecided states through the sphere checker."""
+    from manipctl.planning import rrtc
+
+    found = rrtc.solve(spheres.kernel_model(), start, goal, group.lower, group.upper, _range(request.params, group),
+                       request.max_step, segment, request.planning_time, rng, edges.valid_ab, spheres.exact_free,
+                       request.restart_checks)
+    spheres.count(found.edges, found.visited)
+    counts["compiled_edges"] += found.edges
+    counts["restarts"] += found.restarts
+    counts["exact_edges"] += found.exact_edges
+    return found.path if found.solved else None
+
+
+def _shorten_compiled(spheres: SphereChecker, raw: Array, request: JointPlanRequest, segment: float,
+                      rng: np.random.Generator, counts: dict[str, float]) -> Array:
+    """The compiled shortcutting of a path the compiled planner found."""
+    from manipctl.planning import rrtc
+
+    path, used, visited = rrtc.shorten(spheres.kernel_model(), raw, rng, request.simplify_checks, request.max_step,
+                                       segment)
+    spheres.count(used, visited)
+    counts["compiled_edges"] += used
+    return path
+
+
 def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *, q_base: Array | None = None,
                checker: StateChecker | None = None) -> PlanResult:
     """Plan a collision-free joint path for `group` from request.start to request.goal.
@@ -643,47 +671,30 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
     spent = {"solve_time": 0.0, "simplify_time": 0.0, "validate_time": 0.0}
     counts = {"restarts": 0.0, "compiled_edges": 0.0, "exact_edges": 0.0}
     spheres = _compiled_model(world, group, prepared.q_base, checker) if planner_type == COMPILED_RRTCONNECT else None
+    if planner_type == COMPILED_RRTCONNECT and spheres is None:
+        counts["ompl_fallback"] = 1.0  # the spheres cannot model this robot or world
     for attempt in range(attempts):
         t1 = time.perf_counter()
-        raw: Array | None = None
-        certified = False
         rng = np.random.default_rng([int(request.seed) & 0xFFFFFFFF, attempt, 1])
         if spheres is not None:
-            from manipctl.planning import rrtc
-
-            found = rrtc.solve(spheres.kernel_model(), start, goal, group.lower, group.upper,
-                               _range(request.params, group), request.max_step, segment, request.planning_time,
-                               rng, edges.valid_ab, spheres.exact_free, request.restart_checks)
-            spheres.count(found.edges, found.visited)
-            counts["compiled_edges"] += found.edges
-            counts["restarts"] += found.restarts
-            counts["exact_edges"] += found.exact_edges
-            if found.solved:
-                raw, certified = found.path, True
-        elif planner_type == COMPILED_RRTCONNECT:
-            counts["ompl_fallback"] = 1.0  # the spheres cannot model this robot or world
-        if raw is None and spheres is None:
+            raw = _solve_compiled(spheres, request, group, start, goal, segment, edges, rng, counts)
+        else:
             raw = _solve_restarting(planner_type, request, group, start, goal, edges, attempt,
-                                    request.planning_time - (time.perf_counter() - t1), counts)
+                                    request.planning_time, counts)
         t2 = time.perf_counter()
         spent["solve_time"] += t2 - t1
         if raw is None:
             continue
         raw_count = len(raw)
         path = raw
-        if request.simplify and certified and spheres is not None:
-            from manipctl.planning import rrtc
-
-            path, used, visited = rrtc.shorten(spheres.kernel_model(), raw, rng, request.simplify_checks,
-                                               request.max_step, segment)
-            spheres.count(used, visited)
-            counts["compiled_edges"] += used
-        elif request.simplify:
-            path = _shortcut(raw, edges, request.simplify_checks, rng)
-        if certified:
+        if spheres is not None:
+            if request.simplify:
+                path = _shorten_compiled(spheres, raw, request, segment, rng, counts)
             # every edge of the compiled planner's path was found free at the planner's cut
             for a, b in itertools.pairwise(path):
                 edges.mark_valid(a, b)
+        elif request.simplify:
+            path = _shortcut(raw, edges, request.simplify_checks, rng)
         t3 = time.perf_counter()
         spent["simplify_time"] += t3 - t2
         ok, _ = _validate(edges, path)

@@ -271,6 +271,17 @@ def _relative(motion_i: float, motion_j: float, chain: int) -> float:
 
 
 @_leaf
+def _apart(X: Array, i: int, j: int, sphere_reach: Array, motion: Array, chain: int, clearance: Array) -> bool:
+    """Whether spheres i and j (of a self-collision pair) are farther apart than their reaches; if so,
+    clearance[0] is lowered to the steps it takes them to close the gap (see `_relative`)."""
+    m = _gap(X, i, j, sphere_reach)
+    if m > 0.0:
+        clearance[0] = min(clearance[0], _steps(m, _relative(motion[i], motion[j], chain)))
+        return True
+    return False
+
+
+@_leaf
 def _steps(margin: float, motion: float) -> float:
     """How many edge steps of `motion` [m] fit in `margin` [m] (inf for a sphere that does not move)."""
     return margin / motion if motion > 0.0 else math.inf
@@ -371,21 +382,15 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
     for p in range(pair_index.shape[0]):
         a, b, chain = pair_index[p, 0], pair_index[p, 1], pair_index[p, 2]
         ba, bb = geom_index[a, 0], geom_index[b, 0]
-        m = _gap(X, ba, bb, sphere_reach)
-        if m > 0.0:
-            clearance[0] = min(clearance[0], _steps(m, _relative(motion[ba], motion[bb], chain)))
+        if _apart(X, ba, bb, sphere_reach, motion, chain, clearance):
             continue
         _geometry_centers(a, T, sphere_frame, sphere_center, geom_index, X, done)
         for i in range(geom_index[a, 1], geom_index[a, 2]):
-            m = _gap(X, i, bb, sphere_reach)
-            if m > 0.0:
-                clearance[0] = min(clearance[0], _steps(m, _relative(motion[i], motion[bb], chain)))
+            if _apart(X, i, bb, sphere_reach, motion, chain, clearance):
                 continue
             _geometry_centers(b, T, sphere_frame, sphere_center, geom_index, X, done)
             for j in range(geom_index[b, 1], geom_index[b, 2]):
-                m = _gap(X, i, j, sphere_reach)
-                if m > 0.0:
-                    clearance[0] = min(clearance[0], _steps(m, _relative(motion[i], motion[j], chain)))
+                if _apart(X, i, j, sphere_reach, motion, chain, clearance):
                     continue
                 if _overlap(X, i, j, sphere_prove):
                     return COLLIDES

@@ -223,19 +223,16 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
     while True:
         t = state[4]
         if state[7] == _EXTEND:
-            if resume:
-                grown, k = _settle(trees, parents, sizes, t, state[9], buf[1], buf[0], answer == 1)
-            else:
+            if not resume:
                 if state[0] - first >= chunk:
                     return BUDGET
                 state[3] += 1
                 for c in range(dof):
                     buf[0, c] = lower[c] + (upper[c] - lower[c]) * rng.random()
-                grown, k = _grow(trees, parents, sizes, t, buf[0], step, max_step, segment, buf[1], stats,
-                                 undecided, joint_reach, model)
+            grown, k = _advance(trees, parents, sizes, t, buf[0], resume, answer, state, buf, step, max_step,
+                                segment, stats, undecided, joint_reach, model)
             resume = False
             if grown == PENDING:
-                state[9] = k
                 return NEED_EXACT
             if grown == NO_ROOM:
                 return FULL
@@ -246,14 +243,10 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
             buf[2, :] = trees[t, k]
             state[7] = _CONNECT
         o = 1 - t
-        if resume:
-            reached, j = _settle(trees, parents, sizes, o, state[9], buf[1], buf[2], answer == 1)
-        else:
-            reached, j = _grow(trees, parents, sizes, o, buf[2], step, max_step, segment, buf[1], stats,
-                               undecided, joint_reach, model)
+        reached, j = _advance(trees, parents, sizes, o, buf[2], resume, answer, state, buf, step, max_step, segment,
+                              stats, undecided, joint_reach, model)
         resume = False
         if reached == PENDING:
-            state[9] = j
             return NEED_EXACT
         if reached == NO_ROOM:
             return FULL
@@ -267,6 +260,21 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
             return SOLVED
         state[7] = _EXTEND
         state[4] = 1 - t
+
+
+@_kernel
+def _advance(trees: Array, parents: Array, sizes: Array, t: int, target: Array, resume: bool, answer: int,
+             state: Array, buf: Array, step: float, max_step: float, segment: float, stats: Array,
+             undecided: Array, joint_reach: Array, model: Model) -> tuple[int, int]:
+    """Grow tree t toward `target` (`_grow`), or with `resume` settle the pending extension with the exact
+    check's `answer`. A new pending extension keeps its near node in state[9] (its end is in buf[1])."""
+    if resume:
+        return _settle(trees, parents, sizes, t, state[9], buf[1], target, answer == 1)
+    outcome, node = _grow(trees, parents, sizes, t, target, step, max_step, segment, buf[1], stats, undecided,
+                          joint_reach, model)
+    if outcome == PENDING:
+        state[9] = node
+    return outcome, node
 
 
 @_kernel

@@ -55,11 +55,11 @@ DEFAULT_GRID_STEP = 0.02
 DEFAULT_SPACING = 0.75
 """Sphere cell length as a multiple of a shape's thinnest extent."""
 _ROUNDING = 1e-9
+"""Added to every clearance the grid must prove [m]: covers rounding in the distances and lookups."""
 PROOF_MARGIN = 1e-5
 """How much deeper than the padding an inner ball must reach into an object (or another inner ball) for
 the spheres alone to report a collision [m]: far above the exact check's numerical tolerance, so the
 verdict is the exact check's."""
-"""Added to every clearance the grid must prove [m]: covers rounding in the distances and lookups."""
 _PRISM_SIDES = 16
 _MIN_CELL = 0.03
 
@@ -488,6 +488,7 @@ class SphereChecker:
             K3.append(Cj @ k3)
             self._parent_slot.append(p)
         self._C = np.asarray(C)
+        self._prismatic = [kind == "prismatic" for kind in kinds]
         # the kernels' joint layout (see manipctl.planning.kernels): rows 0..2 of C, K1, K2, K3 per joint
         joint_terms = np.ascontiguousarray(
             np.stack([np.asarray(C), np.asarray(K1), np.asarray(K2), np.asarray(K3)], axis=1)[:, :, :3, :]
@@ -544,10 +545,10 @@ class SphereChecker:
             depths.append(-math.inf)  # bounding spheres prove nothing
         radius = np.asarray(radii, dtype=float)
         depth = np.asarray(depths, dtype=float)
-        self._joint_reach = self._lever_arms(joint_ids, sphere_frame, sphere_center)
+        self._joint_reach = self._lever_arms(sphere_frame, sphere_center)
         padding = snap.padding
         # world objects: spheres grouped by the set of static objects their geometry is checked against
-        reach = self._reach_bound(joint_ids, frames)
+        reach = self._reach_bound(frames)
         r_max = float(np.max(radius[:self._n_spheres])) if self._n_spheres else 0.0
         cap = r_max + padding + grid_step * math.sqrt(3.0) / 2.0 + grid_step
         static_index = {o.index for o in static_objects}
@@ -594,7 +595,7 @@ class SphereChecker:
                               (-np.full(3, reach), np.full(3, reach)))
             if grid is None:
                 continue
-            exact = all(_object_row(infos[o].geometry, geom_T[o])[0] != kernels.OTHER for o in obj_ids)
+            exact = all(objects[object_row[o], 0] != kernels.OTHER for o in obj_ids)
             grid_objects.append((len(class_objects), len(class_objects) + len(obj_ids), int(exact)))
             class_objects += [object_row[o] for o in obj_ids]
             grid_index.append([*grid.values.shape, offset, len(grid_geoms), len(grid_geoms) + len(geoms)])
@@ -648,33 +649,34 @@ class SphereChecker:
         self._visited = 0
 
     # --- construction helpers ---------------------------------------------------------------------------
-    def _reach_bound(self, joint_ids: list[int], frames: list[list[tuple[Array, float, int, float]]]) -> float:
+    def _link_offset(self, k: int) -> float:
+        """A bound on the distance of joint slot k's frame origin from its parent frame's origin over all
+        configurations [m]: the fixed offset, plus the travel of a prismatic joint."""
+        offset = float(np.linalg.norm(self._C[k][:3, 3]))
+        if self._prismatic[k]:
+            col = int(self._slot_cols[k])
+            offset += float(max(abs(self.group.lower[col]), abs(self.group.upper[col])))
+        return offset
+
+    def _reach_bound(self, frames: list[list[tuple[Array, float, int, float]]]) -> float:
         """A half-width of a box around the base origin that contains every sphere center at any
-        configuration: the chain's link offsets (plus prismatic travel) added up, plus the center offset."""
-        dist = [0.0] * (len(joint_ids) + 1)  # bound on the distance of frame f's origin from the base
-        for k in range(len(joint_ids)):
-            p = self._parent_slot[k]
-            base = dist[p + 1] if p >= 0 else 0.0
-            offset = float(np.linalg.norm(self._C[k][:3, 3]))
-            kind, _ = _joint_axis(self.world.robot.model.joints[joint_ids[k]])
-            if kind == "prismatic":
-                col = int(self._slot_cols[k])
-                offset += float(max(abs(self.group.lower[col]), abs(self.group.upper[col])))
-            dist[k + 1] = base + offset
+        configuration: the chain's link offsets added up, plus the center offset."""
+        dist = [0.0] * (len(self._parent_slot) + 1)  # bound on the distance of frame f's origin from the base
+        for k, p in enumerate(self._parent_slot):
+            dist[k + 1] = (dist[p + 1] if p >= 0 else 0.0) + self._link_offset(k)
         reach = 0.0
         for f, entries in enumerate(frames):
             for c, _, _, _ in entries:
                 reach = max(reach, dist[f] + float(np.linalg.norm(c)))
         return reach + 0.02
 
-    def _lever_arms(self, joint_ids: list[int], sphere_frame: list[int], sphere_center: list[Array]) -> Array:
+    def _lever_arms(self, sphere_frame: list[int], sphere_center: list[Array]) -> Array:
         """Per sphere and joint: how far the sphere's center can be from the joint's axis at any
         configuration [m] (1 for a prismatic joint: its travel moves it one for one; 0 for a joint that
         does not move it), shape (S, G). A joint step dq then moves sphere s no more than
         sum_j |dq_j| * arms[s, j]."""
-        G = len(joint_ids)
+        G = len(self._parent_slot)
         arms = np.zeros((len(sphere_frame), G))
-        model = self.world.robot.model
         frame = np.asarray(sphere_frame)
         norm = np.linalg.norm(np.asarray(sphere_center, dtype=float).reshape(-1, 3), axis=1)
         for k in range(G):
@@ -684,14 +686,9 @@ class SphereChecker:
             for m in range(k + 1, G):
                 parent = self._parent_slot[m] + 1
                 if math.isfinite(dist[parent]):
-                    offset = float(np.linalg.norm(self._C[m][:3, 3]))
-                    if _joint_axis(model.joints[joint_ids[m]])[0] == "prismatic":
-                        col = int(self._slot_cols[m])
-                        offset += float(max(abs(self.group.lower[col]), abs(self.group.upper[col])))
-                    dist[m + 1] = dist[parent] + offset
+                    dist[m + 1] = dist[parent] + self._link_offset(m)
             moved = np.isfinite(dist[frame])
-            prismatic = _joint_axis(model.joints[joint_ids[k]])[0] == "prismatic"
-            arms[moved, k] = 1.0 if prismatic else dist[frame[moved]] + norm[moved]
+            arms[moved, k] = 1.0 if self._prismatic[k] else dist[frame[moved]] + norm[moved]
         return np.ascontiguousarray(arms)
 
     def _on_one_chain(self, fa: int, fb: int) -> bool:
