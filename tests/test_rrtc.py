@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from mbm_problems import FIXTURES, mbm_problem
 
-from manipctl.planning import rrtc
+from manipctl.planning import kernels, rrtc
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.edges import edge_count
 from manipctl.planning.joint import (
@@ -45,17 +45,19 @@ def test_edge_verdicts_are_sound(panda: RobotModel, padding: float) -> None:
     counts = {rrtc.FREE: 0, rrtc.BLOCKED: 0, rrtc.UNSURE: 0}
     stats = np.zeros(3, dtype=np.int64)
     undecided = np.empty((120, group.dof))
+    pending = np.empty((120, kernels.PENDING_PAIRS + 1), dtype=np.int64)
     for k, (a, b) in enumerate(zip(A, B, strict=True)):
         # every other edge without room for undecided states: UNSURE at the first one, the whole edge to coal
         room = undecided if k % 2 else undecided[:0]
-        verdict = rrtc.edge_free(a, b, 0.01, 0.05, stats, room, *checker.kernel_model())
+        verdict = rrtc.edge_free(a, b, 0.01, 0.05, stats, room, pending, *checker.kernel_model())
         counts[verdict] += 1
         n = edge_count(np.array((a, b)), 0.01, 0.05)
         free = exact.valid_edge(np.array((a, b)), n, 1)
         if verdict == rrtc.UNSURE and stats[2] >= 0:
-            # free exactly when none of the undecided states collides
+            # free exactly when none of the undecided states collides, and then in one of its pending pairs
             assert stats[2] > 0 and room is undecided
             assert free == exact.valid(undecided[: stats[2]])
+            assert free == checker.exact_free(undecided[: stats[2]], pending[: stats[2]])
         elif verdict != rrtc.UNSURE:
             assert free == (verdict == rrtc.FREE)
     assert stats[0] == len(A)

@@ -97,6 +97,34 @@ def test_state_verdicts_equal_a_reference_and_the_exact_check(
     assert 0 < np.sum(verdicts == kernels.MAYBE) < 0.3 * len(Qg)
 
 
+def test_undecided_pairs_hold_every_contact(panda: RobotModel,
+                                            cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
+    """A MAYBE state's exact check looks only at the pairs the spheres left undecided: every pair in
+    contact must be among them, so the restricted check gives the full check's verdict."""
+    world, checker = cluttered
+    group = panda.group()
+    rng = np.random.default_rng(21)
+    # states along random edges: many of them near contact
+    A = rng.uniform(group.lower, group.upper, size=(60, group.dof))
+    B = np.clip(A + rng.uniform(-0.3, 0.3, size=A.shape), group.lower, group.upper)
+    Qg = np.vstack([a + (b - a) * t for a, b in zip(A, B, strict=True) for t in np.linspace(0, 1, 12)])
+    verdicts = checker.sphere_verdicts(Qg)
+    maybe = np.flatnonzero(verdicts == kernels.MAYBE)
+    assert len(maybe) > 30
+    n_pairs = world.n_pairs
+    Q = checker.full(Qg)
+    pending = checker.undecided_pairs(Qg)
+    contacts = 0
+    for r in maybe:
+        ks = pending[r]
+        assert ks is not None and 0 < len(ks) < n_pairs and np.all(ks >= 0)
+        touching = {k for k in range(n_pairs) if world.pairs_in_collision(Q[r:r + 1], [np.array([k])])[0]}
+        assert touching <= set(ks.tolist())
+        contacts += bool(touching)
+    assert 0 < contacts < len(maybe)  # both kinds are represented
+    assert np.array_equal(checker.valid_states(Qg), ~world.in_collision_batch(Q))
+
+
 def test_sphere_centers_match_pinocchio(panda: RobotModel, cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
     _, checker = cluttered
     group = panda.group()
@@ -148,7 +176,7 @@ def test_kernel_states_are_the_edge_cut(cluttered: tuple[CollisionWorld, SphereC
         assert np.array_equal(edge_states(ab, n, 1), ab[0] + d * t[:, None])
         # with every state left to the exact check, the kernel returns all of them, in order
         model = (checker.q_base, checker._q_index, checker._joint_reach, checker._model)
-        Q, status, _ = kernels.edge_pass(ab, n, 0, 0, True, *model)
+        Q, _, status, _ = kernels.edge_pass(ab, n, 0, 0, True, *model)
         rows = Q if status == kernels.DONE else np.vstack([Q, kernels.edge_pass(ab, n, 0, 1, True, *model)[0]])
         expected = checker.full(edge_states(ab, n, 0))
         assert np.array_equal(rows[np.lexsort(rows.T)], expected[np.lexsort(expected.T)])
@@ -171,11 +199,11 @@ def test_coarse_pass_returns_undecided_states_first(panda: RobotModel,
         states = edge_states(ab, n, 1)
         verdicts = checker.sphere_verdicts(states)
         model = (checker.q_base, checker._q_index, checker._joint_reach, checker._model)
-        Q0, status, _ = kernels.edge_pass(ab, n, 1, 0, False, *model)
+        Q0, _, status, _ = kernels.edge_pass(ab, n, 1, 0, False, *model)
         statuses.add(status)
         got = Q0
         if status == kernels.CONTINUE:
-            Q1, status, _ = kernels.edge_pass(ab, n, 1, 1, False, *model)
+            Q1, _, status, _ = kernels.edge_pass(ab, n, 1, 1, False, *model)
             assert status != kernels.CONTINUE
             got = np.vstack([Q0, Q1])
         if status == kernels.COLLIDES:

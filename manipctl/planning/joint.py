@@ -442,8 +442,9 @@ def _check_bounds(q: Array, group: Group, tolerance: float, what: str) -> tuple[
 
 
 def prepare(world: CollisionWorld, group: Group, request: JointPlanRequest,
-            q_base: Array | None) -> _Prepared | PlanFailure:
-    """MoveIt's request adapters: bounds (clamp within tolerance) and collision of start and goal."""
+            q_base: Array | None, checker: StateChecker | None = None) -> _Prepared | PlanFailure:
+    """MoveIt's request adapters: bounds (clamp within tolerance) and collision of start and goal (by
+    `checker` when given: a checker of this world, group and base)."""
     robot = world.robot
     base = robot.neutral() if q_base is None else np.asarray(q_base, dtype=float)
     start = np.asarray(request.start, dtype=float).reshape(-1)
@@ -463,7 +464,8 @@ def prepare(world: CollisionWorld, group: Group, request: JointPlanRequest,
                             ("goal", goal, FailureReason.GOAL_IN_COLLISION)):
         full = base.copy()
         full[group.q_indices] = q
-        if world.in_collision(full):
+        collides = world.in_collision(full) if checker is None else not checker.valid(q[None, :])
+        if collides:
             return PlanFailure(reason, f"{name} state is in collision: {world.check(full).describe()}")
     return _Prepared(start, goal, base)
 
@@ -648,7 +650,7 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
             if key not in allowed:
                 raise ValueError(f"unknown parameter '{key}' of {planner_type}; parameters: "
                                  f"{', '.join(allowed) or '(none)'}")
-    prepared = prepare(world, group, request, q_base)
+    prepared = prepare(world, group, request, q_base, checker)
     if isinstance(prepared, PlanFailure):
         return PlanFailure(prepared.reason, prepared.message, time.perf_counter() - t0)
     if checker is None:

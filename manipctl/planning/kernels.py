@@ -74,6 +74,8 @@ F = TypeVar("F", bound=Callable[..., Any])
 COARSE = 16
 """An edge of more than 2 * COARSE states is checked at every ceil(m / COARSE)-th state first."""
 
+PENDING_PAIRS = 24
+"""Room for the undecided pairs of a state (more: all of its pairs go to the exact check)."""
 CLEAR, MAYBE, COLLIDES = 0, 1, 2
 """State verdicts: no sphere can touch anything; the exact check must decide; a collision is certain."""
 DONE, CONTINUE = 0, 1
@@ -288,21 +290,41 @@ def _steps(margin: float, motion: float) -> float:
 
 
 @_leaf
+def _note(pending: Array, code: int) -> None:
+    """Add pair `code` to the state's undecided pairs (pending[0] of them in pending[1:]); -1 in
+    pending[0]: too many, every pair is undecided."""
+    count = pending[0]
+    if count < 0:
+        return
+    for k in range(1, count + 1):
+        if pending[k] == code:
+            return
+    if count + 1 >= pending.shape[0]:
+        pending[0] = -1
+        return
+    pending[count + 1] = code
+    pending[0] = count + 1
+
+
+@_leaf
 def _refine(X: Array, s: int, g: int, clear: float, prove: float, objects: Array, grid_objects: Array,
-            class_objects: Array, clearance: Array, motion: Array) -> int:
+            class_objects: Array, clearance: Array, motion: Array, code: int, pending: Array) -> int:
     """Sphere s, not cleared by grid g, against the exact distance of each of the grid's objects:
     COLLIDES when its inner ball is within the padding of one (`prove`: inner depth + padding - margin),
     else CLEAR when it keeps `clear` from all of them (clearance[0] lowered to its smallest margin, in
-    steps of motion[s]), else MAYBE."""
+    steps of motion[s]), else MAYBE, with the pairs it cannot decide noted in `pending` (codes: `code`
+    + the object's row)."""
     out = CLEAR
     for r in range(grid_objects[g, 0], grid_objects[g, 1]):
-        d = _object_distance(objects, class_objects[r], X[s, 0], X[s, 1], X[s, 2])
+        o = class_objects[r]
+        d = _object_distance(objects, o, X[s, 0], X[s, 1], X[s, 2])
         if d < prove:
             return COLLIDES
         if d > clear:
             clearance[0] = min(clearance[0], _steps(d - clear, motion[s]))
         else:  # within reach, or no exact distance (nan)
             out = MAYBE
+            _note(pending, code + o)
     return out
 
 
@@ -325,7 +347,7 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
              sphere_prove: Array, geom_index: Array, grid_values: Array, grid_origin: Array, grid_index: Array,
              grid_geoms: Array, grid_geom_clear: Array, grid_members: Array, member_clear: Array,
              member_prove: Array, objects: Array, grid_objects: Array, class_objects: Array,
-             pair_index: Array, want_clearance: bool) -> int:
+             pair_index: Array, want_clearance: bool, pending: Array) -> int:
     """CLEAR, MAYBE or COLLIDES for the state q; for CLEAR, clearance[0] is set to a lower bound of how many
     edge steps it takes any sphere to touch an object or a sphere of another link: its margin [m] over
     its motion per step (`motion` [m], per sphere; for two spheres of a self-collision pair, see
@@ -336,10 +358,16 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
 
     A MAYBE does not end the scan: a later sphere may still prove a collision, which spares the exact
     check. `want_clearance`: make the clearance tight where the grid only knows "far" (exact distances of the
-    bounding spheres at the grid's cap; costs a little, pays where states are skipped)."""
+    bounding spheres at the grid's cap; costs a little, pays where states are skipped).
+
+    For MAYBE, `pending` holds the pairs the spheres could not decide (see `_note`; codes: geometry e
+    against object row o is e * NO + o, self-collision pair p is NE * NO + p): the others are free, so the
+    exact check needs only these."""
     clearance[0] = math.inf
+    pending[0] = 0
     for c in range(q.shape[0]):
         if not math.isfinite(q[c]):
+            pending[0] = -1
             return MAYBE  # no bound holds for such a state: the exact check decides
     _frames(q, joint_terms, joint_links, T, A)
     done[:] = False
@@ -374,7 +402,7 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
                     clearance[0] = min(clearance[0], _steps(m, motion[s]))
                     continue
                 v = _refine(X, s, g, member_clear[t, 0], member_prove[t], objects, grid_objects, class_objects,
-                            clearance, motion)
+                            clearance, motion, e * objects.shape[0], pending)
                 if v == COLLIDES:
                     return COLLIDES
                 if v == MAYBE:
@@ -395,6 +423,7 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
                 if _overlap(X, i, j, sphere_prove):
                     return COLLIDES
                 out = MAYBE
+                _note(pending, geom_index.shape[0] * objects.shape[0] + p)
     return out
 
 
@@ -416,9 +445,10 @@ def _write_full(q: Array, q_base: Array, q_index: Array, out: Array) -> None:
 # --- kernels ---------------------------------------------------------------------------------------------
 @_kernel
 def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base: Array, q_index: Array,
-              joint_reach: Array, model: Model) -> tuple[Array, int, int]:
+              joint_reach: Array, model: Model) -> tuple[Array, Array, int, int]:
     """Walk the edge `edges.edge_states(ab, n, first)` (the same states, bit for bit) with the model arrays
-    `model`: (the MAYBE states as full configurations (k, nq), status, how many states were evaluated).
+    `model`: (the MAYBE states as full configurations (k, nq), their undecided pairs (k, PENDING_PAIRS + 1),
+    see `_verdict`; status; how many states were evaluated).
 
     Status COLLIDES: a state certainly collides (the edge is invalid, nothing to confirm). DONE: the
     edge is valid unless one of the returned states collides. An edge of m > 2 * COARSE states is walked
@@ -445,6 +475,7 @@ def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base:
     rows = n - first + 1
     q = np.empty(ab.shape[1])
     out = np.empty((rows, q_base.shape[0]))
+    pend = np.empty((rows, PENDING_PAIRS + 1), dtype=np.int64)
     k = 0
     visited = 0
     stride = 1 if rows <= 2 * COARSE else -(-rows // COARSE)
@@ -469,14 +500,15 @@ def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base:
             _edge_state(ab, n, first + r, borrowed(q))
             visited += 1
             v = MAYBE
+            pend[k, 0] = -1
             if not flag_all:
                 v = _verdict(borrowed(q), borrowed(T), borrowed(A), borrowed(X), borrowed(done), borrowed(clearance),
                              borrowed(motion), joint_terms, joint_links, sphere_frame,
                              sphere_center, sphere_reach, sphere_prove, geom_index, grid_values, grid_origin,
                              grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove,
-                             objects, grid_objects, class_objects, pair_index, fine)
+                             objects, grid_objects, class_objects, pair_index, fine, borrowed(pend[k]))
             if v == COLLIDES:
-                return out[:0], COLLIDES, visited
+                return out[:0], pend[:0], COLLIDES, visited
             if v == MAYBE:
                 _write_full(borrowed(q), q_base, q_index, borrowed(out[k]))
                 k += 1
@@ -486,13 +518,14 @@ def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base:
                 steps = clearance[0]
                 r = rows if steps >= rows else r + max(0, math.ceil(steps) - 1)
         if sweep == 0 and k > 0 and stride > 1:
-            return out[:k], CONTINUE, visited
-    return out[:k], DONE, visited
+            return out[:k], pend[:k], CONTINUE, visited
+    return out[:k], pend[:k], DONE, visited
 
 
 @_kernel
-def state_verdicts(Q: Array, model: Model) -> Array:
-    """Per row of Q (m, dof): CLEAR, MAYBE or COLLIDES (int8 (m,)); `model`: the model arrays."""
+def state_verdicts(Q: Array, model: Model) -> tuple[Array, Array]:
+    """Per row of Q (m, dof): CLEAR, MAYBE or COLLIDES (int8 (m,)), and the pairs a MAYBE state leaves
+    undecided ((m, PENDING_PAIRS + 1), see `_verdict`); `model`: the model arrays."""
     Q = borrowed(Q)
     (joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove, geom_index, grid_values,
      grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove, objects,
@@ -504,13 +537,14 @@ def state_verdicts(Q: Array, model: Model) -> Array:
     clearance = np.empty(1)
     motion = np.ones(sphere_frame.shape[0])  # unused: no clearance is asked for
     out = np.empty(Q.shape[0], dtype=np.int8)
+    pend = np.empty((Q.shape[0], PENDING_PAIRS + 1), dtype=np.int64)
     for r in range(Q.shape[0]):
         out[r] = _verdict(Q[r], borrowed(T), borrowed(A), borrowed(X), borrowed(done), borrowed(clearance),
                           borrowed(motion), joint_terms, joint_links, sphere_frame,
                           sphere_center, sphere_reach, sphere_prove, geom_index, grid_values, grid_origin,
                           grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove,
-                          objects, grid_objects, class_objects, pair_index, False)
-    return out
+                          objects, grid_objects, class_objects, pair_index, False, borrowed(pend[r]))
+    return out, pend
 
 
 @_kernel
@@ -551,6 +585,7 @@ __all__ = [
     "DONE",
     "MAYBE",
     "OTHER",
+    "PENDING_PAIRS",
     "SPHERE",
     "Model",
     "borrowed",

@@ -68,18 +68,19 @@ def _edge_count(a: Array, b: Array, max_step: float, segment: float) -> int:
 
 @_kernel
 def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array, undecided: Array,
-              joint_reach: Array, model: Model) -> int:
+              pending: Array, joint_reach: Array, model: Model) -> int:
     """The motion a -> b (a excluded) by the spheres: FREE when every state of `edge_states((a, b), n, 1)`
     is CLEAR or covered by a clear state's clearance (see `kernels.edge_pass` for the motion bound),
     BLOCKED at the first state that certainly collides, UNSURE when the exact check must decide.
 
-    The states the spheres cannot decide (MAYBE) go to `undecided` (rows: group configurations) and the
-    walk goes on, since a later state may prove a collision; UNSURE then means: free unless one of the
-    stats[2] states in `undecided` collides. With no room left in `undecided` (or none given), UNSURE
-    comes at the first such state with stats[2] = -1: the whole edge needs the exact check. stats[0] += 1
-    (edges), stats[1] += evaluated states."""
+    The states the spheres cannot decide (MAYBE) go to `undecided` (rows: group configurations), the
+    pairs they leave undecided to the same rows of `pending` (see `kernels._verdict`), and the walk goes
+    on, since a later state may prove a collision; UNSURE then means: free unless one of the stats[2]
+    states in `undecided` collides (in one of its pending pairs). With no room left in `undecided` (or none
+    given), UNSURE comes at the first such state with stats[2] = -1: the whole edge needs the exact check.
+    stats[0] += 1 (edges), stats[1] += evaluated states."""
     a, b, stats, undecided = borrowed(a), borrowed(b), borrowed(stats), borrowed(undecided)
-    joint_reach = borrowed(joint_reach)
+    pending, joint_reach = borrowed(pending), borrowed(joint_reach)
     (joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove, geom_index, grid_values,
      grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove, objects,
      grid_objects, class_objects, pair_index) = borrowed_model(model)
@@ -91,6 +92,7 @@ def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array,
     X = np.empty((sphere_frame.shape[0], 3))
     done = np.zeros(geom_index.shape[0], dtype=np.bool_)
     clearance = np.empty(1)
+    pairs = np.empty(kernels.PENDING_PAIRS + 1, dtype=np.int64)
     ab = np.empty((2, a.shape[0]))
     ab[0, :] = a
     ab[1, :] = b
@@ -124,7 +126,7 @@ def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array,
                              borrowed(motion), joint_terms, joint_links, sphere_frame,
                              sphere_center, sphere_reach, sphere_prove, geom_index, grid_values, grid_origin,
                              grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear,
-                             member_prove, objects, grid_objects, class_objects, pair_index, True)
+                             member_prove, objects, grid_objects, class_objects, pair_index, True, borrowed(pairs))
         if v == COLLIDES:
             return BLOCKED
         cover = 0
@@ -137,6 +139,8 @@ def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array,
         else:
             for c in range(q.shape[0]):
                 undecided[stats[2], c] = q[c]
+            for c in range(pairs.shape[0]):
+                pending[stats[2], c] = pairs[c]
             stats[2] += 1
         if mid - cover - 1 >= lo:
             runs[tail % (n + 1), 0] = lo
@@ -167,7 +171,7 @@ def _nearest(trees: Array, size: int, t: int, x: Array) -> int:
 @_kernel
 def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random.Generator, step: float,
            max_step: float, segment: float, chunk: int, answer: int, trees: Array, parents: Array, sizes: Array,
-           state: Array, buf: Array, undecided: Array, joint_reach: Array, model: Model) -> int:
+           state: Array, buf: Array, undecided: Array, pending: Array, joint_reach: Array, model: Model) -> int:
     """Grow the trees for at most about `chunk` more edge checks: SOLVED, BUDGET, FULL or NEED_EXACT.
 
     trees (2, cap, dof) and parents (2, cap) int64 hold the start tree (0) and the goal tree (1); sizes
@@ -175,7 +179,8 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
     (10,) int64: edges checked, states evaluated, the undecided states of the pending edge, iterations,
     the tree this iteration extends, the join nodes (below), the phase, the node the other tree connects
     to, and the pending edge's tree node; buf (3, dof): the sample, the pending edge's end, the state the
-    other tree connects to; `undecided` (m, dof): room for the states the spheres cannot decide.
+    other tree connects to; `undecided` (m, dof) and `pending` (m, PENDING_PAIRS + 1): room for the states
+    the spheres cannot decide and their undecided pairs.
 
     NEED_EXACT: the spheres cannot decide the motion from node state[9] of the pending tree (the
     iteration's tree while extending, the other one while connecting, the start tree for the direct
@@ -187,7 +192,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
     [rad]; `max_step` [rad] and `segment` [rad] cut the edges (see `edges.edge_count`)."""
     start, goal, lower, upper = borrowed(start), borrowed(goal), borrowed(lower), borrowed(upper)
     trees, parents, sizes, state = borrowed(trees), borrowed(parents), borrowed(sizes), borrowed(state)
-    buf, undecided, joint_reach = borrowed(buf), borrowed(undecided), borrowed(joint_reach)
+    buf, undecided, pending, joint_reach = borrowed(buf), borrowed(undecided), borrowed(pending), borrowed(joint_reach)
     model = borrowed_model(model)
     dof = start.shape[0]
     first = state[0]
@@ -200,7 +205,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
         sizes[0] = 1
         sizes[1] = 1
         state[4] = 0
-        verdict = edge_free(start, goal, max_step, segment, stats, undecided, joint_reach, model)
+        verdict = edge_free(start, goal, max_step, segment, stats, undecided, pending, joint_reach, model)
         if verdict == UNSURE:
             state[7] = _DIRECT
             state[9] = 0
@@ -230,7 +235,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
                 for c in range(dof):
                     buf[0, c] = lower[c] + (upper[c] - lower[c]) * rng.random()
             grown, k = _advance(trees, parents, sizes, t, buf[0], resume, answer, state, buf, step, max_step,
-                                segment, stats, undecided, joint_reach, model)
+                                segment, stats, undecided, pending, joint_reach, model)
             resume = False
             if grown == PENDING:
                 return NEED_EXACT
@@ -244,7 +249,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
             state[7] = _CONNECT
         o = 1 - t
         reached, j = _advance(trees, parents, sizes, o, buf[2], resume, answer, state, buf, step, max_step, segment,
-                              stats, undecided, joint_reach, model)
+                              stats, undecided, pending, joint_reach, model)
         resume = False
         if reached == PENDING:
             return NEED_EXACT
@@ -265,13 +270,13 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
 @_kernel
 def _advance(trees: Array, parents: Array, sizes: Array, t: int, target: Array, resume: bool, answer: int,
              state: Array, buf: Array, step: float, max_step: float, segment: float, stats: Array,
-             undecided: Array, joint_reach: Array, model: Model) -> tuple[int, int]:
+             undecided: Array, pending: Array, joint_reach: Array, model: Model) -> tuple[int, int]:
     """Grow tree t toward `target` (`_grow`), or with `resume` settle the pending extension with the exact
     check's `answer`. A new pending extension keeps its near node in state[9] (its end is in buf[1])."""
     if resume:
         return _settle(trees, parents, sizes, t, state[9], buf[1], target, answer == 1)
     outcome, node = _grow(trees, parents, sizes, t, target, step, max_step, segment, buf[1], stats, undecided,
-                          joint_reach, model)
+                          pending, joint_reach, model)
     if outcome == PENDING:
         state[9] = node
     return outcome, node
@@ -296,7 +301,7 @@ def _settle(trees: Array, parents: Array, sizes: Array, t: int, near: int, new: 
 
 @_kernel
 def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, step: float, max_step: float,
-          segment: float, new: Array, stats: Array, undecided: Array, joint_reach: Array,
+          segment: float, new: Array, stats: Array, undecided: Array, pending: Array, joint_reach: Array,
           model: Model) -> tuple[int, int]:
     """Grow tree t toward `target` by at most `step` (the new state in `new`): (TRAPPED | ADVANCED |
     REACHED, the new node), (NO_ROOM, -1), or (PENDING, the near node) when the exact check must decide."""
@@ -315,7 +320,7 @@ def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, ste
     f = 1.0 if reach else step / d
     for c in range(target.shape[0]):
         new[c] = target[c] if reach else trees[t, near, c] + (target[c] - trees[t, near, c]) * f
-    verdict = edge_free(trees[t, near], new, max_step, segment, stats, undecided, joint_reach, model)
+    verdict = edge_free(trees[t, near], new, max_step, segment, stats, undecided, pending, joint_reach, model)
     if verdict == UNSURE:
         return PENDING, near
     return _settle(trees, parents, sizes, t, near, new, target, verdict == FREE)
@@ -334,6 +339,7 @@ def shortcut(path: Array, rng: np.random.Generator, budget: int, max_step: float
     m = path.shape[0]
     dof = path.shape[1]
     none = np.empty((0, dof))  # an undecided state ends a shortcut's check: it is not free
+    no_pairs = np.empty((0, kernels.PENDING_PAIRS + 1), dtype=np.int64)
     used = 0
     keep = np.empty(m, dtype=np.int64)
     keep[0] = 0
@@ -346,7 +352,7 @@ def shortcut(path: Array, rng: np.random.Generator, budget: int, max_step: float
                 j = i + 1
                 break
             used += 1
-            if edge_free(path[i], path[j], max_step, segment, stats, none, joint_reach, model) == FREE:
+            if edge_free(path[i], path[j], max_step, segment, stats, none, no_pairs, joint_reach, model) == FREE:
                 break
             j -= 1
         keep[kept] = j
@@ -378,9 +384,9 @@ def shortcut(path: Array, rng: np.random.Generator, budget: int, max_step: float
             continue
         a = P[ia] + (P[ia + 1] - P[ia]) * ((u - s[ia]) / max(s[ia + 1] - s[ia], 1e-12))
         b = P[ib] + (P[ib + 1] - P[ib]) * ((v - s[ib]) / max(s[ib + 1] - s[ib], 1e-12))
-        if not (edge_free(P[ia], a, max_step, segment, stats, none, joint_reach, model) == FREE
-                and edge_free(a, b, max_step, segment, stats, none, joint_reach, model) == FREE
-                and edge_free(b, P[ib + 1], max_step, segment, stats, none, joint_reach, model) == FREE):
+        if not (edge_free(P[ia], a, max_step, segment, stats, none, no_pairs, joint_reach, model) == FREE
+                and edge_free(a, b, max_step, segment, stats, none, no_pairs, joint_reach, model) == FREE
+                and edge_free(b, P[ib + 1], max_step, segment, stats, none, no_pairs, joint_reach, model) == FREE):
             continue
         Q = np.empty((ia + 3 + (n - ib - 1), dof))
         Q[: ia + 1] = P[: ia + 1]
@@ -426,12 +432,13 @@ def _branch(trees: Array, parents: Array, t: int, k: int) -> list[Array]:
 
 def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, upper: Array, step: float,
           max_step: float, segment: float, time_limit: float, rng: np.random.Generator,
-          exact_edge: Callable[[Array], bool], exact_states: Callable[[Array], bool],
+          exact_edge: Callable[[Array], bool], exact_states: Callable[[Array, Array], bool],
           restart_edges: int | None = None, capacity: int = NODE_CAPACITY) -> SearchResult:
     """Run the compiled RRTConnect from `start` to `goal` (group configurations, both collision-free)
     within `time_limit` [s]; `model`: the sphere checker's lever arms and kernel model arrays
-    (`SphereChecker.kernel_model`); `exact_states(Qg)`: whether the group configurations Qg (k, dof) are
-    all collision-free by the exact check, asked for the states the spheres cannot decide;
+    (`SphereChecker.kernel_model`); `exact_states(Qg, pending)`: whether the group configurations Qg
+    (k, dof) are all collision-free by the exact check in their undecided pairs (`pending`, see
+    `kernels._verdict`), asked for the states the spheres cannot decide;
     `exact_edge(ab)`: the exact verdict of the motion ab[0] -> ab[1] ((2, dof), ab[0] excluded, the same
     cut), for an edge with more such states than there is room for. The trees are
     dropped and grown again (the generator carries on, so this stays reproducible) after `restart_edges`
@@ -448,6 +455,7 @@ def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, u
     n_max = max(edge_count(np.array((s0, g0)), max_step, segment), math.ceil(step / max_step) + 1,
                 math.ceil(step / segment) + 1)
     undecided = np.empty((n_max, dof))
+    pending = np.empty((n_max, kernels.PENDING_PAIRS + 1), dtype=np.int64)
     while True:
         trees = np.empty((2, capacity, dof))
         parents = np.empty((2, capacity), dtype=np.int64)
@@ -459,12 +467,12 @@ def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, u
         while True:
             chunk = CHUNK_EDGES if restart_edges is None else min(CHUNK_EDGES, restart_edges - int(state[0]))
             status = search(s0, g0, lo, hi, rng, step, max_step, segment, chunk, answer, trees, parents, sizes,
-                            state, buf, undecided, *model)
+                            state, buf, undecided, pending, *model)
             answer = -1
             if status == NEED_EXACT:
                 exact += 1
                 if state[2] >= 0:
-                    answer = int(exact_states(undecided[: int(state[2])]))
+                    answer = int(exact_states(undecided[: int(state[2])], pending[: int(state[2])]))
                 else:
                     # the pending tree: the direct motion and extensions start from the iteration's tree
                     t = int(state[4]) if state[7] != _CONNECT else 1 - int(state[4])

@@ -556,17 +556,21 @@ class SphereChecker:
         self._static_collision: list[tuple[int, int]] = []
         moving_set = {g.index for g in moving_geoms}
         pairs_self: list[tuple[int, int]] = []
-        for i, j in snap.pairs:
+        world_pair: dict[tuple[int, int], int] = {}  # (moving geometry, static object): its index in snap.pairs
+        self_pair: list[int] = []  # index in snap.pairs of each pair of pairs_self
+        for k, (i, j) in enumerate(snap.pairs):
             gi, gj = (i, j) if i in moving_set else (j, i)
             if gj in static_index:
                 if geom_frame[gi] == 0:
                     self._static_collision.append((gi, gj))
                 else:
                     against.setdefault(gi, []).append(gj)
+                    world_pair[gi, gj] = k
             elif geom_frame[gi] == geom_frame[gj]:
                 self._static_collision.append((gi, gj))
             else:
                 pairs_self.append((gi, gj))
+                self_pair.append(k)
         self._always_exact = self._constant_pairs_collide(geom_T)
         classes: dict[tuple[int, ...], list[int]] = {}
         for g, objs in against.items():
@@ -642,6 +646,12 @@ class SphereChecker:
                       for a, b in pairs_self], dtype=np.int64).reshape(-1, 3),
         )
         """The kernels' model arrays, in their argument order (see manipctl.planning.kernels)."""
+        # the pair (index in snap.pairs) of each code of an undecided pair (see kernels._verdict)
+        n_objects = len(static_objects)
+        self._pair_of_code = np.full(len(spheres_of) * n_objects + len(pairs_self), -1, dtype=np.int64)
+        for (gi, gj), k in world_pair.items():
+            self._pair_of_code[geom_of[gi] * n_objects + object_row[gj]] = k
+        self._pair_of_code[len(spheres_of) * n_objects:] = self_pair
         self._q_index = np.asarray(group.q_indices, dtype=np.int64)
         self._calls = 0
         self._states = 0
@@ -739,10 +749,10 @@ class SphereChecker:
         model arrays."""
         return self._joint_reach, self._model
 
-    def exact_free(self, Qg: Array) -> bool:
+    def exact_free(self, Qg: Array, pending: Array) -> bool:
         """Whether the group configurations Qg (k, dof), states the spheres left undecided, are all
-        collision-free by the exact check."""
-        return len(Qg) == 0 or not self._collides(self.full(Qg))
+        collision-free by the exact check; `pending`: their undecided pairs (see `kernels._verdict`)."""
+        return len(Qg) == 0 or not self._collides(self.full(Qg), pending)
 
     def count(self, calls: int, visited: int) -> None:
         """Add edges checked and states evaluated with `kernel_model` elsewhere (the compiled planner) to
@@ -774,22 +784,69 @@ class SphereChecker:
     def sphere_verdicts(self, Qg: Array) -> Array:
         """Per state of Qg (m, dof): kernels.CLEAR (no sphere can touch anything), MAYBE (the exact check
         must decide) or COLLIDES (an inner ball reaches into an object or another link: certain), int8."""
-        Q = np.ascontiguousarray(np.atleast_2d(Qg), dtype=np.float64)
-        return np.asarray(kernels.state_verdicts(Q, self._model))
+        return self._sphere_checks(Qg)[0]
+
+    def undecided_pairs(self, Qg: Array) -> list[Array | None]:
+        """Per state of Qg (m, dof): the pairs (indices into the world's `snapshot().pairs`) the spheres
+        leave to the exact check (empty for a CLEAR or COLLIDES state), or None: all of them."""
+        verdicts, pending = self._sphere_checks(Qg)
+        return [self._pairs(p) if v == kernels.MAYBE else np.zeros(0, dtype=np.int64)
+                for v, p in zip(verdicts, pending, strict=True)]
 
     def sphere_flags(self, Qg: Array) -> Array:
         """Per state: whether the spheres leave it to the exact check (True) or decide it (False)."""
-        return np.asarray(self._verdicts(Qg) == kernels.MAYBE)
+        return np.asarray(self._verdicts(Qg)[0] == kernels.MAYBE)
 
-    def _verdicts(self, Qg: Array) -> Array:
+    def _sphere_checks(self, Qg: Array) -> tuple[Array, Array]:
+        Q = np.ascontiguousarray(np.atleast_2d(Qg), dtype=np.float64)
+        verdicts, pending = kernels.state_verdicts(Q, self._model)
+        return np.asarray(verdicts), np.asarray(pending)
+
+    def _verdicts(self, Qg: Array) -> tuple[Array, Array]:
         if self._always_exact:
-            return np.full(len(np.atleast_2d(Qg)), kernels.MAYBE, dtype=np.int8)
-        return self.sphere_verdicts(Qg)
+            m = len(np.atleast_2d(Qg))
+            return (np.full(m, kernels.MAYBE, dtype=np.int8),
+                    np.full((m, kernels.PENDING_PAIRS + 1), -1, dtype=np.int64))
+        return self._sphere_checks(Qg)
 
-    def _collides(self, Q: Array) -> bool:
-        """Exact check of full configurations Q (k, nq): whether any collides."""
+    def _pairs(self, pending: Array) -> Array | None:
+        """The pairs (indices into snap.pairs) of one state's `pending` row; None: all of them."""
+        count = int(pending[0])
+        return None if count < 0 else self._pair_of_code[pending[1:count + 1]]
+
+    def _split(self, pending: Array) -> tuple[list[int], list[Array], list[int]]:
+        """The rows of `pending` with their pairs known (and those pairs), and the rows with all of them."""
+        some: list[int] = []
+        pairs: list[Array] = []
+        rest: list[int] = []
+        for r, row in enumerate(pending):
+            ks = self._pairs(row)
+            if ks is None:
+                rest.append(r)
+            else:
+                some.append(r)
+                pairs.append(ks)
+        return some, pairs, rest
+
+    def _exact_states(self, Q: Array, pending: Array) -> Array:
+        """Exact verdicts (True: collides) of full configurations Q (k, nq), each in the pairs the spheres
+        left undecided (`pending` rows); the other pairs are apart."""
         self._exact += len(Q)
-        return bool(self.world.in_collision_batch(Q, stop_at_first=True).any())
+        some, pairs, rest = self._split(pending)
+        out = np.zeros(len(Q), dtype=bool)
+        if some:
+            out[some] = self.world.pairs_in_collision(Q[some], pairs)
+        if rest:
+            out[rest] = self.world.in_collision_batch(Q[rest])
+        return out
+
+    def _collides(self, Q: Array, pending: Array) -> bool:
+        """Exact check of full configurations Q (k, nq) in their undecided pairs: whether any collides."""
+        self._exact += len(Q)
+        some, pairs, rest = self._split(pending)
+        if some and self.world.pairs_in_collision(Q[some], pairs, stop_at_first=True).any():
+            return True
+        return bool(rest) and bool(self.world.in_collision_batch(Q[rest], stop_at_first=True).any())
 
     def valid_edge(self, ab: Array, n: int, first: int) -> bool:
         """Whether every state ab[0] + (ab[1] - ab[0]) * j / n, j = first..n, is collision-free (exact
@@ -801,38 +858,37 @@ class SphereChecker:
         """
         self._calls += 1
         self._states += n - first + 1
-        Q, status, visited = kernels.edge_pass(ab, n, first, 0, self._always_exact, self.q_base, self._q_index,
-                                               self._joint_reach, self._model)
+        Q, pending, status, visited = kernels.edge_pass(ab, n, first, 0, self._always_exact, self.q_base,
+                                                        self._q_index, self._joint_reach, self._model)
         self._visited += visited
-        if status == kernels.COLLIDES or (len(Q) and self._collides(Q)):
+        if status == kernels.COLLIDES or (len(Q) and self._collides(Q, pending)):
             return False
         if status == kernels.DONE:
             return True
-        Q, status, visited = kernels.edge_pass(ab, n, first, 1, self._always_exact, self.q_base, self._q_index,
-                                               self._joint_reach, self._model)
+        Q, pending, status, visited = kernels.edge_pass(ab, n, first, 1, self._always_exact, self.q_base,
+                                                        self._q_index, self._joint_reach, self._model)
         self._visited += visited
-        return not (status == kernels.COLLIDES or (len(Q) and self._collides(Q)))
+        return not (status == kernels.COLLIDES or (len(Q) and self._collides(Q, pending)))
 
     def valid(self, Qg: Array) -> bool:
         """Whether every state of Qg (shape (m, dof)) is collision-free (exact verdict)."""
         Qg = np.ascontiguousarray(np.atleast_2d(Qg), dtype=np.float64)
         self._calls += 1
         self._states += len(Qg)
-        verdicts = self._verdicts(Qg)
+        verdicts, pending = self._verdicts(Qg)
         if np.any(verdicts == kernels.COLLIDES):
             return False
         maybe = verdicts == kernels.MAYBE
-        return not (maybe.any() and self._collides(self.full(Qg[maybe])))
+        return not (maybe.any() and self._collides(self.full(Qg[maybe]), pending[maybe]))
 
     def valid_states(self, Qg: Array) -> Array:
         """Per-state verdicts (True = collision-free), exact."""
         Qg = np.ascontiguousarray(np.atleast_2d(Qg), dtype=np.float64)
-        verdicts = self._verdicts(Qg)
+        verdicts, pending = self._verdicts(Qg)
         out = verdicts == kernels.CLEAR
         maybe = verdicts == kernels.MAYBE
         if maybe.any():
-            self._exact += int(maybe.sum())
-            out[maybe] = ~self.world.in_collision_batch(self.full(Qg[maybe]))
+            out[maybe] = ~self._exact_states(self.full(Qg[maybe]), pending[maybe])
         return np.asarray(out)
 
 
