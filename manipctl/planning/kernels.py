@@ -347,13 +347,13 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
              sphere_prove: Array, geom_index: Array, grid_values: Array, grid_origin: Array, grid_index: Array,
              grid_geoms: Array, grid_geom_clear: Array, grid_members: Array, member_clear: Array,
              member_prove: Array, objects: Array, grid_objects: Array, class_objects: Array,
-             pair_index: Array, want_clearance: bool, pending: Array) -> int:
+             pair_index: Array, want_clearance: bool, pending: Array, far: Array) -> int:
     """CLEAR, MAYBE or COLLIDES for the state q; for CLEAR, clearance[0] is set to a lower bound of how many
     edge steps it takes any sphere to touch an object or a sphere of another link: its margin [m] over
     its motion per step (`motion` [m], per sphere; for two spheres of a self-collision pair, see
     `_relative`). The model arrays are described in the module docstring; T, A,
-    X, done are scratch (frame poses (G + 1, 12), a joint transform (12,), sphere centers (S, 3), centers
-    done per geometry (NE,)). Arrays are passed one by one, not in tuples: unpacking a tuple of arrays per
+    X, done, far are scratch (frame poses (G + 1, 12), a joint transform (12,), sphere centers (S, 3), centers
+    done per geometry (NE,), far bounding spheres (GG,) int64). Arrays are passed one by one, not in tuples: unpacking a tuple of arrays per
     state costs reference counting of each.
 
     A MAYBE does not end the scan: a later sphere may still prove a collision, which spares the exact
@@ -372,6 +372,7 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
     _frames(q, joint_terms, joint_links, T, A)
     done[:] = False
     out = CLEAR
+    n_far = 0
     for e in range(geom_index.shape[0]):
         _center(T, sphere_frame, sphere_center, geom_index[e, 0], X)
     for g in range(grid_index.shape[0]):
@@ -382,7 +383,12 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
             unknown = False
             if want_clearance and grid_objects[g, 2]:
                 if m > 0.0:
-                    unknown = _saturated(X, geom_index[e, 0], g, grid_values, grid_origin, grid_index)
+                    if _saturated(X, geom_index[e, 0], g, grid_values, grid_origin, grid_index):
+                        # the grid knows only that this bounding sphere is far; its exact distances give a
+                        # tighter margin, needed only if this one would be the smallest (see the end)
+                        far[n_far] = r * grid_index.shape[0] + g
+                        n_far += 1
+                        continue
                 else:
                     unknown = not math.isfinite(grid_geom_clear[r, 0])
             if unknown:
@@ -424,6 +430,17 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
                     return COLLIDES
                 out = MAYBE
                 _note(pending, geom_index.shape[0] * objects.shape[0] + p)
+    if out == CLEAR:
+        # the far bounding spheres: the grid's bound is enough where it does not lower the clearance (the
+        # exact margin is at least the grid's), so the exact distances are computed only where it would
+        for k in range(n_far):
+            r = far[k] // grid_index.shape[0]
+            g = far[k] % grid_index.shape[0]
+            s = geom_index[grid_geoms[r, 0], 0]
+            m = _margin(X, s, g, grid_geom_clear[r, 0], grid_geom_clear[r, 1], grid_values, grid_origin, grid_index)
+            if _steps(m, motion[s]) < clearance[0]:
+                m = max(m, _exact_margin(X, s, g, grid_geom_clear[r, 2], objects, grid_objects, class_objects))
+                clearance[0] = min(clearance[0], _steps(m, motion[s]))
     return out
 
 
@@ -472,6 +489,7 @@ def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base:
     X = np.empty((sphere_frame.shape[0], 3))
     done = np.zeros(geom_index.shape[0], dtype=np.bool_)
     clearance = np.empty(1)
+    far = np.empty(grid_geoms.shape[0], dtype=np.int64)
     rows = n - first + 1
     q = np.empty(ab.shape[1])
     out = np.empty((rows, q_base.shape[0]))
@@ -506,7 +524,7 @@ def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base:
                              borrowed(motion), joint_terms, joint_links, sphere_frame,
                              sphere_center, sphere_reach, sphere_prove, geom_index, grid_values, grid_origin,
                              grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove,
-                             objects, grid_objects, class_objects, pair_index, fine, borrowed(pend[k]))
+                             objects, grid_objects, class_objects, pair_index, fine, borrowed(pend[k]), borrowed(far))
             if v == COLLIDES:
                 return out[:0], pend[:0], COLLIDES, visited
             if v == MAYBE:
@@ -535,6 +553,7 @@ def state_verdicts(Q: Array, model: Model) -> tuple[Array, Array]:
     X = np.empty((sphere_frame.shape[0], 3))
     done = np.zeros(geom_index.shape[0], dtype=np.bool_)
     clearance = np.empty(1)
+    far = np.empty(grid_geoms.shape[0], dtype=np.int64)
     motion = np.ones(sphere_frame.shape[0])  # unused: no clearance is asked for
     out = np.empty(Q.shape[0], dtype=np.int8)
     pend = np.empty((Q.shape[0], PENDING_PAIRS + 1), dtype=np.int64)
@@ -543,7 +562,7 @@ def state_verdicts(Q: Array, model: Model) -> tuple[Array, Array]:
                           borrowed(motion), joint_terms, joint_links, sphere_frame,
                           sphere_center, sphere_reach, sphere_prove, geom_index, grid_values, grid_origin,
                           grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove,
-                          objects, grid_objects, class_objects, pair_index, False, borrowed(pend[r]))
+                          objects, grid_objects, class_objects, pair_index, False, borrowed(pend[r]), borrowed(far))
     return out, pend
 
 

@@ -92,6 +92,7 @@ def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array,
     X = np.empty((sphere_frame.shape[0], 3))
     done = np.zeros(geom_index.shape[0], dtype=np.bool_)
     clearance = np.empty(1)
+    far = np.empty(grid_geoms.shape[0], dtype=np.int64)
     pairs = np.empty(kernels.PENDING_PAIRS + 1, dtype=np.int64)
     ab = np.empty((2, a.shape[0]))
     ab[0, :] = a
@@ -126,7 +127,8 @@ def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array,
                              borrowed(motion), joint_terms, joint_links, sphere_frame,
                              sphere_center, sphere_reach, sphere_prove, geom_index, grid_values, grid_origin,
                              grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear,
-                             member_prove, objects, grid_objects, class_objects, pair_index, True, borrowed(pairs))
+                             member_prove, objects, grid_objects, class_objects, pair_index, True, borrowed(pairs),
+                             borrowed(far))
         if v == COLLIDES:
             return BLOCKED
         cover = 0
