@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import coal
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -13,7 +14,7 @@ from manipctl.planning import kernels
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.edges import edge_count, edge_states
 from manipctl.planning.joint import ExactChecker
-from manipctl.planning.spheres import SphereChecker, shape_sdf
+from manipctl.planning.spheres import SphereChecker, build_grid, shape_sdf
 from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
 from manipctl.spec.moveit_scene import load_planning_scene
@@ -239,3 +240,27 @@ def test_clearance_skips_most_states_in_free_space(panda: RobotModel) -> None:
         assert checker.valid_edge(ab, n, 1) == exact.valid_edge(ab, n, 1)
     # without the skip every state is evaluated; the coarse pass (16 states of each longer edge) still is
     assert checker.stats.visited_states < 0.7 * states
+
+
+def test_grid_nodes_hold_the_quantized_distance() -> None:
+    """Each node holds floor(min(d, cap) / unit) for d the distance to the nearest object (shape_sdf: exact
+    for primitives, the bounding box of other shapes), so v * unit is a lower bound of the distance."""
+    rot = pin.utils.rotate("z", 0.4) @ pin.utils.rotate("x", 0.3)
+    objects = [
+        (coal.Box(0.3, 0.2, 0.1), pin.SE3(rot, np.array([0.3, 0.0, 0.2]))),
+        (coal.Cylinder(0.05, 0.3), pin.SE3(np.eye(3), np.array([-0.2, 0.1, 0.3]))),
+        (coal.Capsule(0.04, 0.2), pin.SE3(rot.T, np.array([0.0, -0.3, 0.1]))),
+        (coal.Sphere(0.08), pin.SE3(np.eye(3), np.array([0.1, 0.3, 0.5]))),
+        (coal.Ellipsoid(0.05, 0.1, 0.07), pin.SE3(rot, np.array([-0.3, -0.2, 0.4]))),  # its box's distance
+    ]
+    cap = 0.12
+    grid = build_grid(objects, cap, 0.02, (-np.ones(3), np.ones(3)))
+    assert grid is not None
+    axes = [grid.origin[a] + grid.step * np.arange(grid.values.shape[a]) for a in range(3)]
+    P = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+    d = np.min([shape_sdf(g, (P - T.translation) @ T.rotation) for g, T in objects], axis=0)
+    expected = np.floor(np.clip(d, 0.0, cap) / grid.unit)
+    assert np.max(np.abs(grid.values - expected)) <= 1  # rounding at a quantum's edge
+    assert np.mean(grid.values == expected) > 0.999
+    assert np.all(grid.values * grid.unit <= np.maximum(d, 0.0) + 1e-12)
+    assert grid.top == int(np.floor(cap / grid.unit)) and np.any(grid.values == 0)

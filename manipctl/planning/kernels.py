@@ -351,10 +351,10 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
     """CLEAR, MAYBE or COLLIDES for the state q; for CLEAR, clearance[0] is set to a lower bound of how many
     edge steps it takes any sphere to touch an object or a sphere of another link: its margin [m] over
     its motion per step (`motion` [m], per sphere; for two spheres of a self-collision pair, see
-    `_relative`). The model arrays are described in the module docstring; T, A,
-    X, done, far are scratch (frame poses (G + 1, 12), a joint transform (12,), sphere centers (S, 3), centers
-    done per geometry (NE,), far bounding spheres (GG,) int64). Arrays are passed one by one, not in tuples: unpacking a tuple of arrays per
-    state costs reference counting of each.
+    `_relative`). The model arrays are described in the module docstring; T, A, X, done, far are scratch
+    (frame poses (G + 1, 12), a joint transform (12,), sphere centers (S, 3), centers done per geometry
+    (NE,), far bounding spheres (GG,) int64). Arrays are passed one by one, not in tuples: unpacking a
+    tuple of arrays per state costs reference counting of each.
 
     A MAYBE does not end the scan: a later sphere may still prove a collision, which spares the exact
     check. `want_clearance`: make the clearance tight where the grid only knows "far" (exact distances of the
@@ -581,6 +581,23 @@ def sphere_centers(Q: Array, joint_terms: Array, joint_links: Array, sphere_fram
 
 
 @_kernel
+def fill_grid(values: Array, lo: Array, step: float, unit: float, cap: float, objects: Array, o: int,
+              first: Array, end: Array) -> None:
+    """Lower the nodes first..end - 1 (per axis) of the grid `values` (uint8 (nx, ny, nz), node (i, j, k) at
+    lo + step * (i, j, k) [m]) to floor(min(d, cap) / unit), with d the signed distance (negative inside:
+    0) to object row o of `objects` (an exact kind)."""
+    for i in range(first[0], end[0]):
+        x = lo[0] + step * i
+        for j in range(first[1], end[1]):
+            y = lo[1] + step * j
+            for k in range(first[2], end[2]):
+                d = _object_distance(objects, o, x, y, lo[2] + step * k)
+                v = math.floor(min(max(d, 0.0), cap) / unit)
+                if v < values[i, j, k]:
+                    values[i, j, k] = v
+
+
+@_kernel
 def grid_lookup(P: Array, grid_values: Array, grid_origin: Array, grid_index: Array, g: int) -> Array:
     """Values of the nearest nodes of grid g to the points P (k, 3) [m] (uint8 (k,))."""
     out = np.empty(P.shape[0], dtype=np.uint8)
@@ -610,6 +627,7 @@ __all__ = [
     "borrowed",
     "borrowed_model",
     "edge_pass",
+    "fill_grid",
     "grid_lookup",
     "sphere_centers",
     "state_verdicts",

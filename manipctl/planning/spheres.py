@@ -52,6 +52,10 @@ Array = np.ndarray
 DEFAULT_GRID_STEP = 0.02
 """Spacing of the world distance grid [m]. On the MotionBenchMaker problems 2 cm plans as fast as 1 cm
 (the exact object distances take over near contact) and builds ~5x faster (median 84 vs 423 ms)."""
+GRID_BOUNDING_RADIUS = 0.25
+"""The world distance grid reaches far enough to clear bounding spheres up to this radius [m] with one
+lookup (the Panda's largest is ~0.19 m); a larger one is tested by the exact object distances instead.
+The larger reach costs construction time (~1.3x the nodes) and pays at every state (MBM: -20 %)."""
 DEFAULT_SPACING = 0.75
 """Sphere cell length as a multiple of a shape's thinnest extent."""
 _ROUNDING = 1e-9
@@ -314,6 +318,16 @@ def _object_row(geometry: coal.CollisionGeometry, T_base_object: pin.SE3) -> lis
     return [*head, *np.asarray(T_base_object.rotation, dtype=float).ravel(), *np.asarray(T_base_object.translation)]
 
 
+def _distance_row(geometry: coal.CollisionGeometry, T_base_object: pin.SE3) -> list[float]:
+    """The object row of `shape_sdf`'s distance: the shape's own, or its local bounding box's."""
+    row = _object_row(geometry, T_base_object)
+    if row[0] != kernels.OTHER:
+        return row
+    lo, hi = _local_aabb(geometry)
+    center = T_base_object.act(0.5 * (lo + hi))
+    return [kernels.BOX, *(0.5 * (hi - lo)), *np.asarray(T_base_object.rotation, dtype=float).ravel(), *center]
+
+
 def _local_aabb(geometry: coal.CollisionGeometry) -> tuple[Array, Array]:
     geometry.computeLocalAABB()
     box = geometry.aabb_local
@@ -389,13 +403,9 @@ def build_grid(objects: Sequence[tuple[coal.CollisionGeometry, pin.SE3]], cap: f
         i1 = np.clip(np.ceil((bhi - lo) / step).astype(int) + 1, 0, dims)
         if np.any(i1 <= i0):
             continue
-        axes = [lo[a] + step * np.arange(i0[a], i1[a]) for a in range(3)]
-        P = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
-        P_local = (P - np.asarray(T.translation)) @ np.asarray(T.rotation)
-        d = shape_sdf(geometry, P_local)
-        q = np.floor(np.clip(d, 0.0, cap) / unit).astype(np.uint8)
-        view = values[i0[0]:i1[0], i0[1]:i1[1], i0[2]:i1[2]]
-        np.minimum(view, q, out=view)
+        # compiled: ~10x faster than numpy's temporaries (the grid is most of the checker's construction)
+        kernels.fill_grid(values, lo, step, unit, cap, np.array([_distance_row(geometry, T)], dtype=np.float64), 0,
+                          i0.astype(np.int64), i1.astype(np.int64))
     return DistanceGrid(lo, step, unit, values)
 
 
@@ -549,7 +559,9 @@ class SphereChecker:
         padding = snap.padding
         # world objects: spheres grouped by the set of static objects their geometry is checked against
         reach = self._reach_bound(frames)
-        r_max = float(np.max(radius[:self._n_spheres])) if self._n_spheres else 0.0
+        # the grid's cap: every sphere's clearance below it, and the bounding spheres' up to a size
+        r_max = float(np.max(radius[radius <= GRID_BOUNDING_RADIUS], initial=0.0))
+        r_max = max(r_max, float(np.max(radius[:self._n_spheres], initial=0.0)))
         cap = r_max + padding + grid_step * math.sqrt(3.0) / 2.0 + grid_step
         static_index = {o.index for o in static_objects}
         against: dict[int, list[int]] = {}
@@ -895,6 +907,7 @@ class SphereChecker:
 __all__ = [
     "DEFAULT_GRID_STEP",
     "DEFAULT_SPACING",
+    "GRID_BOUNDING_RADIUS",
     "CheckerStats",
     "DistanceGrid",
     "SphereChecker",
