@@ -460,13 +460,15 @@ def prepare(world: CollisionWorld, group: Group, request: JointPlanRequest,
     goal, message = _check_bounds(goal, group, request.goal_tolerance, "goal state")
     if message is not None:
         return PlanFailure(FailureReason.GOAL_OUT_OF_BOUNDS, message)
-    for name, q, reason in (("start", start, FailureReason.START_IN_COLLISION),
-                            ("goal", goal, FailureReason.GOAL_IN_COLLISION)):
-        full = base.copy()
-        full[group.q_indices] = q
-        collides = world.in_collision(full) if checker is None else not checker.valid(q[None, :])
-        if collides:
-            return PlanFailure(reason, f"{name} state is in collision: {world.check(full).describe()}")
+    ends = np.array((start, goal))
+    full = np.repeat(base[None, :], 2, axis=0)
+    full[:, group.q_indices] = ends
+    # both in one call: the start, then the goal
+    free = ~world.in_collision_batch(full) if checker is None else checker.valid_states(ends)
+    for k, (name, reason) in enumerate((("start", FailureReason.START_IN_COLLISION),
+                                        ("goal", FailureReason.GOAL_IN_COLLISION))):
+        if not free[k]:
+            return PlanFailure(reason, f"{name} state is in collision: {world.check(full[k]).describe()}")
     return _Prepared(start, goal, base)
 
 

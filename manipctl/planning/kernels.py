@@ -3,9 +3,10 @@ distance-grid test, exact distances to primitive objects, the sphere-sphere self
 inner-ball collision proofs and the coarse-to-fine walk along an edge.
 
 Why: the checker's numpy version spent ~50 us per edge in ~30 numpy calls whose per-call overhead
-dominates for the few dozen states of an edge. One compiled walk costs ~2 us per evaluated state and
-~8 us per call. Every state gets one of three verdicts: CLEAR (no sphere can touch anything), MAYBE (the
-exact check decides) or COLLIDES (certain, see `manipctl.planning.spheres` for why each is sound).
+dominates for the few dozen states of an edge. A compiled walk costs ~1.3 us per evaluated state on
+MotionBenchMaker edges and ~5 us per call. Every state gets one of three verdicts: CLEAR (no sphere can
+touch anything), MAYBE (the exact check decides) or COLLIDES (certain, see `manipctl.planning.spheres`
+for why each is sound).
 
 Compiled on first use and cached on disk (`cache=True`: next to this file in `__pycache__`, or in the
 user's cache directory when that is read-only), so only the first run after an install pays the compile

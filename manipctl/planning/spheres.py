@@ -51,7 +51,7 @@ Array = np.ndarray
 
 DEFAULT_GRID_STEP = 0.02
 """Spacing of the world distance grid [m]. On the MotionBenchMaker problems 2 cm plans as fast as 1 cm
-(the exact object distances take over near contact) and builds ~5x faster (median 84 vs 423 ms)."""
+(the exact object distances take over near contact) and builds ~5x faster."""
 GRID_BOUNDING_RADIUS = 0.25
 """The world distance grid reaches far enough to clear bounding spheres up to this radius [m] with one
 lookup (the Panda's largest is ~0.19 m); a larger one is tested by the exact object distances instead.
