@@ -264,3 +264,22 @@ def test_grid_nodes_hold_the_quantized_distance() -> None:
     assert np.mean(grid.values == expected) > 0.999
     assert np.all(grid.values * grid.unit <= np.maximum(d, 0.0) + 1e-12)
     assert grid.top == int(np.floor(cap / grid.unit)) and np.any(grid.values == 0)
+
+
+def test_a_constant_contact_sends_every_state_to_the_exact_check(panda: RobotModel) -> None:
+    """An attached object that overlaps its own link (no touch links) is in contact at every configuration:
+    the spheres then decide nothing, and every verdict is coal's over all pairs."""
+    world = CollisionWorld(panda)
+    q = panda.neutral()
+    tcp = tuple(float(v) for v in panda.fk(q).translation)
+    world.add_object("held", BoxObject(shape="box", size=(0.08, 0.08, 0.08), pose=Pose(xyz=tcp), static=False))
+    world.attach("held", "panda_hand", q)
+    group = panda.group()
+    checker = SphereChecker(world, group, q)
+    assert not checker.decides
+    Qg = np.random.default_rng(12).uniform(group.lower, group.upper, size=(40, group.dof))
+    assert np.all(world.in_collision_batch(checker.full(Qg)))
+    assert not checker.valid_states(Qg).any() and not checker.valid(Qg[:1])
+    assert checker.undecided_pairs(Qg[:1]) == [None]  # all of them
+    ab = np.ascontiguousarray(Qg[:2])
+    assert not checker.valid_edge(ab, edge_count(ab, 0.01, 0.05), 1)

@@ -801,7 +801,7 @@ class SphereChecker:
     def undecided_pairs(self, Qg: Array) -> list[Array | None]:
         """Per state of Qg (m, dof): the pairs (indices into the world's `snapshot().pairs`) the spheres
         leave to the exact check (empty for a CLEAR or COLLIDES state), or None: all of them."""
-        verdicts, pending = self._sphere_checks(Qg)
+        verdicts, pending = self._verdicts(Qg)
         return [self._pairs(p) if v == kernels.MAYBE else np.zeros(0, dtype=np.int64)
                 for v, p in zip(verdicts, pending, strict=True)]
 
