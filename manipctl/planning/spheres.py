@@ -45,6 +45,7 @@ from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError  # type:
 from manipctl.cache import cache_dir, cache_key, write_atomic
 from manipctl.planning import kernels
 from manipctl.planning.collision import CollisionWorld, GeometryInfo
+from manipctl.robot.chain import UnsupportedModel, group_chain
 from manipctl.robot.model import Group
 
 Array = np.ndarray
@@ -68,8 +69,6 @@ _PRISM_SIDES = 16
 _MIN_CELL = 0.03
 
 
-class UnsupportedModel(ValueError):
-    """The robot or world has something the sphere checker cannot model (the exact checker still works)."""
 
 
 @dataclass(frozen=True)
@@ -410,27 +409,6 @@ def build_grid(objects: Sequence[tuple[coal.CollisionGeometry, pin.SE3]], cap: f
 
 
 # --- the checker ----------------------------------------------------------------------------------------
-_REVOLUTE_AXES = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
-_PRISMATIC_AXES = {"JointModelPX": (1.0, 0.0, 0.0), "JointModelPY": (0.0, 1.0, 0.0), "JointModelPZ": (0.0, 0.0, 1.0)}
-
-
-def _joint_axis(joint: pin.JointModel) -> tuple[str, Array]:
-    name = joint.shortname()
-    if name in _REVOLUTE_AXES:
-        return "revolute", np.asarray(_REVOLUTE_AXES[name])
-    if name in _PRISMATIC_AXES:
-        return "prismatic", np.asarray(_PRISMATIC_AXES[name])
-    if name == "JointModelRevoluteUnaligned":
-        return "revolute", np.asarray(joint.extract().axis, dtype=float)
-    if name == "JointModelPrismaticUnaligned":
-        return "prismatic", np.asarray(joint.extract().axis, dtype=float)
-    raise UnsupportedModel(f"joint type {name} is not supported by the sphere checker")
-
-
-def _skew(u: Array) -> Array:
-    return np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
-
-
 @dataclass(frozen=True)
 class CheckerStats:
     """Counters of one checker's work (for benchmarks)."""
@@ -466,46 +444,14 @@ class SphereChecker:
         followers = [j.name for j in robot.description.joints.values() if j.mimic in group.joint_names]
         if followers:
             raise UnsupportedModel(f"mimic joints {', '.join(followers)} follow joints of group {group.name}")
-        # group joints in pinocchio (topological) order
-        joint_ids = sorted(int(model.getJointId(n)) for n in group.joint_names)
-        # column of Qg (group order) that drives each slot (pinocchio order)
-        self._slot_cols = np.array([group.joint_names.index(model.names[j]) for j in joint_ids], dtype=int)
-        slot = {j: k for k, j in enumerate(joint_ids)}
-        ancestor = [-1] * model.njoints  # nearest group joint at or above each joint (slot index)
-        for j in range(1, model.njoints):
-            ancestor[j] = slot[j] if j in slot else ancestor[model.parents[j]]
-        self._parent_slot: list[int] = []
-        C, K1, K2, K3 = [], [], [], []
-        kinds: list[str] = []
-        for j in joint_ids:
-            kind, axis = _joint_axis(model.joints[j])
-            kinds.append(kind)
-            p = ancestor[model.parents[j]]
-            T_ref = data.oMi[joint_ids[p]] if p >= 0 else pin.SE3.Identity()
-            Cj = (T_ref.actInv(data.oMi[model.parents[j]]) * model.jointPlacements[j]).homogeneous
-            k1 = np.zeros((4, 4))
-            k2 = np.zeros((4, 4))
-            k3 = np.zeros((4, 4))
-            if kind == "revolute":
-                S = _skew(axis / np.linalg.norm(axis))
-                k1[:3, :3] = S
-                k2[:3, :3] = S @ S
-            else:
-                k3[:3, 3] = axis / np.linalg.norm(axis)
-            C.append(Cj)
-            K1.append(Cj @ k1)
-            K2.append(Cj @ k2)
-            K3.append(Cj @ k3)
-            self._parent_slot.append(p)
-        self._C = np.asarray(C)
-        self._prismatic = [kind == "prismatic" for kind in kinds]
-        # the kernels' joint layout (see manipctl.planning.kernels): rows 0..2 of C, K1, K2, K3 per joint
-        joint_terms = np.ascontiguousarray(
-            np.stack([np.asarray(C), np.asarray(K1), np.asarray(K2), np.asarray(K3)], axis=1)[:, :, :3, :]
-            .reshape(len(joint_ids), 4, 12), dtype=np.float64)
-        joint_links = np.array([[p + 1, col, kind == "prismatic"] for p, col, kind
-                                in zip(self._parent_slot, self._slot_cols, kinds, strict=True)],
-                               dtype=np.int64).reshape(-1, 3)
+        chain = group_chain(model, data, group)
+        joint_ids = list(chain.joint_ids)
+        ancestor = chain.ancestor
+        self._slot_cols = chain.slot_cols
+        self._parent_slot: list[int] = list(chain.parent_slot)
+        self._C = chain.C
+        self._prismatic = list(chain.prismatic)
+        joint_terms, joint_links = chain.joint_terms, chain.joint_links
         # spheres of every geometry that moves with the group (robot links and attached objects)
         frames: list[list[tuple[Array, float, int, float]]] = [[] for _ in range(len(joint_ids) + 1)]
         geom_frame: dict[int, int] = {}
