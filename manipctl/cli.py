@@ -341,7 +341,7 @@ def ik(
     group: Annotated[str | None, typer.Option("--group", help="Planning group (default: the arm group).")] = None,
     tcp: Annotated[str | None, typer.Option("--tcp", help="Frame to place (default: the robot's TCP).")] = None,
     solver: Annotated[
-        str | None, typer.Option("--solver", help="dls, trac or a MoveIt plugin name (default: kinematics config).")
+        str | None, typer.Option("--solver", help="dls, trac, compiled or a plugin name (default: kinematics config).")
     ] = None,
     timeout_ms: Annotated[float | None, typer.Option("--timeout-ms", help="Time budget per pose [ms].")] = None,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the random restarts.")] = 0,
@@ -389,7 +389,7 @@ def bench_ik(
     samples: Annotated[int, typer.Option("--samples", min=1, help="Random reachable target poses.")] = 10_000,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the targets and of the restarts.")] = 0,
     timeout_ms: Annotated[float, typer.Option("--timeout-ms", min=0.001, help="Time budget per query [ms].")] = 5.0,
-    solver: Annotated[str, typer.Option("--solver", help="dls, trac or a MoveIt plugin name.")] = "trac",
+    solver: Annotated[str, typer.Option("--solver", help="dls, trac, compiled or a plugin name.")] = "trac",
     group: Annotated[str | None, typer.Option("--group", help="Planning group (default: the arm group).")] = None,
     clock: Annotated[
         str, typer.Option("--clock", help="wall, or cpu: the timeout counts this thread's CPU time (shared machines).")

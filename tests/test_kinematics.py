@@ -76,7 +76,7 @@ def assert_solution(robot: RobotModel, result: object, target: pin.SE3, q_given:
     return result
 
 
-@pytest.mark.parametrize("solver", ["trac", "dls"])
+@pytest.mark.parametrize("solver", ["trac", "dls", "compiled"])
 def test_solutions_reach_the_pose_within_tolerance_and_limits(panda: RobotModel, solver: str) -> None:
     ik = IkSolver(panda, options=dataclasses.replace(BUDGET, solver=solver))  # type: ignore[arg-type]
     targets, _ = random_targets(panda, 12, seed=1)
@@ -91,6 +91,7 @@ def test_moveit_plugin_names_select_the_solvers() -> None:
     assert solver_kind("kdl_kinematics_plugin/KDLKinematicsPlugin") == "dls"
     assert solver_kind("trac_ik_kinematics_plugin/TRAC_IKKinematicsPlugin") == "trac"
     assert solver_kind("trac") == "trac"
+    assert solver_kind("manipctl/CompiledTracIK") == "compiled"
     with pytest.raises(ValueError, match="unknown kinematics solver 'kdl'"):
         solver_kind("kdl")
 
@@ -122,8 +123,9 @@ def test_reach_bounds_every_sampled_configuration(panda: RobotModel, panda_ik: I
     assert reach < panda.reach
 
 
-def test_position_only_ignores_the_orientation(panda: RobotModel) -> None:
-    ik = IkSolver(panda, options=dataclasses.replace(BUDGET, position_only=True))
+@pytest.mark.parametrize("solver", ["trac", "compiled"])
+def test_position_only_ignores_the_orientation(panda: RobotModel, solver: str) -> None:
+    ik = IkSolver(panda, options=dataclasses.replace(BUDGET, position_only=True, solver=solver))  # type: ignore[arg-type]
     targets, _ = random_targets(panda, 8, seed=2)
     rng = np.random.default_rng(3)
     for target in targets:
@@ -137,8 +139,9 @@ def test_position_only_ignores_the_orientation(panda: RobotModel) -> None:
         assert panda.group().within_limits(result.q_group)
 
 
-def test_free_axis_mode_leaves_the_rotation_about_the_axis_free(panda: RobotModel) -> None:
-    ik = IkSolver(panda, options=dataclasses.replace(BUDGET, free_axis=(0.0, 0.0, 1.0)))
+@pytest.mark.parametrize("solver", ["trac", "compiled"])
+def test_free_axis_mode_leaves_the_rotation_about_the_axis_free(panda: RobotModel, solver: str) -> None:
+    ik = IkSolver(panda, options=dataclasses.replace(BUDGET, free_axis=(0.0, 0.0, 1.0), solver=solver))  # type: ignore[arg-type]
     targets, _ = random_targets(panda, 8, seed=4)
     rng = np.random.default_rng(5)
     for target in targets:
@@ -152,11 +155,13 @@ def test_free_axis_mode_leaves_the_rotation_about_the_axis_free(panda: RobotMode
         assert math.atan2(np.linalg.norm(np.cross(z_reached, z_target)), z_reached @ z_target) <= TOL
 
 
-def test_same_seed_same_answer(panda: RobotModel) -> None:
+@pytest.mark.parametrize("solver", ["trac", "compiled"])
+def test_same_seed_same_answer(panda: RobotModel, solver: str) -> None:
     targets, _ = random_targets(panda, 10, seed=6)
     runs = []
     for _ in range(2):
-        ik = IkSolver(panda, options=BUDGET)  # a fresh solver: no state carried between the runs
+        # a fresh solver: no state carried between the runs
+        ik = IkSolver(panda, options=dataclasses.replace(BUDGET, solver=solver))  # type: ignore[arg-type]
         rng = np.random.default_rng(42)
         runs.append([ik.solve(t, panda.neutral(), rng) for t in targets])
     for a, b in zip(*runs, strict=True):
@@ -187,8 +192,9 @@ def test_a_cpu_time_budget_also_solves(panda: RobotModel, panda_ik: IkSolver) ->
         assert_solution(panda, result, target, panda.neutral())
 
 
-def test_another_frame(panda: RobotModel) -> None:
-    ik = IkSolver(panda, frame="panda_link8", options=BUDGET)
+@pytest.mark.parametrize("solver", ["trac", "compiled"])
+def test_another_frame(panda: RobotModel, solver: str) -> None:
+    ik = IkSolver(panda, frame="panda_link8", options=dataclasses.replace(BUDGET, solver=solver))  # type: ignore[arg-type]
     _, configs = random_targets(panda, 3, seed=8)
     frame = panda.frame_id("panda_link8")
     for q in configs:
@@ -198,7 +204,9 @@ def test_another_frame(panda: RobotModel) -> None:
         assert max(pose_errors(panda, result.q, target, frame)) <= TOL
 
 
-def test_invalid_solutions_are_rejected_and_reported_as_collision(panda: RobotModel, panda_ik: IkSolver) -> None:
+@pytest.mark.parametrize("solver", ["trac", "compiled"])
+def test_invalid_solutions_are_rejected_and_reported_as_collision(panda: RobotModel, solver: str) -> None:
+    panda_ik = IkSolver(panda, options=dataclasses.replace(BUDGET, solver=solver))  # type: ignore[arg-type]
     targets, _ = random_targets(panda, 4, seed=9)
     group = panda.group()
     j1 = int(group.q_indices[0])
@@ -212,13 +220,15 @@ def test_invalid_solutions_are_rejected_and_reported_as_collision(panda: RobotMo
         assert isinstance(result, IkSuccess)
         assert result.q[j1] <= 0.0
     never = solve_ik(panda, targets[0], panda.neutral(), rng,
-                     options=IkOptions(timeout=None, max_iterations=300), is_valid=lambda q: False)
+                     options=IkOptions(solver=panda_ik.options.solver, timeout=None, max_iterations=300),
+                     is_valid=lambda q: False)
     assert isinstance(never, IkFailure)
     assert never.reason is FailureReason.COLLISION
     assert "rejected as invalid" in never.message
 
 
-def test_target_reachable_only_outside_the_limits(panda: RobotModel) -> None:
+@pytest.mark.parametrize("solver", ["trac", "compiled"])
+def test_target_reachable_only_outside_the_limits(panda: RobotModel, solver: str) -> None:
     # A group whose joints may move only 0.05 rad around home, and a target that needs joint 1 at +1.5 rad
     # (the same distance from the shoulder, so the reach test lets it through).
     group = panda.group()
@@ -227,21 +237,22 @@ def test_target_reachable_only_outside_the_limits(panda: RobotModel) -> None:
     narrow = dataclasses.replace(group, lower=qg - 0.05, upper=qg + 0.05)
     q_far = q_home.copy()
     q_far[group.q_indices[0]] += 1.5
-    ik = IkSolver(panda, narrow, options=IkOptions(timeout=None, max_iterations=200))
+    ik = IkSolver(panda, narrow, options=IkOptions(solver=solver, timeout=None, max_iterations=200))  # type: ignore[arg-type]
     result = ik.solve(panda.fk(q_far), q_home, np.random.default_rng(0))
     assert isinstance(result, IkFailure)
     assert result.reason is FailureReason.JOINT_LIMITS
     assert result.message.startswith("no solution within the joint limits in 200 iterations")
     assert "ignoring the limits there is one with panda_joint1" in result.message
     quick = ik.solve(panda.fk(q_far), q_home, np.random.default_rng(0),
-                     options=IkOptions(timeout=None, max_iterations=200, diagnose=False))
+                     options=IkOptions(solver=solver, timeout=None, max_iterations=200, diagnose=False))  # type: ignore[arg-type]
     assert isinstance(quick, IkFailure) and quick.reason is FailureReason.TIMEOUT  # no diagnosis asked for
 
 
-def test_iteration_budget_exhausted_is_a_timeout(panda: RobotModel) -> None:
+@pytest.mark.parametrize("solver", ["trac", "compiled"])
+def test_iteration_budget_exhausted_is_a_timeout(panda: RobotModel, solver: str) -> None:
     targets, _ = random_targets(panda, 1, seed=10)
     result = solve_ik(panda, targets[0], panda.neutral(), np.random.default_rng(0),
-                      options=IkOptions(timeout=None, max_iterations=2))
+                      options=IkOptions(solver=solver, timeout=None, max_iterations=2))  # type: ignore[arg-type]
     assert isinstance(result, IkFailure)
     assert result.reason is FailureReason.TIMEOUT
     assert result.message.startswith("no solution within 2 iterations (")
@@ -351,3 +362,55 @@ def test_cli_bench_ik_json() -> None:
     assert out["robot"] == "panda" and out["samples"] == 20 and out["solver"] == "trac"
     assert out["invalid_solutions"] == 0
     assert 0.9 <= out["success_rate"] <= 1.0
+
+
+@pytest.mark.parametrize("frame", [None, "panda_leftfinger"])
+def test_compiled_pose_and_jacobian_match_pinocchio(panda: RobotModel, frame: str | None) -> None:
+    """The compiled search's forward kinematics and Jacobian (the group's chain) against pinocchio's, for
+    the TCP and for a frame on a locked joint away from zero (folded into the chain)."""
+    from manipctl.robot import ik_kernels
+
+    ik = IkSolver(panda, frame=frame)
+    q = panda.neutral()
+    q[panda.joint_index("panda_finger_joint1")] = 0.03
+    terms, links, frame, tcp, axes, moves = ik._chain(q)
+    group = panda.group()
+    data = panda.model.createData()
+    T = np.empty((len(links) + 1, 12))
+    A = np.empty(12)
+    R, p, J = np.empty((3, 3)), np.empty(3), np.empty((6, group.dof))
+    for qg in np.random.default_rng(2).uniform(group.lower, group.upper, size=(20, group.dof)):
+        q[group.q_indices] = qg
+        ik_kernels._tcp_pose(qg, terms, links, int(frame[0]), tcp, T, A, R, p)
+        ik_kernels._jacobian(T, p, links, axes, moves, J)
+        ref = pin.computeFrameJacobian(panda.model, data, q, ik.frame_id, pin.LOCAL_WORLD_ALIGNED)[:, group.v_indices]
+        M = data.oMf[ik.frame_id]
+        np.testing.assert_allclose(p, M.translation, atol=1e-12)
+        np.testing.assert_allclose(R, M.rotation, atol=1e-12)
+        np.testing.assert_allclose(J, ref, atol=1e-12)
+
+
+def test_compiled_log3_matches_pinocchio_near_zero_and_pi() -> None:
+    from manipctl.robot import ik_kernels
+
+    rng = np.random.default_rng(3)
+    out = np.empty(3)
+    for angle in [0.0, 1e-9, 1e-5, 0.3, 2.0, math.pi - 2e-3, math.pi - 1e-6, math.pi]:
+        for _ in range(20):
+            u = rng.normal(size=3)
+            w = angle * u / np.linalg.norm(u)
+            M = pin.exp3(w)
+            ik_kernels._log3(M, out)
+            np.testing.assert_allclose(pin.exp3(out), M, atol=1e-10)  # the same rotation
+            assert np.linalg.norm(out) <= math.pi + 1e-12
+            if angle < math.pi - 1e-6:
+                np.testing.assert_allclose(out, pin.log3(M), atol=1e-9)
+
+
+def test_cli_bench_ik_with_the_compiled_solver() -> None:
+    result = CliRunner().invoke(app, ["bench", "ik", "--robot", "panda", "--samples", "40", "--seed", "3",
+                                      "--timeout-ms", "50", "--solver", "manipctl/CompiledTracIK", "--format", "json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output)
+    assert report["solver"] == "compiled" and report["samples"] == 40
+    assert report["success_rate"] == 1.0 and report["invalid_solutions"] == 0

@@ -164,3 +164,17 @@ steps:
     up = next(s for s in report.steps if s.name == "up")
     assert up.exec_s > 0
     assert ctx.world.attached_objects() == {}
+
+
+def test_a_pick_and_place_run_does_not_load_numba(tmp_path: Path) -> None:
+    """The compiled kernels (the sphere checker, the compiled planner and IK) stay out of an ordinary run:
+    importing numba alone costs ~0.25 s. In a fresh interpreter, since the test process has loaded it."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from manipctl.cli import app; from typer.testing import CliRunner; "
+            f"r = CliRunner().invoke(app, ['run', 'tasks/pick_cube.yaml', '--log', {str(tmp_path / 'a.mcap')!r}]); "
+            "print(r.exit_code, 'numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=Path(__file__).resolve().parents[1])
+    assert out.stdout.split()[-2:] == ["0", "False"], out.stdout + out.stderr

@@ -16,6 +16,11 @@ joints, so the others compensate instead of losing the clamped motion (plain cli
   detection, and restarts from a seed database (the stored configurations whose frame poses are nearest the
   target, like MoveIt's cached IK plugin) before uniform random restarts. The two damping schedules alternate
   between restarts, which is the single-process version of TRAC-IK's racing solvers.
+- "compiled" (selected by `manipctl/CompiledTracIK`): the "trac" solver with its local search compiled
+  (`manipctl.robot.ik_kernels`, numba): the same iteration, schedules, limits and restarts at well under a
+  microsecond an iteration instead of ~11 us. It loads numba (~0.25 s once a process, and a one-off compile
+  per install), so it pays where many queries are solved: `manipctl ik`, benchmarks, a task with many IK
+  steps. Its answers can differ from "trac"'s in the last digits, and then in which restart converges.
 
 Budget: a solve stops at `timeout * attempts` [s] of wall time or after `max_iterations` iterations in total
 (one iteration = one forward kinematics + Jacobian), whichever comes first. With `timeout=None` only the
@@ -31,6 +36,7 @@ Cost on this 2-core machine (pinocchio 4.1, numpy 2.4): ~11 us per iteration, ~2
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import time
@@ -51,7 +57,7 @@ from manipctl.robot.model import Group, RobotModel
 from manipctl.spec.planning import KINEMATICS_SOLVERS, KinematicsConfig
 
 FloatArray = npt.NDArray[np.float64]
-SolverKind = Literal["dls", "trac"]
+SolverKind = Literal["dls", "trac", "compiled"]
 ValidityFn = Callable[[FloatArray], bool]
 
 DLS_DAMPING = 1e-4
@@ -79,7 +85,10 @@ SEED_DATABASE_NEIGHBOURS = 16
 _SEED_DATABASE_RNG_SEED = 20240611
 """The seed database is a fixed sample (its own local Generator), so results do not depend on call order."""
 
+_DLS_SCHEDULES = ((0.0, DLS_DAMPING, DLS_CHECK_EVERY, DLS_RESTART_ITERATIONS),)
 _dposv = lapack.dposv
+_COMPILED_CHUNK = 128
+"""Iterations per call of the compiled search between wall-clock checks (~0.1 ms)."""
 _PROBE_ITERATIONS = 60
 """After a failed search, a search without limits of at most this many iterations (and a quarter of the time
 budget) tells a joint-limit failure from a plain timeout."""
@@ -92,14 +101,16 @@ def _clock(kind: str) -> Callable[[], float]:
     return time.thread_time if kind == "cpu" else time.perf_counter
 
 
+_KINDS: dict[str, SolverKind] = {"dls": "dls", "trac": "trac", "compiled": "compiled"}
+
+
 def solver_kind(name: str) -> SolverKind:
-    """The solver a MoveIt plugin name (or "dls" / "trac") selects; ValueError for unknown names."""
-    if name in ("dls", "trac"):
-        return "dls" if name == "dls" else "trac"
-    kind = KINEMATICS_SOLVERS.get(name)
+    """The solver a MoveIt plugin name (or "dls" / "trac" / "compiled") selects; ValueError for unknown names."""
+    kind = _KINDS.get(name) or _KINDS.get(KINEMATICS_SOLVERS.get(name, ""))
     if kind is None:
-        raise ValueError(f"unknown kinematics solver '{name}'; supported: dls, trac, {', '.join(KINEMATICS_SOLVERS)}")
-    return "dls" if kind == "dls" else "trac"
+        raise ValueError(f"unknown kinematics solver '{name}'; supported: {', '.join(_KINDS)}, "
+                         f"{', '.join(KINEMATICS_SOLVERS)}")
+    return kind
 
 
 @dataclass(frozen=True)
@@ -280,6 +291,22 @@ class _SearchState:
             self.best_position_error, self.best_rotation_error = math.sqrt(ep2), math.sqrt(max(err2 - ep2, 0.0))
 
 
+@dataclass(frozen=True)
+class _Run:
+    """One search: the target (position, rotation, mode, the free axis in the frame), the options, the
+    wall-clock deadline and iteration budget, the counters it updates, and the validity test of solutions."""
+
+    p_target: FloatArray
+    R_target: FloatArray
+    mode: str
+    axis: FloatArray
+    opts: IkOptions
+    deadline: float
+    max_iterations: int
+    state: _SearchState
+    is_valid: ValidityFn | None
+
+
 class IkSolver:
     """IK for one group and frame of a robot; keeps its own pinocchio Data and (lazily) a seed database.
 
@@ -345,6 +372,7 @@ class IkSolver:
             A = np.zeros((rows, rows))
             self._buffers[rows] = (e, e[:3], e[3:], A, np.einsum("ii->i", A), np.zeros(self.group.dof))
         self._reach: dict[bytes, tuple[FloatArray, float]] = {}
+        self._chains: dict[bytes, tuple[npt.NDArray[np.generic], ...]] = {}
 
     # --- geometry -----------------------------------------------------------------------------------------
     def _ancestor_joints(self) -> list[int]:
@@ -462,9 +490,15 @@ class IkSolver:
         opts = options if options is not None else self.options
         q_full = self.robot.neutral() if q is None else np.asarray(q, dtype=float)
         self._geometry(q_full)
-        if opts.solver == "trac":
+        if opts.solver != "dls":
             axis = _unit(opts.free_axis) if opts.free_axis is not None else np.zeros(3)
             self._seed_database(q_full, opts.mode, axis)
+        if opts.solver == "compiled":
+            # the chain, and the kernels loaded (compiled on the first use after an install) by one query
+            T = self.robot.fk(q_full, self.frame_id)
+            self.solve(T, q_full, np.random.default_rng(0), options=IkOptions(
+                solver="compiled", timeout=None, max_iterations=1, tolerance=opts.tolerance,
+                position_only=opts.position_only, free_axis=opts.free_axis, diagnose=False))
 
     def solve(
         self,
@@ -526,10 +560,13 @@ class IkSolver:
         state = _SearchState()
 
         seeds = self._seeds(q_start, p_target, R_target, mode, axis, rng, opts.solver)
-        found = self._search(
-            seeds, p_target, R_target, mode, axis, opts, deadline, max_iterations, state, is_valid,
-            q_base=q_start,
-        )
+        run = _Run(p_target, R_target, mode, axis, opts, deadline, max_iterations, state, is_valid)
+        if opts.solver == "compiled":
+            # the seed and the database's neighbours (the kernel draws the uniform restarts itself)
+            given = np.array(list(itertools.islice(seeds, 1 + SEED_DATABASE_NEIGHBOURS)))
+            found = self._search_compiled(given, rng, run, q_base=q_start)
+        else:
+            found = self._search(seeds, run, q_base=q_start)
         if found is not None:
             qf, ep, er = found
             return IkSuccess(
@@ -544,7 +581,7 @@ class IkSolver:
     ) -> Iterator[FloatArray]:
         """Start configurations of the group: the seed, then (trac) database neighbours, then uniform random."""
         yield q_start[self._q_sel].copy()
-        if solver == "trac":
+        if solver != "dls":
             samples, tree = self._seed_database(q_start, mode, axis)
             feature = self._features(R_target, p_target, mode, axis)
             _, idx = tree.query(feature, k=SEED_DATABASE_NEIGHBOURS)
@@ -556,15 +593,7 @@ class IkSolver:
     def _search(
         self,
         seeds: Iterator[FloatArray],
-        p_target: FloatArray,
-        R_target: FloatArray,
-        mode: str,
-        axis: FloatArray,
-        opts: IkOptions,
-        deadline: float,
-        max_iterations: int,
-        state: _SearchState,
-        is_valid: ValidityFn | None,
+        run: _Run,
         *,
         q_base: FloatArray,
         limits: bool = True,
@@ -574,6 +603,9 @@ class IkSolver:
         The hot loop: each query runs it ~10 times, so it allocates little and calls pinocchio once per
         iteration (`computeFrameJacobian` also updates `oMf[frame]`).
         """
+        p_target, R_target, mode, axis = run.p_target, run.R_target, run.mode, run.axis
+        opts, deadline, max_iterations = run.opts, run.deadline, run.max_iterations
+        state, is_valid = run.state, run.is_valid
         model, data, fid = self._model, self._data, self.frame_id
         oMf = data.oMf
         cfj, lwa, log3, dposv = pin.computeFrameJacobian, pin.LOCAL_WORLD_ALIGNED, pin.log3, _dposv
@@ -585,8 +617,8 @@ class IkSolver:
         lower_list, upper_list = self._lower_list, self._upper_list
         tol2 = opts.tolerance * opts.tolerance
         tol2x2 = 2.0 * tol2
-        trac = opts.solver == "trac"
-        schedules = TRAC_SCHEDULES if trac else ((0.0, DLS_DAMPING, DLS_CHECK_EVERY, DLS_RESTART_ITERATIONS),)
+        trac = opts.solver != "dls"
+        schedules = TRAC_SCHEDULES if trac else _DLS_SCHEDULES
         pose, position = mode == "pose", mode == "position"
         n_rows = 3 if position else 6
         R_target_T = np.ascontiguousarray(R_target.T)
@@ -654,6 +686,98 @@ class IkSolver:
         state.iterations = it
         return None
 
+    def _chain(self, q_full: FloatArray) -> tuple[npt.NDArray[np.generic], ...]:
+        """The compiled search's model of the group and frame, for the locked joints' values in q_full
+        (cached): joint_terms, joint_links, the frame's kernel frame (as a 1-array), its pose there (12,),
+        the joint axes and which joints move the frame."""
+        from manipctl.robot.chain import group_chain
+
+        key = q_full[self._locked_q].tobytes()
+        cached = self._chains.get(key)
+        if cached is not None:
+            return cached
+        if len(self._chains) > 8:
+            self._chains.clear()
+        model, data = self._model, self._model.createData()
+        pin.forwardKinematics(model, data, q_full)
+        chain = group_chain(model, data, self.group)
+        frame = model.frames[self.frame_id]
+        f = chain.frame_of(int(frame.parentJoint))
+        T_base_frame = data.oMi[frame.parentJoint] * frame.placement
+        T_kernel = data.oMi[chain.joint_ids[f - 1]].actInv(T_base_frame) if f > 0 else T_base_frame
+        tcp = np.ascontiguousarray(T_kernel.homogeneous[:3, :].reshape(-1), dtype=np.float64)
+        ancestors = set(self._ancestor_joints())
+        moves = np.array([j in ancestors for j in chain.joint_ids], dtype=np.bool_)
+        entry: tuple[npt.NDArray[np.generic], ...] = (chain.joint_terms, chain.joint_links,
+                                                       np.array([f], dtype=np.int64), tcp, chain.axes, moves)
+        self._chains[key] = entry
+        return entry
+
+    def _search_compiled(
+        self,
+        given: FloatArray,
+        rng: np.random.Generator,
+        run: _Run,
+        *,
+        q_base: FloatArray,
+    ) -> tuple[FloatArray, float, float] | None:
+        """`_search` with the local method compiled (`manipctl.robot.ik_kernels`): from the seeds `given`
+        (rows), then uniform restarts drawn from `rng` inside the kernel. The wall clock and validity are
+        checked here, between calls of at most `_COMPILED_CHUNK` iterations."""
+        from manipctl.robot import ik_kernels as kernels
+
+        p_target, R_target, mode, axis = run.p_target, run.R_target, run.mode, run.axis
+        opts, deadline, max_iterations = run.opts, run.deadline, run.max_iterations
+        state, is_valid = run.state, run.is_valid
+        joint_terms, joint_links, frame, tcp, axes, moves = self._chain(q_base)
+        ks = np.zeros(kernels.STATE_SIZE, dtype=np.int64)
+        ks[0] = state.iterations
+        ks[5] = len(given)
+        best = np.array([math.inf, math.inf, math.inf, math.inf, 0.0, 0.0])
+        best_q = np.zeros(self.group.dof)
+        q = np.zeros(self.group.dof)
+        q_full = q_base.copy()
+        schedules = np.asarray(TRAC_SCHEDULES, dtype=np.float64)
+        kernel_mode = {"pose": kernels.POSE, "axis": kernels.AXIS, "position": kernels.POSITION}[mode]
+        args = (np.ascontiguousarray(p_target, dtype=np.float64), np.ascontiguousarray(R_target, dtype=np.float64),
+                np.ascontiguousarray(axis, dtype=np.float64), np.ascontiguousarray(R_target @ axis, dtype=np.float64),
+                kernel_mode, np.ascontiguousarray(given, dtype=np.float64), rng, self._lower, self._upper,
+                self._sample_lower, self._sample_upper, schedules, True, True, opts.tolerance * opts.tolerance,
+                STALL_RATIO, PATIENT_BELOW)
+        model = (joint_terms, joint_links, int(frame[0]), tcp, axes, moves)
+        perf = _clock(opts.clock)
+
+        def note(err2: float, ep2: float, at: FloatArray) -> None:
+            if err2 < state.best_score:
+                q_full[self._q_sel] = at
+                state.best_score, state.best_q = err2, q_full.copy()
+                state.best_position_error, state.best_rotation_error = math.sqrt(ep2), math.sqrt(max(err2 - ep2, 0.0))
+
+        def settle() -> None:
+            state.iterations, state.restarts = int(ks[0]), int(ks[3])
+            if math.isfinite(best[0]):  # the best end of an attempt, as _search notes them
+                note(float(best[0]), float(best[1]) ** 2, best_q)
+
+        while True:
+            budget = max(1, min(_COMPILED_CHUNK, max_iterations - int(ks[0])))
+            status = kernels.search(*args, budget, q, ks, best, best_q, *model)
+            err2, ep2 = float(best[4]), float(best[5])
+            if status == kernels.FOUND:
+                q_full[self._q_sel] = q
+                if is_valid is None or is_valid(q_full.copy()):
+                    settle()
+                    q_full[self._q_sel] = q
+                    return q_full.copy(), math.sqrt(ep2), math.sqrt(max(err2 - ep2, 0.0))
+                state.collisions += 1
+                note(err2, ep2, q)
+                ks[1] += 1  # a solution in collision: look elsewhere
+                ks[4] = 0
+                continue
+            if ks[0] >= max_iterations or perf() > deadline:
+                settle()
+                note(err2, ep2, q)
+                return None
+
     def _limit_step(
         self, qg: FloatArray, qn: FloatArray, qc: FloatArray, Jg: FloatArray, e: FloatArray, damping: float
     ) -> FloatArray:
@@ -705,8 +829,9 @@ class IkSolver:
         probe_opts = IkOptions(solver="trac", timeout=None, max_iterations=_PROBE_ITERATIONS,
                                tolerance=opts.tolerance, position_only=opts.position_only, free_axis=opts.free_axis)
         seeds = iter([q_start[self._q_sel].copy()] + ([q_best[self._q_sel].copy()] if q_best is not None else []))
-        unlimited = self._search(seeds, p_target, R_target, mode, axis, probe_opts, probe_deadline,
-                                 _PROBE_ITERATIONS, _SearchState(), None, q_base=q_start, limits=False)
+        probe = _Run(p_target, R_target, mode, axis, probe_opts, probe_deadline, _PROBE_ITERATIONS, _SearchState(),
+                     None)
+        unlimited = self._search(seeds, probe, q_base=q_start, limits=False)
         if unlimited is not None:
             qg = unlimited[0][self._q_sel]
             outside = [

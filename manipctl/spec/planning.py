@@ -73,6 +73,7 @@ KINEMATICS_SOLVERS: dict[str, str] = {
     "trac_ik_kinematics_plugin/TRAC_IKKinematicsPlugin": "trac",
     "manipctl/DLS": "dls",
     "manipctl/TracIK": "trac",
+    "manipctl/CompiledTracIK": "compiled",
 }
 """Accepted `kinematics_solver` names and the manipctl solver each selects."""
 
