@@ -460,6 +460,27 @@ def _write_full(q: Array, q_base: Array, q_index: Array, out: Array) -> None:
         out[q_index[c]] = q[c]
 
 
+@_kernel
+def _scratch(joint_terms: Array, sphere_frame: Array, geom_index: Array,
+             grid_geoms: Array) -> tuple[Array, Array, Array, Array, Array, Array]:
+    """The per-state scratch of `_verdict`: T, A, X, done, clearance, far."""
+    return (np.empty((joint_terms.shape[0] + 1, 12)), np.empty(12), np.empty((sphere_frame.shape[0], 3)),
+            np.zeros(geom_index.shape[0], dtype=np.bool_), np.empty(1),
+            np.empty(grid_geoms.shape[0], dtype=np.int64))
+
+
+@_kernel
+def _edge_motion(ab: Array, n: int, joint_links: Array, joint_reach: Array) -> Array:
+    """A bound on each sphere's motion [m] from one state of the edge ab cut in n to the next:
+    sum_j |dq_j| * joint_reach[s, j] (see `edge_pass`)."""
+    motion = np.zeros(joint_reach.shape[0])
+    for c in range(joint_links.shape[0]):
+        dq = abs(ab[1, joint_links[c, 1]] - ab[0, joint_links[c, 1]]) / n
+        for i in range(motion.shape[0]):
+            motion[i] += dq * joint_reach[i, c]
+    return motion
+
+
 # --- kernels ---------------------------------------------------------------------------------------------
 @_kernel
 def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base: Array, q_index: Array,
@@ -485,12 +506,7 @@ def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base:
     (joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove, geom_index, grid_values,
      grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove, objects,
      grid_objects, class_objects, pair_index) = borrowed_model(model)
-    T = np.empty((joint_terms.shape[0] + 1, 12))
-    A = np.empty(12)
-    X = np.empty((sphere_frame.shape[0], 3))
-    done = np.zeros(geom_index.shape[0], dtype=np.bool_)
-    clearance = np.empty(1)
-    far = np.empty(grid_geoms.shape[0], dtype=np.int64)
+    T, A, X, done, clearance, far = _scratch(joint_terms, sphere_frame, geom_index, grid_geoms)
     rows = n - first + 1
     q = np.empty(ab.shape[1])
     out = np.empty((rows, q_base.shape[0]))
@@ -498,12 +514,7 @@ def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base:
     k = 0
     visited = 0
     stride = 1 if rows <= 2 * COARSE else -(-rows // COARSE)
-    # bound on each sphere's motion from one state to the next [m]
-    motion = np.zeros(sphere_frame.shape[0])
-    for c in range(joint_terms.shape[0]):
-        dq = abs(ab[1, joint_links[c, 1]] - ab[0, joint_links[c, 1]]) / n
-        for i in range(motion.shape[0]):
-            motion[i] += dq * joint_reach[i, c]
+    motion = _edge_motion(ab, n, joint_links, joint_reach)
     for sweep in range(2):
         if stride == 1 and sweep == 1:
             break
@@ -549,12 +560,7 @@ def state_verdicts(Q: Array, model: Model) -> tuple[Array, Array]:
     (joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove, geom_index, grid_values,
      grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove, objects,
      grid_objects, class_objects, pair_index) = borrowed_model(model)
-    T = np.empty((joint_terms.shape[0] + 1, 12))
-    A = np.empty(12)
-    X = np.empty((sphere_frame.shape[0], 3))
-    done = np.zeros(geom_index.shape[0], dtype=np.bool_)
-    clearance = np.empty(1)
-    far = np.empty(grid_geoms.shape[0], dtype=np.int64)
+    T, A, X, done, clearance, far = _scratch(joint_terms, sphere_frame, geom_index, grid_geoms)
     motion = np.ones(sphere_frame.shape[0])  # unused: no clearance is asked for
     out = np.empty(Q.shape[0], dtype=np.int8)
     pend = np.empty((Q.shape[0], PENDING_PAIRS + 1), dtype=np.int64)

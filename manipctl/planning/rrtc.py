@@ -87,22 +87,13 @@ def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array,
     n = _edge_count(a, b, max_step, segment)
     stats[0] += 1
     stats[2] = 0
-    T = np.empty((joint_terms.shape[0] + 1, 12))
-    A = np.empty(12)
-    X = np.empty((sphere_frame.shape[0], 3))
-    done = np.zeros(geom_index.shape[0], dtype=np.bool_)
-    clearance = np.empty(1)
-    far = np.empty(grid_geoms.shape[0], dtype=np.int64)
+    T, A, X, done, clearance, far = kernels._scratch(joint_terms, sphere_frame, geom_index, grid_geoms)
     pairs = np.empty(kernels.PENDING_PAIRS + 1, dtype=np.int64)
     ab = np.empty((2, a.shape[0]))
     ab[0, :] = a
     ab[1, :] = b
     q = np.empty(a.shape[0])
-    motion = np.zeros(sphere_frame.shape[0])
-    for c in range(joint_terms.shape[0]):
-        dq = abs(b[joint_links[c, 1]] - a[joint_links[c, 1]]) / n
-        for i in range(motion.shape[0]):
-            motion[i] += dq * joint_reach[i, c]
+    motion = kernels._edge_motion(borrowed(ab), n, joint_links, joint_reach)
     # coverage by bisection: a clear state's clearance covers the states up to ceil(steps) - 1 away on both
     # sides (every sphere moves less than its margin), so only the uncovered runs are split further. The
     # runs are taken first in first out: coarse to fine, so a blocked edge is caught early.

@@ -286,7 +286,11 @@ class _SearchState:
     def note(self, q: FloatArray, e_position: FloatArray, err2: float) -> None:
         """Remember the last iterate of an attempt if it is the best so far (for the failure report)."""
         if err2 < self.best_score:
-            ep2 = float(e_position @ e_position)
+            self.note_errors(q, float(e_position @ e_position), err2)
+
+    def note_errors(self, q: FloatArray, ep2: float, err2: float) -> None:
+        """`note` with the squared position error given."""
+        if err2 < self.best_score:
             self.best_score, self.best_q = err2, q.copy()
             self.best_position_error, self.best_rotation_error = math.sqrt(ep2), math.sqrt(max(err2 - ep2, 0.0))
 
@@ -748,10 +752,8 @@ class IkSolver:
         perf = _clock(opts.clock)
 
         def note(err2: float, ep2: float, at: FloatArray) -> None:
-            if err2 < state.best_score:
-                q_full[self._q_sel] = at
-                state.best_score, state.best_q = err2, q_full.copy()
-                state.best_position_error, state.best_rotation_error = math.sqrt(ep2), math.sqrt(max(err2 - ep2, 0.0))
+            q_full[self._q_sel] = at
+            state.note_errors(q_full, ep2, err2)
 
         def settle() -> None:
             state.iterations, state.restarts = int(ks[0]), int(ks[3])
