@@ -8,10 +8,10 @@ MotionBenchMaker edges and ~5 us per call. Every state gets one of three verdict
 touch anything), MAYBE (the exact check decides) or COLLIDES (certain, see `manipctl.planning.spheres`
 for why each is sound).
 
-Compiled on first use and cached on disk (`cache=True`: next to this file in `__pycache__`, or in the
-user's cache directory when that is read-only), so only the first run after an install pays the compile
-(~5 s). `nogil=True` lets threads run kernels in parallel; the kernels allocate their outputs per call
-and keep no state.
+Compiled on first use and cached on disk (numba's `cache=True`, in manipctl's cache directory, see
+`compiled_cache`), so only the first run after a change of the compiled code pays the compile (~20 s).
+`nogil=True` lets threads run kernels in parallel; the kernels allocate their outputs per call and keep
+no state.
 
 The model arrays (built by `SphereChecker`, C-contiguous; S spheres, NE geometries, G joints, NG grids,
 NO static objects, P pairs), in the kernels' argument order:
@@ -58,19 +58,25 @@ distance of each object of the grid.
 
 from __future__ import annotations
 
+import hashlib
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any, TypeVar, cast
 
 import numpy as np
 from numba import njit
 from numba.core import cgutils
+from numba.core import config as numba_config
 from numba.extending import intrinsic
+
+from manipctl.cache import cache_dir
 
 Array = np.ndarray
 Model = tuple[Array, ...]
 """The model arrays (joint_terms ... pair_index, in the order above) as one tuple."""
 F = TypeVar("F", bound=Callable[..., Any])
+_NUMBA: Any = numba_config  # its options are set at import, from the environment: untyped
 
 COARSE = 16
 """An edge of more than 2 * COARSE states is checked at every ceil(m / COARSE)-th state first."""
@@ -85,15 +91,48 @@ BOX, SPHERE, CYLINDER, CAPSULE, OTHER = 0.0, 1.0, 2.0, 3.0, -1.0
 """Object kinds in the first column of the `objects` rows."""
 
 
+COMPILED_SOURCES = ("planning/kernels.py", "planning/rrtc.py", "robot/ik_kernels.py")
+"""Every module of the package with compiled functions (paths in the package); a test keeps it complete."""
+
+
+def compiled_cache(package: Path, sources: Sequence[str] = COMPILED_SOURCES) -> Path:
+    """Where the compiled functions are cached: a directory named by the contents of all of `sources`
+    (under numba's NUMBA_CACHE_DIR when set, else manipctl's cache directory).
+
+    Why: numba checks a cached function against its own file only, but a kernel has the helpers it calls
+    from other files compiled into it (`rrtc.search` holds `_verdict`), so a change of kernels.py alone
+    would leave rrtc's cached search running the old code. Keyed by every compiled file, a change of
+    any of them compiles everything anew."""
+    digest = hashlib.sha256()
+    for name in sources:
+        digest.update(name.encode() + b"\0" + (package / name).read_bytes())
+    base = Path(_NUMBA.CACHE_DIR) if _NUMBA.CACHE_DIR else cache_dir() / "numba"
+    return base / digest.hexdigest()[:20]
+
+
+_CACHE = str(compiled_cache(Path(__file__).resolve().parents[1]))
+
+
+def _jit(fn: F, **options: Any) -> F:
+    # numba picks a function's cache directory when it is decorated, from its CACHE_DIR option: set
+    # for the decoration only, so nothing else in the process caches there
+    saved = _NUMBA.CACHE_DIR
+    _NUMBA.CACHE_DIR = _CACHE
+    try:
+        return cast(F, njit(cache=True, nogil=True, **options)(fn))
+    finally:
+        _NUMBA.CACHE_DIR = saved
+
+
 def _kernel(fn: F) -> F:
     # one place for the compile options; typed so that mypy keeps the Python signatures
-    return cast(F, njit(cache=True, nogil=True)(fn))
+    return _jit(fn)
 
 
 def _leaf(fn: F) -> F:
     # per-sphere helpers are inlined at numba's level: a call that passes arrays updates the reference
     # count of each (atomics), which cost more than the helper's work (measured: 27 vs 10 ns a lookup)
-    return cast(F, njit(cache=True, nogil=True, inline="always")(fn))
+    return _jit(fn, inline="always")
 
 
 @intrinsic
