@@ -141,6 +141,65 @@ def test_sphere_centers_match_pinocchio(panda: RobotModel, cluttered: tuple[Coll
         assert np.allclose(Xq, ref, atol=1e-12)
 
 
+def _chain_ancestors(panda: RobotModel, joint_ids: list[int], f: int) -> set[int]:
+    """Frame f of the group's chain (0: base, k + 1: joint k) and the chain frames above it, from pinocchio's
+    joint tree."""
+    out = {0, f}
+    if f > 0:
+        j = joint_ids[f - 1]
+        while j > 0:
+            if j in joint_ids:
+                out.add(joint_ids.index(j) + 1)
+            j = int(panda.model.parents[j])
+    return out
+
+
+def test_edge_motion_bounds_each_sphere_seen_from_its_frames(panda: RobotModel,
+                                                             cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
+    # motion[f, s] bounds how far sphere s moves between consecutive states of an edge in the coordinates of
+    # frame f, for f its own frame or any frame above it: a pair's spheres approach each other by no more
+    # than the sum of their motions seen from a common ancestor (large steps: the bound is not first order)
+    _, checker = cluttered
+    group = panda.group()
+    joint_links, frame = checker._model[1], checker._model[2]
+    data = panda.model.createData()
+    joint_ids = sorted(int(panda.model.getJointId(n)) for n in group.joint_names)
+    above = [_chain_ancestors(panda, joint_ids, int(f)) for f in frame]
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(30):
+        a = rng.uniform(group.lower, group.upper)
+        b = np.clip(a + rng.uniform(-1.5, 1.5, group.dof), group.lower, group.upper)
+        n = int(rng.integers(1, 5))
+        ab = np.array((a, b))
+        motion = kernels._edge_motion(ab, n, joint_links, checker._joint_reach)
+        local = []  # per state: each sphere's center in the coordinates of every chain frame, (G + 1, S, 3)
+        for q in checker.full(edge_states(ab, n, 0)):
+            pin.forwardKinematics(panda.model, data, q)
+            poses = [pin.SE3.Identity()] + [data.oMi[j] for j in joint_ids]
+            X = np.array([poses[f].act(c) for f, c in zip(frame, checker._model[3], strict=True)])
+            local.append(np.array([(X - P.translation) @ P.rotation for P in poses]))
+        for t in range(n):
+            step = np.linalg.norm(local[t + 1] - local[t], axis=2)
+            for s, frames in enumerate(above):
+                for f in frames:
+                    assert step[f, s] <= motion[f, s] + 1e-12
+                    worst = max(worst, step[f, s] / motion[f, s] if motion[f, s] > 0 else 0.0)
+    assert worst > 0.5  # the bound is not vacuous
+
+
+def test_pairs_carry_the_deepest_common_ancestor(panda: RobotModel,
+                                                 cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
+    _, checker = cluttered
+    frame, geom, pairs = checker._model[2], checker._model[6], checker._model[18]
+    joint_ids = sorted(int(panda.model.getJointId(n)) for n in panda.group().joint_names)
+    assert len(pairs) > 10
+    for a, b, f in pairs:
+        common = (_chain_ancestors(panda, joint_ids, int(frame[geom[a, 0]]))
+                  & _chain_ancestors(panda, joint_ids, int(frame[geom[b, 0]])))
+        assert f == max(common)
+
+
 def test_edge_verdicts_equal_the_exact_check(panda: RobotModel,
                                              cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
     world, checker = cluttered

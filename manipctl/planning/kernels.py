@@ -45,9 +45,9 @@ NO static objects, P pairs), in the kernels' argument order:
   distance), three parameters (half sizes; radius; radius and half length), its rotation (row-major)
   and translation in the base frame; grid_objects (NG, 3) int64: the first and end row of a grid's
   objects in class_objects (NC,) int64 (rows of `objects`), and 1 when all of them have exact distances.
-- pair_index (P, 3) int64: the two geometries of a self-collision pair and 1 when one's frame is an
-  ancestor of the other's. Their bounding spheres are tested first, then each sphere of the first against
-  the bounding sphere of the second, then against its spheres.
+- pair_index (P, 3) int64: the two geometries of a self-collision pair and the deepest frame that is an
+  ancestor of (or equal to) both of their frames. Their bounding spheres are tested first, then each
+  sphere of the first against the bounding sphere of the second, then against its spheres.
 
 A sphere with center p and clearance c is cleared by a grid when v * unit - |p - n| > c for p's nearest
 node n (distance is 1-Lipschitz); v * unit > c + slack (slack = step * sqrt(3) / 2 >= |p - n|) clears it
@@ -305,20 +305,15 @@ def _exact_margin(X: Array, s: int, g: int, clear: float, objects: Array, grid_o
 
 
 @_leaf
-def _relative(motion_i: float, motion_j: float, chain: int) -> float:
-    """A bound on how much two spheres approach each other in a step [m], given their motions. On one
-    chain the joints upstream of both move them rigidly together, so the downstream sphere's motion
-    bounds it (it moves relative to the other only through the joints between them)."""
-    return max(motion_i, motion_j) if chain else motion_i + motion_j
-
-
-@_leaf
-def _apart(X: Array, i: int, j: int, sphere_reach: Array, motion: Array, chain: int, clearance: Array) -> bool:
+def _apart(X: Array, i: int, j: int, sphere_reach: Array, motion: Array, frame: int, clearance: Array) -> bool:
     """Whether spheres i and j (of a self-collision pair) are farther apart than their reaches; if so,
-    clearance[0] is lowered to the steps it takes them to close the gap (see `_relative`)."""
+    clearance[0] is lowered to the steps it takes them to close the gap. `frame`: a common ancestor of
+    their frames. Seen from it, each moves only through the joints below it (the ones above move both
+    rigidly, which keeps their distance), so their distance shrinks by at most motion[frame, i] +
+    motion[frame, j] a step (see `_edge_motion`)."""
     m = _gap(X, i, j, sphere_reach)
     if m > 0.0:
-        clearance[0] = min(clearance[0], _steps(m, _relative(motion[i], motion[j], chain)))
+        clearance[0] = min(clearance[0], _steps(m, motion[frame, i] + motion[frame, j]))
         return True
     return False
 
@@ -352,7 +347,7 @@ def _refine(X: Array, s: int, g: int, clear: float, prove: float, objects: Array
     """Sphere s, not cleared by grid g, against the exact distance of each of the grid's objects:
     COLLIDES when its inner ball is within the padding of one (`prove`: inner depth + padding - margin),
     else CLEAR when it keeps `clear` from all of them (clearance[0] lowered to its smallest margin, in
-    steps of motion[s]), else MAYBE, with the pairs it cannot decide noted in `pending` (codes: `code`
+    steps of motion[0, s]), else MAYBE, with the pairs it cannot decide noted in `pending` (codes: `code`
     + the object's row)."""
     out = CLEAR
     for r in range(grid_objects[g, 0], grid_objects[g, 1]):
@@ -361,7 +356,7 @@ def _refine(X: Array, s: int, g: int, clear: float, prove: float, objects: Array
         if d < prove:
             return COLLIDES
         if d > clear:
-            clearance[0] = min(clearance[0], _steps(d - clear, motion[s]))
+            clearance[0] = min(clearance[0], _steps(d - clear, motion[0, s]))
         else:  # within reach, or no exact distance (nan)
             out = MAYBE
             _note(pending, code + o)
@@ -390,10 +385,10 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
              pair_index: Array, want_clearance: bool, pending: Array, far: Array) -> int:
     """CLEAR, MAYBE or COLLIDES for the state q; for CLEAR, clearance[0] is set to a lower bound of how many
     edge steps it takes any sphere to touch an object or a sphere of another link: its margin [m] over
-    its motion per step (`motion` [m], per sphere; for two spheres of a self-collision pair, see
-    `_relative`). The model arrays are described in the module docstring; T, A, X, done, far are scratch
-    (frame poses (G + 1, 12), a joint transform (12,), sphere centers (S, 3), centers done per geometry
-    (NE,), far bounding spheres (GG,) int64). Arrays are passed one by one, not in tuples: unpacking a
+    its motion per step (`motion` [m], per frame and sphere, see `_edge_motion`; for two spheres of a
+    self-collision pair, see `_apart`). The model arrays are described in the module docstring; T, A, X,
+    done, far are scratch (frame poses (G + 1, 12), a joint transform (12,), sphere centers (S, 3), centers
+    done per geometry (NE,), far bounding spheres (GG,) int64). Arrays are passed one by one, not in tuples: unpacking a
     tuple of arrays per state costs reference counting of each.
 
     A MAYBE does not end the scan: a later sphere may still prove a collision, which spares the exact
@@ -438,14 +433,14 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
                                          class_objects))
             if m > 0.0:
                 # the bounding sphere contains the geometry's spheres: their margins are at least this
-                clearance[0] = min(clearance[0], _steps(m, motion[geom_index[e, 0]]))
+                clearance[0] = min(clearance[0], _steps(m, motion[0, geom_index[e, 0]]))
                 continue
             _geometry_centers(e, T, sphere_frame, sphere_center, geom_index, X, done)
             for t in range(grid_geoms[r, 1], grid_geoms[r, 2]):
                 s = grid_members[t]
                 m = _margin(X, s, g, member_clear[t, 0], member_clear[t, 1], grid_values, grid_origin, grid_index)
                 if m > 0.0:
-                    clearance[0] = min(clearance[0], _steps(m, motion[s]))
+                    clearance[0] = min(clearance[0], _steps(m, motion[0, s]))
                     continue
                 v = _refine(X, s, g, member_clear[t, 0], member_prove[t], objects, grid_objects, class_objects,
                             clearance, motion, e * objects.shape[0], pending)
@@ -454,17 +449,17 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
                 if v == MAYBE:
                     out = MAYBE
     for p in range(pair_index.shape[0]):
-        a, b, chain = pair_index[p, 0], pair_index[p, 1], pair_index[p, 2]
+        a, b, frame = pair_index[p, 0], pair_index[p, 1], pair_index[p, 2]
         ba, bb = geom_index[a, 0], geom_index[b, 0]
-        if _apart(X, ba, bb, sphere_reach, motion, chain, clearance):
+        if _apart(X, ba, bb, sphere_reach, motion, frame, clearance):
             continue
         _geometry_centers(a, T, sphere_frame, sphere_center, geom_index, X, done)
         for i in range(geom_index[a, 1], geom_index[a, 2]):
-            if _apart(X, i, bb, sphere_reach, motion, chain, clearance):
+            if _apart(X, i, bb, sphere_reach, motion, frame, clearance):
                 continue
             _geometry_centers(b, T, sphere_frame, sphere_center, geom_index, X, done)
             for j in range(geom_index[b, 1], geom_index[b, 2]):
-                if _apart(X, i, j, sphere_reach, motion, chain, clearance):
+                if _apart(X, i, j, sphere_reach, motion, frame, clearance):
                     continue
                 if _overlap(X, i, j, sphere_prove):
                     return COLLIDES
@@ -478,9 +473,9 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
             g = far[k] % grid_index.shape[0]
             s = geom_index[grid_geoms[r, 0], 0]
             m = _margin(X, s, g, grid_geom_clear[r, 0], grid_geom_clear[r, 1], grid_values, grid_origin, grid_index)
-            if _steps(m, motion[s]) < clearance[0]:
+            if _steps(m, motion[0, s]) < clearance[0]:
                 m = max(m, _exact_margin(X, s, g, grid_geom_clear[r, 2], objects, grid_objects, class_objects))
-                clearance[0] = min(clearance[0], _steps(m, motion[s]))
+                clearance[0] = min(clearance[0], _steps(m, motion[0, s]))
     return out
 
 
@@ -510,13 +505,17 @@ def _scratch(joint_terms: Array, sphere_frame: Array, geom_index: Array,
 
 @_kernel
 def _edge_motion(ab: Array, n: int, joint_links: Array, joint_reach: Array) -> Array:
-    """A bound on each sphere's motion [m] from one state of the edge ab cut in n to the next:
-    sum_j |dq_j| * joint_reach[s, j] (see `edge_pass`)."""
-    motion = np.zeros(joint_reach.shape[0])
-    for c in range(joint_links.shape[0]):
-        dq = abs(ab[1, joint_links[c, 1]] - ab[0, joint_links[c, 1]]) / n
-        for i in range(motion.shape[0]):
-            motion[i] += dq * joint_reach[i, c]
+    """Bounds on each sphere's motion [m] from one state of the edge ab cut in n to the next, seen from
+    each frame f: motion[f, s] = sum over joints k >= f of |dq_k| * joint_reach[s, k], shape (G + 1, S).
+    Row 0 (the base) is the sphere's motion. A joint k >= f that moves sphere s lies between frame f and
+    the sphere when f is an ancestor of the sphere's frame (frames come in topological order, and joint
+    k's child frame is k + 1), so seen from f the sphere moves by those joints only."""
+    G = joint_links.shape[0]
+    motion = np.zeros((G + 1, joint_reach.shape[0]))
+    for k in range(G - 1, -1, -1):
+        dq = abs(ab[1, joint_links[k, 1]] - ab[0, joint_links[k, 1]]) / n
+        for i in range(motion.shape[1]):
+            motion[k, i] = motion[k + 1, i] + dq * joint_reach[i, k]
     return motion
 
 
@@ -537,9 +536,10 @@ def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base:
 
     The fine walk skips states that a CLEAR state's clearance covers: between consecutive states sphere
     s moves no more than sum_j |dq_j| * joint_reach[s, j] (joint_reach (S, G): how far the sphere's center
-    can be from joint j's axis [m], 1 for a prismatic joint, 0 for a joint that does not move it), so while
-    every sphere's motion stays below its margin, nothing can touch: those states are free without being
-    visited.
+    can be from joint j's axis [m], 1 for a prismatic joint, 0 for a joint that does not move it; two
+    spheres approach each other by no more than their motions seen from a common ancestor frame, see
+    `_edge_motion`), so while every motion stays below its margin, nothing can touch: those states are
+    free without being visited.
     """
     ab, q_base, q_index, joint_reach = borrowed(ab), borrowed(q_base), borrowed(q_index), borrowed(joint_reach)
     (joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove, geom_index, grid_values,
@@ -600,7 +600,7 @@ def state_verdicts(Q: Array, model: Model) -> tuple[Array, Array]:
      grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove, objects,
      grid_objects, class_objects, pair_index) = borrowed_model(model)
     T, A, X, done, clearance, far = _scratch(joint_terms, sphere_frame, geom_index, grid_geoms)
-    motion = np.ones(sphere_frame.shape[0])  # unused: no clearance is asked for
+    motion = np.ones((joint_terms.shape[0] + 1, sphere_frame.shape[0]))  # unused: no clearance is asked for
     out = np.empty(Q.shape[0], dtype=np.int8)
     pend = np.empty((Q.shape[0], PENDING_PAIRS + 1), dtype=np.int64)
     for r in range(Q.shape[0]):

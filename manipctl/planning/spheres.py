@@ -24,7 +24,8 @@ MAYBE (coal decides):
   exact distance, or of another link's inner ball, by more than PROOF_MARGIN (far above coal's tolerance).
 - Along an edge, a CLEAR state's margins also cover the next states while no sphere can have moved that
   far: each joint step moves a sphere by at most |dq| times its distance from the joint's axis, bounded
-  over all configurations by the chain's link lengths (`_lever_arms`).
+  over all configurations by the chain's link lengths (`_lever_arms`). Two spheres of a self-collision
+  pair approach each other only through the joints below their frames' common ancestor.
 So the verdict equals the exact check's; the spheres only decide how many states reach coal.
 """
 
@@ -598,9 +599,9 @@ class SphereChecker:
             objects,
             np.array(grid_objects, dtype=np.int64).reshape(-1, 3),
             np.array(class_objects, dtype=np.int64),
-            # self-collision pairs of geometries on different frames, and whether one frame is an ancestor of
-            # the other (then only the joints between them move one relative to the other)
-            np.array([(geom_of[a], geom_of[b], self._on_one_chain(geom_frame[a], geom_frame[b]))
+            # self-collision pairs of geometries on different frames, and the deepest common ancestor of the
+            # two frames (only the joints below it move one relative to the other)
+            np.array([(geom_of[a], geom_of[b], self._common_ancestor(geom_frame[a], geom_frame[b]))
                       for a, b in pairs_self], dtype=np.int64).reshape(-1, 3),
         )
         """The kernels' model arrays, in their argument order (see manipctl.planning.kernels)."""
@@ -659,8 +660,9 @@ class SphereChecker:
             arms[moved, k] = 1.0 if self._prismatic[k] else dist[frame[moved]] + norm[moved]
         return np.ascontiguousarray(arms)
 
-    def _on_one_chain(self, fa: int, fb: int) -> bool:
-        """Whether frame fa is an ancestor of frame fb or the other way round (frames: 0 base, k + 1 joint k)."""
+    def _common_ancestor(self, fa: int, fb: int) -> int:
+        """The deepest frame that is frame fa or an ancestor of it, and frame fb or an ancestor of it (frames:
+        0 base, k + 1 joint k; a frame's ancestors have smaller numbers)."""
         def ancestors(f: int) -> set[int]:
             out = {f}
             while f > 0:
@@ -668,7 +670,7 @@ class SphereChecker:
                 out.add(f)
             return out
 
-        return fa in ancestors(fb) or fb in ancestors(fa)
+        return max(ancestors(fa) & ancestors(fb))
 
     def _constant_pairs_collide(self, geom_T: dict[int, pin.SE3]) -> bool:
         """Whether a pair whose relative pose never changes (static vs static, or on one moving frame) is
