@@ -285,16 +285,6 @@ def _object_distance(objects: Array, o: int, x: float, y: float, z: float) -> fl
 
 
 @_leaf
-def _saturated(X: Array, s: int, g: int, grid_values: Array, grid_origin: Array, grid_index: Array) -> bool:
-    """Whether sphere s's nearest node of grid g holds the cap (the grid knows only that it is far)."""
-    inv = grid_origin[g, 3]
-    i = _node((X[s, 0] - grid_origin[g, 0]) * inv + 0.5, grid_index[g, 0])
-    j = _node((X[s, 1] - grid_origin[g, 1]) * inv + 0.5, grid_index[g, 1])
-    k = _node((X[s, 2] - grid_origin[g, 2]) * inv + 0.5, grid_index[g, 2])
-    return bool(grid_values[grid_index[g, 3] + (i * grid_index[g, 1] + j) * grid_index[g, 2] + k] >= grid_origin[g, 6])
-
-
-@_leaf
 def _exact_margin(X: Array, s: int, g: int, clear: float, objects: Array, grid_objects: Array,
                   class_objects: Array) -> float:
     """min over grid g's objects of (exact distance - clear) for sphere s [m] (all of them have one)."""
@@ -382,18 +372,22 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
              sphere_prove: Array, geom_index: Array, grid_values: Array, grid_origin: Array, grid_index: Array,
              grid_geoms: Array, grid_geom_clear: Array, grid_members: Array, member_clear: Array,
              member_prove: Array, objects: Array, grid_objects: Array, class_objects: Array,
-             pair_index: Array, want_clearance: bool, pending: Array, far: Array) -> int:
+             pair_index: Array, want_clearance: bool, pending: Array, deferred: Array) -> int:
     """CLEAR, MAYBE or COLLIDES for the state q; for CLEAR, clearance[0] is set to a lower bound of how many
     edge steps it takes any sphere to touch an object or a sphere of another link: its margin [m] over
     its motion per step (`motion` [m], per frame and sphere, see `_edge_motion`; for two spheres of a
     self-collision pair, see `_apart`). The model arrays are described in the module docstring; T, A, X,
-    done, far are scratch (frame poses (G + 1, 12), a joint transform (12,), sphere centers (S, 3), centers
-    done per geometry (NE,), far bounding spheres (GG,) int64). Arrays are passed one by one, not in tuples: unpacking a
-    tuple of arrays per state costs reference counting of each.
+    done, deferred are scratch (frame poses (G + 1, 12), a joint transform (12,), sphere centers (S, 3),
+    centers done per geometry (NE,), the spheres whose margins are made tight at the end (GG + GM, 2)).
+    Arrays are passed one by one, not in tuples: unpacking a tuple of arrays per state costs reference
+    counting of each.
 
     A MAYBE does not end the scan: a later sphere may still prove a collision, which spares the exact
-    check. `want_clearance`: make the clearance tight where the grid only knows "far" (exact distances of the
-    bounding spheres at the grid's cap; costs a little, pays where states are skipped).
+    check. `want_clearance`: make the clearance tight. The grid's margin of a sphere it clears is a lower
+    bound (the grid's slack, its cap and its quantization are taken off), so those spheres are deferred, and
+    at the end, fewest steps first, the ones that would set the clearance get their exact distances (when
+    all of the grid's objects have one) until the smallest margin is exact. A clear state then covers
+    more of its neighbours, at the cost of a few exact distances.
 
     For MAYBE, `pending` holds the pairs the spheres could not decide (see `_note`; codes: geometry e
     against object row o is e * NO + o, self-collision pair p is NE * NO + p): the others are free, so the
@@ -407,38 +401,38 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
     _frames(q, joint_terms, joint_links, T, A)
     done[:] = False
     out = CLEAR
-    n_far = 0
+    n_deferred = 0
+    n_grids = grid_index.shape[0]
+    n_rows = grid_geoms.shape[0]
     for e in range(geom_index.shape[0]):
         _center(T, sphere_frame, sphere_center, geom_index[e, 0], X)
-    for g in range(grid_index.shape[0]):
+    for g in range(n_grids):
+        tighten = want_clearance and grid_objects[g, 2]
         for r in range(grid_index[g, 4], grid_index[g, 5]):
             e = grid_geoms[r, 0]
-            m = _margin(X, geom_index[e, 0], g, grid_geom_clear[r, 0], grid_geom_clear[r, 1], grid_values,
-                        grid_origin, grid_index)
-            unknown = False
-            if want_clearance and grid_objects[g, 2]:
-                if m > 0.0:
-                    if _saturated(X, geom_index[e, 0], g, grid_values, grid_origin, grid_index):
-                        # the grid knows only that this bounding sphere is far; its exact distances give a
-                        # tighter margin, needed only if this one would be the smallest (see the end)
-                        far[n_far] = r * grid_index.shape[0] + g
-                        n_far += 1
-                        continue
-                else:
-                    unknown = not math.isfinite(grid_geom_clear[r, 0])
-            if unknown:
-                # the grid cannot say how far this bounding sphere is (too large for it, or at its cap):
-                # the exact distances can
-                m = max(m, _exact_margin(X, geom_index[e, 0], g, grid_geom_clear[r, 2], objects, grid_objects,
-                                         class_objects))
+            b = geom_index[e, 0]
+            m = _margin(X, b, g, grid_geom_clear[r, 0], grid_geom_clear[r, 1], grid_values, grid_origin, grid_index)
+            if tighten and not m > 0.0 and not math.isfinite(grid_geom_clear[r, 0]):
+                # the bounding sphere is too large for the grid: the exact distances can clear it
+                m = max(m, _exact_margin(X, b, g, grid_geom_clear[r, 2], objects, grid_objects, class_objects))
+            elif tighten and m > 0.0:
+                # the bounding sphere contains the geometry's spheres: their margins are at least its margin
+                deferred[n_deferred, 0] = r * n_grids + g
+                deferred[n_deferred, 1] = _steps(m, motion[0, b])
+                n_deferred += 1
+                continue
             if m > 0.0:
-                # the bounding sphere contains the geometry's spheres: their margins are at least this
-                clearance[0] = min(clearance[0], _steps(m, motion[0, geom_index[e, 0]]))
+                clearance[0] = min(clearance[0], _steps(m, motion[0, b]))
                 continue
             _geometry_centers(e, T, sphere_frame, sphere_center, geom_index, X, done)
             for t in range(grid_geoms[r, 1], grid_geoms[r, 2]):
                 s = grid_members[t]
                 m = _margin(X, s, g, member_clear[t, 0], member_clear[t, 1], grid_values, grid_origin, grid_index)
+                if tighten and m > 0.0:
+                    deferred[n_deferred, 0] = (n_rows + t) * n_grids + g
+                    deferred[n_deferred, 1] = _steps(m, motion[0, s])
+                    n_deferred += 1
+                    continue
                 if m > 0.0:
                     clearance[0] = min(clearance[0], _steps(m, motion[0, s]))
                     continue
@@ -466,16 +460,29 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
                 out = MAYBE
                 _note(pending, geom_index.shape[0] * objects.shape[0] + p)
     if out == CLEAR:
-        # the far bounding spheres: the grid's bound is enough where it does not lower the clearance (the
-        # exact margin is at least the grid's), so the exact distances are computed only where it would
-        for k in range(n_far):
-            r = far[k] // grid_index.shape[0]
-            g = far[k] % grid_index.shape[0]
-            s = geom_index[grid_geoms[r, 0], 0]
-            m = _margin(X, s, g, grid_geom_clear[r, 0], grid_geom_clear[r, 1], grid_values, grid_origin, grid_index)
-            if _steps(m, motion[0, s]) < clearance[0]:
-                m = max(m, _exact_margin(X, s, g, grid_geom_clear[r, 2], objects, grid_objects, class_objects))
-                clearance[0] = min(clearance[0], _steps(m, motion[0, s]))
+        # the deferred spheres, fewest steps by the grid first. Their exact steps are at least the grid's
+        # (`low`), and a clear state covers ceil(steps) - 1 neighbours: once ceil(low) >= the clearance,
+        # the smallest steps lie between low and ceil(low), whatever the exact ones, so low is as good
+        while n_deferred > 0:
+            k = 0
+            for c in range(1, n_deferred):
+                if deferred[c, 1] < deferred[k, 1]:
+                    k = c
+            low = deferred[k, 1]
+            if not (low < clearance[0] and math.ceil(low) < clearance[0]):
+                clearance[0] = min(clearance[0], low)
+                break
+            code = int(deferred[k, 0])
+            r, g = code // n_grids, code % n_grids
+            if r < n_rows:
+                s, clear = geom_index[grid_geoms[r, 0], 0], grid_geom_clear[r, 2]
+            else:
+                s, clear = grid_members[r - n_rows], member_clear[r - n_rows, 0]
+            exact = _steps(_exact_margin(X, s, g, clear, objects, grid_objects, class_objects), motion[0, s])
+            clearance[0] = min(clearance[0], max(deferred[k, 1], exact))
+            n_deferred -= 1
+            deferred[k, 0] = deferred[n_deferred, 0]
+            deferred[k, 1] = deferred[n_deferred, 1]
     return out
 
 
@@ -495,12 +502,12 @@ def _write_full(q: Array, q_base: Array, q_index: Array, out: Array) -> None:
 
 
 @_kernel
-def _scratch(joint_terms: Array, sphere_frame: Array, geom_index: Array,
-             grid_geoms: Array) -> tuple[Array, Array, Array, Array, Array, Array]:
-    """The per-state scratch of `_verdict`: T, A, X, done, clearance, far."""
+def _scratch(joint_terms: Array, sphere_frame: Array, geom_index: Array, grid_geoms: Array,
+             grid_members: Array) -> tuple[Array, Array, Array, Array, Array, Array]:
+    """The per-state scratch of `_verdict`: T, A, X, done, clearance, deferred."""
     return (np.empty((joint_terms.shape[0] + 1, 12)), np.empty(12), np.empty((sphere_frame.shape[0], 3)),
             np.zeros(geom_index.shape[0], dtype=np.bool_), np.empty(1),
-            np.empty(grid_geoms.shape[0], dtype=np.int64))
+            np.empty((grid_geoms.shape[0] + grid_members.shape[0], 2)))
 
 
 @_kernel
@@ -545,7 +552,7 @@ def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base:
     (joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove, geom_index, grid_values,
      grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove, objects,
      grid_objects, class_objects, pair_index) = borrowed_model(model)
-    T, A, X, done, clearance, far = _scratch(joint_terms, sphere_frame, geom_index, grid_geoms)
+    T, A, X, done, clearance, deferred = _scratch(joint_terms, sphere_frame, geom_index, grid_geoms, grid_members)
     rows = n - first + 1
     q = np.empty(ab.shape[1])
     out = np.empty((rows, q_base.shape[0]))
@@ -575,7 +582,8 @@ def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base:
                              borrowed(motion), joint_terms, joint_links, sphere_frame,
                              sphere_center, sphere_reach, sphere_prove, geom_index, grid_values, grid_origin,
                              grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove,
-                             objects, grid_objects, class_objects, pair_index, fine, borrowed(pend[k]), borrowed(far))
+                             objects, grid_objects, class_objects, pair_index, fine, borrowed(pend[k]),
+                             borrowed(deferred))
             if v == COLLIDES:
                 return out[:0], pend[:0], COLLIDES, visited
             if v == MAYBE:
@@ -599,7 +607,7 @@ def state_verdicts(Q: Array, model: Model) -> tuple[Array, Array]:
     (joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove, geom_index, grid_values,
      grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove, objects,
      grid_objects, class_objects, pair_index) = borrowed_model(model)
-    T, A, X, done, clearance, far = _scratch(joint_terms, sphere_frame, geom_index, grid_geoms)
+    T, A, X, done, clearance, deferred = _scratch(joint_terms, sphere_frame, geom_index, grid_geoms, grid_members)
     motion = np.ones((joint_terms.shape[0] + 1, sphere_frame.shape[0]))  # unused: no clearance is asked for
     out = np.empty(Q.shape[0], dtype=np.int8)
     pend = np.empty((Q.shape[0], PENDING_PAIRS + 1), dtype=np.int64)
@@ -608,7 +616,8 @@ def state_verdicts(Q: Array, model: Model) -> tuple[Array, Array]:
                           borrowed(motion), joint_terms, joint_links, sphere_frame,
                           sphere_center, sphere_reach, sphere_prove, geom_index, grid_values, grid_origin,
                           grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove,
-                          objects, grid_objects, class_objects, pair_index, False, borrowed(pend[r]), borrowed(far))
+                          objects, grid_objects, class_objects, pair_index, False, borrowed(pend[r]),
+                          borrowed(deferred))
     return out, pend
 
 

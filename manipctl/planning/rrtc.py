@@ -87,7 +87,8 @@ def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array,
     n = _edge_count(a, b, max_step, segment)
     stats[0] += 1
     stats[2] = 0
-    T, A, X, done, clearance, far = kernels._scratch(joint_terms, sphere_frame, geom_index, grid_geoms)
+    T, A, X, done, clearance, deferred = kernels._scratch(joint_terms, sphere_frame, geom_index, grid_geoms,
+                                                          grid_members)
     pairs = np.empty(kernels.PENDING_PAIRS + 1, dtype=np.int64)
     ab = np.empty((2, a.shape[0]))
     ab[0, :] = a
@@ -119,7 +120,7 @@ def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array,
                              sphere_center, sphere_reach, sphere_prove, geom_index, grid_values, grid_origin,
                              grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear,
                              member_prove, objects, grid_objects, class_objects, pair_index, True, borrowed(pairs),
-                             borrowed(far))
+                             borrowed(deferred))
         if v == COLLIDES:
             return BLOCKED
         cover = 0
