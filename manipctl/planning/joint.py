@@ -22,7 +22,6 @@ reproducible (it fails either way). All OMPL objects live inside functions (no n
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
 from collections.abc import Mapping
@@ -356,15 +355,16 @@ class _Edges:
         """Whether the motion a -> b is collision-free (b included; a too with include_start)."""
         return self.valid_ab(np.array((a, b), dtype=np.float64), include_start=include_start)
 
-    def mark_valid(self, a: Array, b: Array) -> None:
-        """Record the motion a -> b as found valid at this cut (by a planner that checked it itself)."""
-        self._valid.add(np.array((a, b), dtype=np.float64).tobytes())
+    def mark_valid(self, path: Array) -> None:
+        """Record every motion between consecutive waypoints of `path` (k, dof) as found valid at this cut
+        (by a planner that checked them itself)."""
+        P = np.ascontiguousarray(path, dtype=np.float64)
+        self._valid.update(P[k:k + 2].tobytes() for k in range(len(P) - 1))
 
-    def checked(self, a: Array, b: Array) -> bool:
-        """Whether the motion a -> b (either direction) was checked valid, at least as finely as the
-        response check cuts it (every edge is cut at max_step per joint or finer)."""
-        return (np.array((a, b), dtype=np.float64).tobytes() in self._valid
-                or np.array((b, a), dtype=np.float64).tobytes() in self._valid)
+    def checked(self, ab: Array) -> bool:
+        """Whether the motion ab[0] -> ab[1] ((2, dof) float64, either direction) was checked valid, at
+        least as finely as the response check cuts it (every edge is cut at max_step per joint or finer)."""
+        return ab.tobytes() in self._valid or ab[::-1].tobytes() in self._valid
 
 
 def _shortcut(path: Array, edges: _Edges, budget: int, rng: np.random.Generator) -> Array:
@@ -559,13 +559,14 @@ def _validate(edges: _Edges, path: Array) -> tuple[bool, int]:
     the planner or the shortcutter already found valid at this resolution are not checked again.
     Returns the verdict and the number of edges checked."""
     checker = edges.checker
-    parts = [path[:1]]
+    P = np.ascontiguousarray(path, dtype=np.float64)
+    parts = [P[:1]]
     fresh = 0
-    for a, b in itertools.pairwise(path):
-        if edges.checked(a, b):
+    for k in range(len(P) - 1):
+        ab = P[k:k + 2]
+        if edges.checked(ab):
             continue
         fresh += 1
-        ab = np.array((a, b), dtype=np.float64)
         parts.append(edge_states(ab, edges.cut(ab, segment=False), 1))
     if fresh == 0:
         return True, 0
@@ -695,8 +696,7 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
             if request.simplify:
                 path = _shorten_compiled(spheres, raw, request, segment, rng, counts)
             # every edge of the compiled planner's path was found free at the planner's cut
-            for a, b in itertools.pairwise(path):
-                edges.mark_valid(a, b)
+            edges.mark_valid(path)
         elif request.simplify:
             path = _shortcut(raw, edges, request.simplify_checks, rng)
         t3 = time.perf_counter()

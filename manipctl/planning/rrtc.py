@@ -21,8 +21,10 @@ the exact checker's (see `manipctl.planning.spheres` for why CLEAR and COLLIDES 
 are the ones `manipctl.planning.edges.edge_states` gives (the same cut as the exact planner's).
 Shortcutting counts an undecided state as blocked: it only gives up a shortcut.
 
-Randomness comes from the caller's `numpy.random.Generator` (numba draws from its bit generator), so
-the same seed gives the same path. The search also returns to Python every `chunk` edge checks, so the
+Randomness comes from the caller's `numpy.random.Generator`: it seeds a xoshiro256** stream (Blackman
+& Vigna) whose state the kernels carry in a small array (`random_state`), so the same seed gives the
+same path. Handing the Generator itself to a kernel would cost ~10 us a call (numba unboxes it through
+ctypes), and a search makes several calls. The search also returns to Python every `chunk` edge checks, so the
 caller can keep its wall-clock limit; the trees, the search's state array and the generator carry over.
 """
 
@@ -52,6 +54,39 @@ BLOCKED, FREE, UNSURE = 0, 1, 2
 _EXTEND, _CONNECT, _DIRECT = 0, 1, 2
 """Search phases: extending the tree of this iteration toward a sample; connecting the other tree to
 the new node; the direct start-goal motion (before the first iteration)."""
+
+
+def random_state(rng: np.random.Generator) -> Array:
+    """A xoshiro256** state (4,) uint64 drawn from `rng` (never all zero)."""
+    state = rng.integers(0, np.iinfo(np.uint64).max, size=4, dtype=np.uint64, endpoint=True)
+    if not state.any():
+        state[0] = 1
+    return state
+
+
+@_kernel
+def _rotl(x: np.uint64, k: int) -> np.uint64:
+    return (x << np.uint64(k)) | (x >> np.uint64(64 - k))
+
+
+@_kernel
+def _next(state: Array) -> np.uint64:
+    """The next 64 bits of the xoshiro256** stream in `state` (advanced)."""
+    result = _rotl(state[1] * np.uint64(5), 7) * np.uint64(9)
+    t = state[1] << np.uint64(17)
+    state[2] ^= state[0]
+    state[3] ^= state[1]
+    state[1] ^= state[2]
+    state[0] ^= state[3]
+    state[2] ^= t
+    state[3] = _rotl(state[3], 45)
+    return result
+
+
+@_kernel
+def uniform(state: Array) -> float:
+    """A uniform draw in [0, 1) from the stream in `state` (the top 53 bits)."""
+    return float(_next(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
 @_kernel
@@ -163,7 +198,7 @@ def _nearest(trees: Array, size: int, t: int, x: Array) -> int:
 
 
 @_kernel
-def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random.Generator, step: float,
+def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array, step: float,
            max_step: float, segment: float, chunk: int, answer: int, trees: Array, parents: Array, sizes: Array,
            state: Array, buf: Array, undecided: Array, pending: Array, joint_reach: Array, model: Model) -> int:
     """Grow the trees for at most about `chunk` more edge checks: SOLVED, BUDGET, FULL or NEED_EXACT.
@@ -174,7 +209,8 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
     the tree this iteration extends, the join nodes (below), the phase, the node the other tree connects
     to, and the pending edge's tree node; buf (3, dof): the sample, the pending edge's end, the state the
     other tree connects to; `undecided` (m, dof) and `pending` (m, PENDING_PAIRS + 1): room for the states
-    the spheres cannot decide and their undecided pairs.
+    the spheres cannot decide and their undecided pairs; `random`: the stream the samples are drawn from
+    (`random_state`, advanced).
 
     NEED_EXACT: the spheres cannot decide the motion from node state[9] of the pending tree (the
     iteration's tree while extending, the other one while connecting, the start tree for the direct
@@ -185,6 +221,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
     root (the same configuration, or the two roots joined by the direct motion). `step` is the range
     [rad]; `max_step` [rad] and `segment` [rad] cut the edges (see `edges.edge_count`)."""
     start, goal, lower, upper = borrowed(start), borrowed(goal), borrowed(lower), borrowed(upper)
+    random = borrowed(random)
     trees, parents, sizes, state = borrowed(trees), borrowed(parents), borrowed(sizes), borrowed(state)
     buf, undecided, pending, joint_reach = borrowed(buf), borrowed(undecided), borrowed(pending), borrowed(joint_reach)
     model = borrowed_model(model)
@@ -227,7 +264,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, rng: np.random
                     return BUDGET
                 state[3] += 1
                 for c in range(dof):
-                    buf[0, c] = lower[c] + (upper[c] - lower[c]) * rng.random()
+                    buf[0, c] = lower[c] + (upper[c] - lower[c]) * uniform(random)
             grown, k = _advance(trees, parents, sizes, t, buf[0], resume, answer, state, buf, step, max_step,
                                 segment, stats, undecided, pending, joint_reach, model)
             resume = False
@@ -321,13 +358,14 @@ def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, ste
 
 
 @_kernel
-def shortcut(path: Array, rng: np.random.Generator, budget: int, max_step: float, segment: float, stats: Array,
+def shortcut(path: Array, random: Array, budget: int, max_step: float, segment: float, stats: Array,
              joint_reach: Array, model: Model) -> Array:
     """Shorten a free path with at most `budget` tries, checked by the spheres as in the search: greedy
     vertex reduction (from each kept vertex, the farthest vertex it connects to, trying the direct
     start-goal edge first; a try checks one edge), then random shortcuts between two points on different
     segments (a try checks the three edges the shortcut puts in, so that every edge of the result was
-    found free). stats[0] counts the edges checked."""
+    found free). stats[0] counts the edges checked; `random`: the stream the shortcuts are drawn from
+    (`random_state`, advanced)."""
     stats, joint_reach = borrowed(stats), borrowed(joint_reach)
     model = borrowed_model(model)
     m = path.shape[0]
@@ -367,8 +405,8 @@ def shortcut(path: Array, rng: np.random.Generator, budget: int, max_step: float
         total = s[n - 1]
         if total <= 0.0:
             break
-        u = rng.random() * total
-        v = rng.random() * total
+        u = uniform(random) * total
+        v = uniform(random) * total
         if v < u:
             u, v = v, u
         ia = min(int(np.searchsorted(s, u, side="right")) - 1, n - 2)
@@ -435,7 +473,8 @@ def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, u
     `kernels._verdict`), asked for the states the spheres cannot decide;
     `exact_edge(ab)`: the exact verdict of the motion ab[0] -> ab[1] ((2, dof), ab[0] excluded, the same
     cut), for an edge with more such states than there is room for. The trees are
-    dropped and grown again (the generator carries on, so this stays reproducible) after `restart_edges`
+    dropped and grown again (the random stream, seeded once from `rng`, carries on, so this stays
+    reproducible) after `restart_edges`
     edge checks without a path, and when a tree is full."""
     dof = start.shape[0]
     t0 = time.perf_counter()
@@ -450,6 +489,7 @@ def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, u
                 math.ceil(step / segment) + 1)
     undecided = np.empty((n_max, dof))
     pending = np.empty((n_max, kernels.PENDING_PAIRS + 1), dtype=np.int64)
+    random = random_state(rng)
     while True:
         trees = np.empty((2, capacity, dof))
         parents = np.empty((2, capacity), dtype=np.int64)
@@ -460,7 +500,7 @@ def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, u
         status = BUDGET
         while True:
             chunk = CHUNK_EDGES if restart_edges is None else min(CHUNK_EDGES, restart_edges - int(state[0]))
-            status = search(s0, g0, lo, hi, rng, step, max_step, segment, chunk, answer, trees, parents, sizes,
+            status = search(s0, g0, lo, hi, random, step, max_step, segment, chunk, answer, trees, parents, sizes,
                             state, buf, undecided, pending, *model)
             answer = -1
             if status == NEED_EXACT:
@@ -480,13 +520,11 @@ def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, u
         visited += int(state[1])
         iterations += int(state[3])
         if status == SOLVED:
-            forward = _branch(trees, parents, 0, int(state[5]))[::-1]
-            backward = _branch(trees, parents, 1, int(state[6]))
-            points = [forward[0]]
-            for q in forward[1:] + backward:
-                if not np.array_equal(q, points[-1]):
-                    points.append(q)
-            return SearchResult(True, np.asarray(points), edges, visited, iterations, restarts, exact, full)
+            raw = np.array(_branch(trees, parents, 0, int(state[5]))[::-1] + _branch(trees, parents, 1, int(state[6])))
+            # the join node is in both trees: drop repeated waypoints
+            keep = np.ones(len(raw), dtype=bool)
+            keep[1:] = np.any(raw[1:] != raw[:-1], axis=1)
+            return SearchResult(True, raw[keep], edges, visited, iterations, restarts, exact, full)
         full = full or status == FULL
         if time.perf_counter() - t0 >= time_limit or (restart_edges is None and status != FULL):
             return SearchResult(False, np.empty((0, dof)), edges, visited, iterations, restarts, exact, full)
@@ -497,7 +535,8 @@ def shorten(model: tuple[Array, Model], path: Array, rng: np.random.Generator, b
             segment: float) -> tuple[Array, int, int]:
     """`shortcut` of a free path with at most `budget` tries: (path, edges checked, states evaluated)."""
     stats = np.zeros(3, dtype=np.int64)
-    out = shortcut(np.ascontiguousarray(path, dtype=np.float64), rng, budget, max_step, segment, stats, *model)
+    out = shortcut(np.ascontiguousarray(path, dtype=np.float64), random_state(rng), budget, max_step, segment, stats,
+                   *model)
     return np.asarray(out), int(stats[0]), int(stats[1])
 
 
@@ -514,8 +553,10 @@ __all__ = [
     "TRAPPED",
     "SearchResult",
     "edge_free",
+    "random_state",
     "search",
     "shortcut",
     "shorten",
     "solve",
+    "uniform",
 ]
