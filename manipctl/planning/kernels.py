@@ -9,7 +9,7 @@ touch anything), MAYBE (the exact check decides) or COLLIDES (certain, see `mani
 for why each is sound).
 
 Compiled on first use and cached on disk (numba's `cache=True`, in manipctl's cache directory, see
-`compiled_cache`), so only the first run after a change of the compiled code pays the compile (~20 s).
+`compiled_cache`), so only the first run after a change of the compiled code pays the compile (~25 s).
 `nogil=True` lets threads run kernels in parallel; the kernels allocate their outputs per call and keep
 no state.
 
