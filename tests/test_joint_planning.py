@@ -187,6 +187,7 @@ def test_bench_mbm_on_the_fixtures() -> None:
     assert (cage["problems"], cage["valid"]) == (1, 0)
     assert cage["invalid"] == {"goal_in_collision": 1}
     assert data["total"]["solved"] == 1 and data["total"]["median_ms"] > 0
+    assert data["warmup_ms"] > 0  # the first valid problem, planned once before the timed ones
     bad = CliRunner().invoke(app, ["bench", "mbm", "--archive", str(FIXTURES), "--sets", "boxes"])
     assert bad.exit_code == 2 and "unknown MBM set(s) boxes" in bad.output
 

@@ -143,8 +143,10 @@ def test_plan_and_bench_commands_take_the_compiled_planner(panda: RobotModel) ->
     bench = CliRunner().invoke(app, ["bench", "mbm", "--archive", str(FIXTURES), "--sets", "box,table_pick",
                                      "--planner", "CompiledRRTConnect", "--format", "json"])
     assert bench.exit_code == 0, bench.output
-    total = json.loads(bench.stdout)["total"]
+    data = json.loads(bench.stdout)
+    total = data["total"]
     assert total["valid"] == total["solved"] == 2 and total["invalid_paths"] == 0
+    assert data["warmup_ms"] > 0
 
 
 def test_a_group_the_spheres_cannot_model_gets_ompl(panda: RobotModel) -> None:

@@ -13,6 +13,9 @@ padding). Invalid problems are counted by reason, not hidden.
 Per valid problem: one planning query (`plan_joint`, seed derived from `--seed` and the problem) whose
 time covers the request adapters, the OMPL solve, shortcutting and the response check; the world and
 the sphere checker are built before the clock starts (their cost is reported as `setup_median_ms`).
+Before the timed queries, the first valid problem is planned once untimed (`warmup_ms`): the first query
+of a process loads the planner's code (OMPL's bindings, the compiled planner's kernels, compiled on
+their first use), which is no part of planning a problem.
 Every returned path is re-checked independently of the planner's checker: exact coal (hulls), every
 state at most 0.01 rad apart per joint (`invalid_paths`).
 """
@@ -161,6 +164,25 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
     all_setup: list[float] = []
     totals: Counter[str] = Counter()
     all_reasons: Counter[str] = Counter()
+    def query(set_name: str, problem: MbmProblem) -> tuple[Any, Any]:
+        world = CollisionWorld(model)
+        world.add_objects(problem.objects)
+        start = np.array([problem.start[j] for j in group.joint_names])
+        goal = np.array([problem.goal[j] for j in group.joint_names])
+        return world, JointPlanRequest(
+            start, goal, planner=planner_type, params=planner_params, planning_time=planning_time,
+            seed=_problem_seed(seed, set_name, problem.index), restart_checks=restart_checks,
+        )
+
+    warmup_ms = 0.0
+    for set_name, problem in ((n, p) for n, items in problems.items() for p in items):
+        world, request = query(set_name, problem)
+        if not isinstance(prepare(world, group, request, q_base), PlanFailure):
+            checker = make_checker(world, group, q_base, eager=True)
+            t0 = time.perf_counter()
+            plan_joint(world, group, request, q_base=q_base, checker=checker)
+            warmup_ms = (time.perf_counter() - t0) * 1e3
+            break
     for set_name, items in problems.items():
         times: list[float] = []
         solve: list[float] = []
@@ -171,14 +193,7 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
         for problem in items:
             counts["problems"] += 1
             t0 = time.perf_counter()
-            world = CollisionWorld(model)
-            world.add_objects(problem.objects)
-            start = np.array([problem.start[j] for j in group.joint_names])
-            goal = np.array([problem.goal[j] for j in group.joint_names])
-            request = JointPlanRequest(
-                start, goal, planner=planner_type, params=planner_params, planning_time=planning_time,
-                seed=_problem_seed(seed, set_name, problem.index), restart_checks=restart_checks,
-            )
+            world, request = query(set_name, problem)
             prepared = prepare(world, group, request, q_base)
             if isinstance(prepared, PlanFailure):
                 reasons[prepared.reason.value] += 1
@@ -214,6 +229,7 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
         "finger_opening": finger_opening,
         "planning_time_limit_s": planning_time,
         "restart_checks": restart_checks,
+        "warmup_ms": round(warmup_ms, 1),
         "sets": result_sets,
         "total": _summary(totals, all_times, all_solve, all_setup, all_reasons),
     }
