@@ -164,6 +164,7 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
     all_setup: list[float] = []
     totals: Counter[str] = Counter()
     all_reasons: Counter[str] = Counter()
+
     def query(set_name: str, problem: MbmProblem) -> tuple[Any, Any]:
         world = CollisionWorld(model)
         world.add_objects(problem.objects)

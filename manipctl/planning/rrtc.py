@@ -24,8 +24,9 @@ Shortcutting counts an undecided state as blocked: it only gives up a shortcut.
 Randomness comes from the caller's `numpy.random.Generator`: it seeds a xoshiro256** stream (Blackman
 & Vigna) whose state the kernels carry in a small array (`random_state`), so the same seed gives the
 same path. Handing the Generator itself to a kernel would cost ~10 us a call (numba unboxes it through
-ctypes), and a search makes several calls. The search also returns to Python every `chunk` edge checks, so the
-caller can keep its wall-clock limit; the trees, the search's state array and the generator carry over.
+ctypes), and a search makes several calls. The search also returns to Python every `chunk` edge checks,
+so the caller can keep its wall-clock limit; the trees, the search's state array and the random stream
+carry over.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ import numpy as np
 
 from manipctl.planning import kernels
 from manipctl.planning.edges import edge_count
-from manipctl.planning.kernels import CLEAR, COLLIDES, Model, _kernel, borrowed, borrowed_model
+from manipctl.planning.kernels import CLEAR, COLLIDES, Model, _kernel, _leaf, borrowed, borrowed_model
 
 Array = np.ndarray
 
@@ -64,12 +65,12 @@ def random_state(rng: np.random.Generator) -> Array:
     return state
 
 
-@_kernel
+@_leaf
 def _rotl(x: np.uint64, k: int) -> np.uint64:
     return (x << np.uint64(k)) | (x >> np.uint64(64 - k))
 
 
-@_kernel
+@_leaf
 def _next(state: Array) -> np.uint64:
     """The next 64 bits of the xoshiro256** stream in `state` (advanced)."""
     result = _rotl(state[1] * np.uint64(5), 7) * np.uint64(9)
@@ -83,7 +84,7 @@ def _next(state: Array) -> np.uint64:
     return result
 
 
-@_kernel
+@_leaf
 def uniform(state: Array) -> float:
     """A uniform draw in [0, 1) from the stream in `state` (the top 53 bits)."""
     return float(_next(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
@@ -472,10 +473,9 @@ def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, u
     (k, dof) are all collision-free by the exact check in their undecided pairs (`pending`, see
     `kernels._verdict`), asked for the states the spheres cannot decide;
     `exact_edge(ab)`: the exact verdict of the motion ab[0] -> ab[1] ((2, dof), ab[0] excluded, the same
-    cut), for an edge with more such states than there is room for. The trees are
-    dropped and grown again (the random stream, seeded once from `rng`, carries on, so this stays
-    reproducible) after `restart_edges`
-    edge checks without a path, and when a tree is full."""
+    cut), for an edge with more such states than there is room for. The trees are dropped and grown
+    again (the random stream, seeded once from `rng`, carries on, so this stays reproducible) after
+    `restart_edges` edge checks without a path, and when a tree is full."""
     dof = start.shape[0]
     t0 = time.perf_counter()
     s0 = np.ascontiguousarray(start, dtype=np.float64)
