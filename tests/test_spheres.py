@@ -188,6 +188,31 @@ def test_edge_motion_bounds_each_sphere_seen_from_its_frames(panda: RobotModel,
     assert worst > 0.5  # the bound is not vacuous
 
 
+def test_lever_arms_bound_the_distance_from_each_axis(panda: RobotModel) -> None:
+    # sound: no configuration puts a sphere's center farther from a joint's axis than its lever arm; and
+    # close: the largest distance seen over random configurations is most of it (for spheres on the
+    # joint's own link it is the distance itself, which the joint's rotation keeps)
+    group = panda.group()
+    checker = SphereChecker(CollisionWorld(panda), group, panda.neutral())
+    arms, frame, center = checker._joint_reach, checker._model[2], checker._model[3]
+    data = panda.model.createData()
+    joint_ids = sorted(int(panda.model.getJointId(n)) for n in group.joint_names)
+    seen = np.zeros(arms.shape)
+    for q in checker.full(np.random.default_rng(3).uniform(group.lower, group.upper, size=(600, group.dof))):
+        pin.forwardKinematics(panda.model, data, q)
+        poses = [pin.SE3.Identity()] + [data.oMi[j] for j in joint_ids]
+        X = np.array([poses[f].act(c) for f, c in zip(frame, center, strict=True)])
+        for k in range(group.dof):
+            axis = poses[k + 1].rotation @ checker._axes[k]
+            v = X - poses[k + 1].translation
+            seen[:, k] = np.maximum(seen[:, k], np.linalg.norm(v - np.outer(v @ axis, axis), axis=1))
+    moved = arms > 0
+    assert np.all(seen[moved] <= arms[moved] + 1e-12)
+    own = frame[:, None] == np.arange(1, group.dof + 1)[None, :]
+    assert np.allclose(seen[own & moved], arms[own & moved], rtol=1e-9, atol=1e-12)
+    assert np.median(seen[moved] / arms[moved]) > 0.8
+
+
 def test_pairs_carry_the_deepest_common_ancestor(panda: RobotModel,
                                                  cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
     _, checker = cluttered

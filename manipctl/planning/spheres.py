@@ -452,6 +452,7 @@ class SphereChecker:
         self._parent_slot: list[int] = list(chain.parent_slot)
         self._C = chain.C
         self._prismatic = list(chain.prismatic)
+        self._axes = chain.axes
         joint_terms, joint_links = chain.joint_terms, chain.joint_links
         # spheres of every geometry that moves with the group (robot links and attached objects)
         frames: list[list[tuple[Array, float, int, float]]] = [[] for _ in range(len(joint_ids) + 1)]
@@ -643,21 +644,38 @@ class SphereChecker:
         """Per sphere and joint: how far the sphere's center can be from the joint's axis at any
         configuration [m] (1 for a prismatic joint: its travel moves it one for one; 0 for a joint that
         does not move it), shape (S, G). A joint step dq then moves sphere s no more than
-        sum_j |dq_j| * arms[s, j]."""
+        sum_j |dq_j| * arms[s, j].
+
+        Along the chain below a revolute joint, a point's distance from the axis is at most the distance
+        of the first point fixed in the joint's own frame (a child joint's origin, or the center of a
+        sphere on that frame) from the axis, which the joint's rotation keeps, plus the lengths of the
+        links after it (the projection off the axis shortens no vector)."""
         G = len(self._parent_slot)
         arms = np.zeros((len(sphere_frame), G))
         frame = np.asarray(sphere_frame)
-        norm = np.linalg.norm(np.asarray(sphere_center, dtype=float).reshape(-1, 3), axis=1)
+        centers = np.asarray(sphere_center, dtype=float).reshape(-1, 3)
+        norm = np.linalg.norm(centers, axis=1)
         for k in range(G):
-            # bounds on the distance of each frame's origin from joint k's origin (inf: not moved by it)
+            if self._prismatic[k]:
+                own = np.zeros(len(centers))
+                offset = [self._link_offset(m) for m in range(G)]
+            else:
+                u = self._axes[k]
+                own = np.linalg.norm(centers - np.outer(centers @ u, u), axis=1)
+                offset = [self._link_offset(m) - float(np.linalg.norm(self._C[m][:3, 3]))
+                          + float(np.linalg.norm(self._C[m][:3, 3] - (self._C[m][:3, 3] @ u) * u))
+                          if self._parent_slot[m] == k else self._link_offset(m) for m in range(G)]
+            # bounds on the distance of each frame's origin from joint k's axis (inf: not moved by it)
             dist = np.full(G + 1, np.inf)
             dist[k + 1] = 0.0
             for m in range(k + 1, G):
                 parent = self._parent_slot[m] + 1
                 if math.isfinite(dist[parent]):
-                    dist[m + 1] = dist[parent] + self._link_offset(m)
+                    dist[m + 1] = dist[parent] + offset[m]
             moved = np.isfinite(dist[frame])
-            arms[moved, k] = 1.0 if self._prismatic[k] else dist[frame[moved]] + norm[moved]
+            on_own = frame == k + 1
+            bound = np.where(on_own, own, dist[np.where(moved, frame, 0)] + norm)
+            arms[moved, k] = 1.0 if self._prismatic[k] else bound[moved]
         return np.ascontiguousarray(arms)
 
     def _common_ancestor(self, fa: int, fb: int) -> int:
