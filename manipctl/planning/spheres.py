@@ -656,15 +656,13 @@ class SphereChecker:
         centers = np.asarray(sphere_center, dtype=float).reshape(-1, 3)
         norm = np.linalg.norm(centers, axis=1)
         for k in range(G):
-            if self._prismatic[k]:
-                own = np.zeros(len(centers))
-                offset = [self._link_offset(m) for m in range(G)]
-            else:
-                u = self._axes[k]
-                own = np.linalg.norm(centers - np.outer(centers @ u, u), axis=1)
-                offset = [self._link_offset(m) - float(np.linalg.norm(self._C[m][:3, 3]))
-                          + float(np.linalg.norm(self._C[m][:3, 3] - (self._C[m][:3, 3] @ u) * u))
-                          if self._parent_slot[m] == k else self._link_offset(m) for m in range(G)]
+            u = self._axes[k]
+            offset = [self._link_offset(m) for m in range(G)]
+            if not self._prismatic[k]:
+                for m in range(G):
+                    if self._parent_slot[m] == k:  # fixed in joint k's frame: counts by its distance off the axis
+                        t = self._C[m][:3, 3]
+                        offset[m] += float(np.linalg.norm(t - (t @ u) * u) - np.linalg.norm(t))
             # bounds on the distance of each frame's origin from joint k's axis (inf: not moved by it)
             dist = np.full(G + 1, np.inf)
             dist[k + 1] = 0.0
@@ -673,9 +671,12 @@ class SphereChecker:
                 if math.isfinite(dist[parent]):
                     dist[m + 1] = dist[parent] + offset[m]
             moved = np.isfinite(dist[frame])
-            on_own = frame == k + 1
-            bound = np.where(on_own, own, dist[np.where(moved, frame, 0)] + norm)
-            arms[moved, k] = 1.0 if self._prismatic[k] else bound[moved]
+            if self._prismatic[k]:
+                arms[moved, k] = 1.0
+                continue
+            off_axis = np.linalg.norm(centers - np.outer(centers @ u, u), axis=1)
+            bound = np.where(frame == k + 1, off_axis, dist[np.where(moved, frame, 0)] + norm)
+            arms[moved, k] = bound[moved]
         return np.ascontiguousarray(arms)
 
     def _common_ancestor(self, fa: int, fb: int) -> int:
