@@ -188,6 +188,9 @@ def test_bench_mbm_on_the_fixtures() -> None:
     assert cage["invalid"] == {"goal_in_collision": 1}
     assert data["total"]["solved"] == 1 and data["total"]["median_ms"] > 0
     assert data["warmup_ms"] > 0  # the first valid problem, planned once before the timed ones
+    text = CliRunner().invoke(app, ["bench", "mbm", "--archive", str(FIXTURES), "--sets", "table_pick"])
+    assert text.exit_code == 0, text.output
+    assert "table_pick" in text.stdout and "warm-up query before the timed ones" in text.stdout
     bad = CliRunner().invoke(app, ["bench", "mbm", "--archive", str(FIXTURES), "--sets", "boxes"])
     assert bad.exit_code == 2 and "unknown MBM set(s) boxes" in bad.output
 

@@ -265,6 +265,8 @@ def format_mbm(result: Mapping[str, Any]) -> str:
     reasons = result["total"].get("invalid") or {}
     if reasons:
         lines.append("not valid / not solved: " + ", ".join(f"{k} {v}" for k, v in reasons.items()))
+    if result.get("warmup_ms"):
+        lines.append(f"warm-up query before the timed ones (loads the planner's code): {result['warmup_ms']:.0f} ms")
     return "\n".join(lines)
 
 
