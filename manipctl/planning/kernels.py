@@ -171,6 +171,43 @@ def borrowed_model(model: Model) -> Model:
             borrowed(model[15]), borrowed(model[16]), borrowed(model[17]), borrowed(model[18]))
 
 
+# --- the random stream ----------------------------------------------------------------------------------
+# xoshiro256** (Blackman & Vigna), its state in a small array the kernels carry. Handing a kernel the
+# caller's numpy Generator instead costs ~10 us a call (numba unboxes it through ctypes), and a search
+# returns to Python and resumes several times.
+def random_state(rng: np.random.Generator) -> Array:
+    """A xoshiro256** state (4,) uint64 drawn from `rng` (never all zero)."""
+    state = rng.integers(0, np.iinfo(np.uint64).max, size=4, dtype=np.uint64, endpoint=True)
+    if not state.any():
+        state[0] = 1
+    return state
+
+
+@_leaf
+def _rotl(x: np.uint64, k: int) -> np.uint64:
+    return (x << np.uint64(k)) | (x >> np.uint64(64 - k))
+
+
+@_leaf
+def _next(state: Array) -> np.uint64:
+    """The next 64 bits of the xoshiro256** stream in `state` (advanced)."""
+    result = _rotl(state[1] * np.uint64(5), 7) * np.uint64(9)
+    t = state[1] << np.uint64(17)
+    state[2] ^= state[0]
+    state[3] ^= state[1]
+    state[1] ^= state[2]
+    state[0] ^= state[3]
+    state[2] ^= t
+    state[3] = _rotl(state[3], 45)
+    return result
+
+
+@_leaf
+def uniform(state: Array) -> float:
+    """A uniform draw in [0, 1) from the stream in `state` (the top 53 bits)."""
+    return float(_next(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
 # --- helpers (compiled into the kernels that call them) ------------------------------------------------
 @_kernel
 def _frames(q: Array, joint_terms: Array, joint_links: Array, T: Array, A: Array) -> None:
@@ -684,6 +721,8 @@ __all__ = [
     "edge_pass",
     "fill_grid",
     "grid_lookup",
+    "random_state",
     "sphere_centers",
     "state_verdicts",
+    "uniform",
 ]

@@ -21,12 +21,10 @@ the exact checker's (see `manipctl.planning.spheres` for why CLEAR and COLLIDES 
 are the ones `manipctl.planning.edges.edge_states` gives (the same cut as the exact planner's).
 Shortcutting counts an undecided state as blocked: it only gives up a shortcut.
 
-Randomness comes from the caller's `numpy.random.Generator`: it seeds a xoshiro256** stream (Blackman
-& Vigna) whose state the kernels carry in a small array (`random_state`), so the same seed gives the
-same path. Handing the Generator itself to a kernel would cost ~10 us a call (numba unboxes it through
-ctypes), and a search makes several calls. The search also returns to Python every `chunk` edge checks,
-so the caller can keep its wall-clock limit; the trees, the search's state array and the random stream
-carry over.
+Randomness comes from the caller's `numpy.random.Generator`, through the kernels' random stream seeded
+from it (`kernels.random_state`), so the same seed gives the same path. The search also returns to
+Python every `chunk` edge checks, so the caller can keep its wall-clock limit; the trees, the search's
+state array and the random stream carry over.
 """
 
 from __future__ import annotations
@@ -40,7 +38,7 @@ import numpy as np
 
 from manipctl.planning import kernels
 from manipctl.planning.edges import edge_count
-from manipctl.planning.kernels import CLEAR, COLLIDES, Model, _kernel, _leaf, borrowed, borrowed_model
+from manipctl.planning.kernels import CLEAR, COLLIDES, Model, _kernel, borrowed, borrowed_model, random_state, uniform
 
 Array = np.ndarray
 
@@ -55,39 +53,6 @@ BLOCKED, FREE, UNSURE = 0, 1, 2
 _EXTEND, _CONNECT, _DIRECT = 0, 1, 2
 """Search phases: extending the tree of this iteration toward a sample; connecting the other tree to
 the new node; the direct start-goal motion (before the first iteration)."""
-
-
-def random_state(rng: np.random.Generator) -> Array:
-    """A xoshiro256** state (4,) uint64 drawn from `rng` (never all zero)."""
-    state = rng.integers(0, np.iinfo(np.uint64).max, size=4, dtype=np.uint64, endpoint=True)
-    if not state.any():
-        state[0] = 1
-    return state
-
-
-@_leaf
-def _rotl(x: np.uint64, k: int) -> np.uint64:
-    return (x << np.uint64(k)) | (x >> np.uint64(64 - k))
-
-
-@_leaf
-def _next(state: Array) -> np.uint64:
-    """The next 64 bits of the xoshiro256** stream in `state` (advanced)."""
-    result = _rotl(state[1] * np.uint64(5), 7) * np.uint64(9)
-    t = state[1] << np.uint64(17)
-    state[2] ^= state[0]
-    state[3] ^= state[1]
-    state[1] ^= state[2]
-    state[0] ^= state[3]
-    state[2] ^= t
-    state[3] = _rotl(state[3], 45)
-    return result
-
-
-@_leaf
-def uniform(state: Array) -> float:
-    """A uniform draw in [0, 1) from the stream in `state` (the top 53 bits)."""
-    return float(_next(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
 @_kernel
@@ -211,7 +176,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
     to, and the pending edge's tree node; buf (3, dof): the sample, the pending edge's end, the state the
     other tree connects to; `undecided` (m, dof) and `pending` (m, PENDING_PAIRS + 1): room for the states
     the spheres cannot decide and their undecided pairs; `random`: the stream the samples are drawn from
-    (`random_state`, advanced).
+    (`kernels.random_state`, advanced).
 
     NEED_EXACT: the spheres cannot decide the motion from node state[9] of the pending tree (the
     iteration's tree while extending, the other one while connecting, the start tree for the direct
@@ -366,7 +331,7 @@ def shortcut(path: Array, random: Array, budget: int, max_step: float, segment: 
     start-goal edge first; a try checks one edge), then random shortcuts between two points on different
     segments (a try checks the three edges the shortcut puts in, so that every edge of the result was
     found free). stats[0] counts the edges checked; `random`: the stream the shortcuts are drawn from
-    (`random_state`, advanced)."""
+    (`kernels.random_state`, advanced)."""
     stats, joint_reach = borrowed(stats), borrowed(joint_reach)
     model = borrowed_model(model)
     m = path.shape[0]
@@ -553,10 +518,8 @@ __all__ = [
     "TRAPPED",
     "SearchResult",
     "edge_free",
-    "random_state",
     "search",
     "shortcut",
     "shorten",
     "solve",
-    "uniform",
 ]

@@ -655,9 +655,10 @@ class SphereChecker:
         frame = np.asarray(sphere_frame)
         centers = np.asarray(sphere_center, dtype=float).reshape(-1, 3)
         norm = np.linalg.norm(centers, axis=1)
+        lengths = [self._link_offset(m) for m in range(G)]
         for k in range(G):
             u = self._axes[k]
-            offset = [self._link_offset(m) for m in range(G)]
+            offset = list(lengths)
             if not self._prismatic[k]:
                 for m in range(G):
                     if self._parent_slot[m] == k:  # fixed in joint k's frame: counts by its distance off the axis

@@ -8,7 +8,7 @@ inside a 5 ms budget.
 
 One call runs at most `budget` iterations and returns (the caller keeps the wall clock and checks
 candidate solutions for validity). Its state lives in the caller's arrays, so a search resumes where it
-stopped. Random restarts draw from the caller's `numpy.random.Generator`.
+stopped. Random restarts draw from the kernels' random stream (`manipctl.planning.kernels.random_state`).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from manipctl.planning.kernels import _frames, _kernel, borrowed
+from manipctl.planning.kernels import _frames, _kernel, borrowed, uniform
 
 Array = np.ndarray
 
@@ -173,7 +173,7 @@ def _damped_step(J: Array, e: Array, rows: int, damping: float, skip: Array, A: 
 
 @_kernel
 def search(p_target: Array, R_target: Array, axis: Array, axis_target: Array, mode: int, seeds: Array,
-           rng: np.random.Generator, lower: Array, upper: Array, sample_lower: Array, sample_upper: Array,
+           random: Array, lower: Array, upper: Array, sample_lower: Array, sample_upper: Array,
            schedules: Array, trac: bool, limits: bool, tol2: float, stall_ratio: float, patient_below: float,
            budget: int, q: Array, state: Array, best: Array, best_q: Array, joint_terms: Array,
            joint_links: Array, tcp_frame: int, tcp: Array, axes: Array, moves: Array) -> int:
@@ -224,7 +224,7 @@ def search(p_target: Array, R_target: Array, axis: Array, axis_target: Array, mo
                 q[:] = seeds[attempt]
             else:
                 for c in range(dof):
-                    q[c] = sample_lower[c] + (sample_upper[c] - sample_lower[c]) * rng.random()
+                    q[c] = sample_lower[c] + (sample_upper[c] - sample_lower[c]) * uniform(random)
             state[2] = 0
             state[4] = 1
             best[3] = math.inf

@@ -726,8 +726,9 @@ class IkSolver:
         q_base: FloatArray,
     ) -> tuple[FloatArray, float, float] | None:
         """`_search` with the local method compiled (`manipctl.robot.ik_kernels`): from the seeds `given`
-        (rows), then uniform restarts drawn from `rng` inside the kernel. The wall clock and validity are
-        checked here, between calls of at most `_COMPILED_CHUNK` iterations."""
+        (rows), then uniform restarts drawn inside the kernel from a random stream seeded from `rng`. The
+        wall clock and validity are checked here, between calls of at most `_COMPILED_CHUNK` iterations."""
+        from manipctl.planning.kernels import random_state
         from manipctl.robot import ik_kernels as kernels
 
         p_target, R_target, mode, axis = run.p_target, run.R_target, run.mode, run.axis
@@ -745,7 +746,8 @@ class IkSolver:
         kernel_mode = {"pose": kernels.POSE, "axis": kernels.AXIS, "position": kernels.POSITION}[mode]
         args = (np.ascontiguousarray(p_target, dtype=np.float64), np.ascontiguousarray(R_target, dtype=np.float64),
                 np.ascontiguousarray(axis, dtype=np.float64), np.ascontiguousarray(R_target @ axis, dtype=np.float64),
-                kernel_mode, np.ascontiguousarray(given, dtype=np.float64), rng, self._lower, self._upper,
+                kernel_mode, np.ascontiguousarray(given, dtype=np.float64), random_state(rng), self._lower,
+                self._upper,
                 self._sample_lower, self._sample_upper, schedules, True, True, opts.tolerance * opts.tolerance,
                 STALL_RATIO, PATIENT_BELOW)
         model = (joint_terms, joint_links, int(frame[0]), tcp, axes, moves)
