@@ -9,6 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from manipctl.failures import FailureReason
 from manipctl.planning.cartesian import (
     CartesianFailure,
     CartesianIkOptions,
@@ -23,7 +24,6 @@ from manipctl.planning.cartesian import (
     plan_lin,
     pose_error,
 )
-from manipctl.planning.types import FailureReason
 from manipctl.robot.description import load_description
 from manipctl.robot.model import Group, RobotModel
 from manipctl.robot.resources import share_dirs

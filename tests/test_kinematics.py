@@ -14,7 +14,7 @@ import pytest
 from typer.testing import CliRunner
 
 from manipctl.cli import app
-from manipctl.planning.types import FailureReason
+from manipctl.failures import FailureReason
 from manipctl.robot.description import load_description
 from manipctl.robot.kinematics import (
     IkFailure,

@@ -158,18 +158,3 @@ def test_a_group_the_spheres_cannot_model_gets_ompl(panda: RobotModel) -> None:
     assert isinstance(result, PlanSuccess), result
     assert result.details["ompl_fallback"] == 1.0 and result.details["compiled_edges"] == 0
     assert path_is_valid(world, hand, result.path, panda.neutral())
-
-
-def test_the_random_stream_is_xoshiro256starstar() -> None:
-    # the reference sequence of xoshiro256** from the state (1, 2, 3, 4)
-    state = np.array([1, 2, 3, 4], dtype=np.uint64)
-    assert [int(kernels._next(state)) for _ in range(10)] == [
-        11520, 0, 1509978240, 1215971899390074240, 1216172134540287360, 607988272756665600,
-        16172922978634559625, 8476171486693032832, 10595114339597558777, 2904607092377533576]
-    draws = np.array([kernels.uniform(state) for _ in range(20_000)])
-    assert np.all((draws >= 0.0) & (draws < 1.0))
-    assert abs(draws.mean() - 0.5) < 0.01 and abs(draws.var() - 1.0 / 12.0) < 0.005
-    # seeded from the caller's generator: the same seed, the same stream
-    first = kernels.random_state(np.random.default_rng(7))
-    assert np.array_equal(first, kernels.random_state(np.random.default_rng(7)))
-    assert not np.array_equal(first, kernels.random_state(np.random.default_rng(8)))

@@ -9,7 +9,7 @@ touch anything), MAYBE (the exact check decides) or COLLIDES (certain, see `mani
 for why each is sound).
 
 Compiled on first use and cached on disk (numba's `cache=True`, in manipctl's cache directory, see
-`compiled_cache`), so only the first run after a change of the compiled code pays the compile (~25 s).
+`manipctl.compiled.compiled_cache`), so only the first run after a change of the compiled code pays the compile (~25 s).
 `nogil=True` lets threads run kernels in parallel; the kernels allocate their outputs per call and keep
 no state.
 
@@ -58,25 +58,15 @@ distance of each object of the grid.
 
 from __future__ import annotations
 
-import hashlib
 import math
-from collections.abc import Callable, Sequence
-from pathlib import Path
-from typing import Any, TypeVar, cast
 
 import numpy as np
-from numba import njit
-from numba.core import cgutils
-from numba.core import config as numba_config
-from numba.extending import intrinsic
 
-from manipctl.cache import cache_dir
+from manipctl.compiled import borrowed, chain_frames, kernel, leaf
 
 Array = np.ndarray
 Model = tuple[Array, ...]
 """The model arrays (joint_terms ... pair_index, in the order above) as one tuple."""
-F = TypeVar("F", bound=Callable[..., Any])
-_NUMBA: Any = numba_config  # its options are set at import, from the environment: untyped
 
 COARSE = 16
 """An edge of more than 2 * COARSE states is checked at every ceil(m / COARSE)-th state first."""
@@ -91,77 +81,7 @@ BOX, SPHERE, CYLINDER, CAPSULE, OTHER = 0.0, 1.0, 2.0, 3.0, -1.0
 """Object kinds in the first column of the `objects` rows."""
 
 
-COMPILED_SOURCES = ("planning/kernels.py", "planning/rrtc.py", "robot/ik_kernels.py")
-"""Every module of the package with compiled functions (paths in the package); a test keeps it complete."""
-
-
-def compiled_cache(package: Path, sources: Sequence[str] = COMPILED_SOURCES) -> Path:
-    """Where the compiled functions are cached: a directory named by the contents of all of `sources`
-    (under numba's NUMBA_CACHE_DIR when set, else manipctl's cache directory).
-
-    Why: numba checks a cached function against its own file only, but a kernel has the helpers it calls
-    from other files compiled into it (`rrtc.search` holds `_verdict`), so a change of kernels.py alone
-    would leave rrtc's cached search running the old code. Keyed by every compiled file, a change of
-    any of them compiles everything anew."""
-    digest = hashlib.sha256()
-    for name in sources:
-        digest.update(name.encode() + b"\0" + (package / name).read_bytes())
-    base = Path(_NUMBA.CACHE_DIR) if _NUMBA.CACHE_DIR else cache_dir() / "numba"
-    return base / digest.hexdigest()[:20]
-
-
-_CACHE = str(compiled_cache(Path(__file__).resolve().parents[1]))
-
-
-def _jit(fn: F, **options: Any) -> F:
-    # numba picks a function's cache directory when it is decorated, from its CACHE_DIR option: set
-    # for the decoration only, so nothing else in the process caches there
-    saved = _NUMBA.CACHE_DIR
-    _NUMBA.CACHE_DIR = _CACHE
-    try:
-        return cast(F, njit(cache=True, nogil=True, **options)(fn))
-    finally:
-        _NUMBA.CACHE_DIR = saved
-
-
-def _kernel(fn: F) -> F:
-    # one place for the compile options; typed so that mypy keeps the Python signatures
-    return _jit(fn)
-
-
-def _leaf(fn: F) -> F:
-    # per-sphere helpers are inlined at numba's level: a call that passes arrays updates the reference
-    # count of each (atomics), which cost more than the helper's work (measured: 27 vs 10 ns a lookup)
-    return _jit(fn, inline="always")
-
-
-@intrinsic
-def _borrow(typingctx: Any, arr: Any) -> Any:
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        source = context.make_array(arr)(context, builder, value=args[0])
-        view = context.make_array(arr)(context, builder)
-        null = cast(Any, cgutils).get_null_value
-        view.meminfo = null(view.meminfo.type)
-        view.parent = null(view.parent.type)
-        view.nitems = source.nitems
-        view.itemsize = source.itemsize
-        view.data = source.data
-        view.shape = source.shape
-        view.strides = source.strides
-        return view._getvalue()
-
-    return arr(arr), codegen
-
-
-borrowed = cast(Callable[[Array], Array], _borrow)
-"""The same array without a reference count (compiled code only). Every compiled call that passes arrays
-increments and decrements each one's count (an atomic operation); the per-state verdict takes 26
-arrays, and the counting was ~30 % of a state's cost (measured on MBM edge states: 1.8 -> 1.3 us). For arrays that
-outlive the borrowed view: a kernel's own arguments (its caller holds them), or a local array borrowed
-in the call it is passed to."""
-
-
-@_kernel
+@kernel
 def borrowed_model(model: Model) -> Model:
     """The model arrays, each `borrowed` (a kernel unpacks them once; the per-state verdict takes them one
     by one, as a call with a tuple would copy it)."""
@@ -171,70 +91,8 @@ def borrowed_model(model: Model) -> Model:
             borrowed(model[15]), borrowed(model[16]), borrowed(model[17]), borrowed(model[18]))
 
 
-# --- the random stream ----------------------------------------------------------------------------------
-# xoshiro256** (Blackman & Vigna), its state in a small array the kernels carry. Handing a kernel the
-# caller's numpy Generator instead costs ~10 us a call (numba unboxes it through ctypes), and a search
-# returns to Python and resumes several times.
-def random_state(rng: np.random.Generator) -> Array:
-    """A xoshiro256** state (4,) uint64 drawn from `rng` (never all zero)."""
-    state = rng.integers(0, np.iinfo(np.uint64).max, size=4, dtype=np.uint64, endpoint=True)
-    if not state.any():
-        state[0] = 1
-    return state
-
-
-@_leaf
-def _rotl(x: np.uint64, k: int) -> np.uint64:
-    return (x << np.uint64(k)) | (x >> np.uint64(64 - k))
-
-
-@_leaf
-def _next(state: Array) -> np.uint64:
-    """The next 64 bits of the xoshiro256** stream in `state` (advanced)."""
-    result = _rotl(state[1] * np.uint64(5), 7) * np.uint64(9)
-    t = state[1] << np.uint64(17)
-    state[2] ^= state[0]
-    state[3] ^= state[1]
-    state[1] ^= state[2]
-    state[0] ^= state[3]
-    state[2] ^= t
-    state[3] = _rotl(state[3], 45)
-    return result
-
-
-@_leaf
-def uniform(state: Array) -> float:
-    """A uniform draw in [0, 1) from the stream in `state` (the top 53 bits)."""
-    return float(_next(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
-
-
 # --- helpers (compiled into the kernels that call them) ------------------------------------------------
-@_kernel
-def _frames(q: Array, joint_terms: Array, joint_links: Array, T: Array, A: Array) -> None:
-    """T[f] (3x4, row-major, 12 values) = pose of frame f in the base frame at group configuration q
-    (A: scratch of 12)."""
-    T[0, :] = 0.0
-    T[0, 0] = T[0, 5] = T[0, 10] = 1.0
-    for k in range(joint_terms.shape[0]):
-        x = q[joint_links[k, 1]]
-        if joint_links[k, 2]:
-            for e in range(12):
-                A[e] = joint_terms[k, 0, e] + x * joint_terms[k, 3, e]
-        else:
-            s = math.sin(x)
-            c1 = 1.0 - math.cos(x)
-            for e in range(12):
-                A[e] = joint_terms[k, 0, e] + s * joint_terms[k, 1, e] + c1 * joint_terms[k, 2, e]
-        p = joint_links[k, 0]
-        o = k + 1
-        for r in range(3):
-            p0, p1, p2 = T[p, 4 * r], T[p, 4 * r + 1], T[p, 4 * r + 2]
-            for c in range(4):
-                T[o, 4 * r + c] = p0 * A[c] + p1 * A[4 + c] + p2 * A[8 + c]
-            T[o, 4 * r + 3] += T[p, 4 * r + 3]
-
-
-@_leaf
+@leaf
 def _center(T: Array, sphere_frame: Array, sphere_center: Array, i: int, X: Array) -> None:
     """X[i] = center of sphere i in the base frame [m]."""
     f = sphere_frame[i]
@@ -243,7 +101,7 @@ def _center(T: Array, sphere_frame: Array, sphere_center: Array, i: int, X: Arra
         X[i, r] = T[f, 4 * r] * cx + T[f, 4 * r + 1] * cy + T[f, 4 * r + 2] * cz + T[f, 4 * r + 3]
 
 
-@_leaf
+@leaf
 def _geometry_centers(e: int, T: Array, sphere_frame: Array, sphere_center: Array, geom_index: Array, X: Array,
                       done: Array) -> None:
     """Centers of geometry e's spheres, once per state (done[e] marks them done)."""
@@ -254,14 +112,14 @@ def _geometry_centers(e: int, T: Array, sphere_frame: Array, sphere_center: Arra
         _center(T, sphere_frame, sphere_center, i, X)
 
 
-@_leaf
+@leaf
 def _node(u: float, n: int) -> int:
     # the nearest node along one axis (u is in node units, shifted by 0.5); points outside the grid are
     # clipped onto its border (branch-free: min/max, then truncation, which is the floor for u >= 0)
     return int(min(max(u, 0.0), float(n - 1)))
 
 
-@_leaf
+@leaf
 def _margin(X: Array, s: int, g: int, clear: float, fast: float, grid_values: Array, grid_origin: Array,
             grid_index: Array) -> float:
     """A lower bound of (distance to grid g's objects - `clear`) for sphere s (center X[s]) [m]; positive:
@@ -283,7 +141,7 @@ def _margin(X: Array, s: int, g: int, clear: float, fast: float, grid_values: Ar
     return float(d - clear - math.sqrt(dx * dx + dy * dy + dz * dz))
 
 
-@_leaf
+@leaf
 def _gap(X: Array, i: int, j: int, sphere_reach: Array) -> float:
     """Distance between spheres i and j beyond their reaches [m]; <= 0: they may be within the padding
     of each other."""
@@ -293,7 +151,7 @@ def _gap(X: Array, i: int, j: int, sphere_reach: Array) -> float:
     return float(math.sqrt(dx * dx + dy * dy + dz * dz) - (sphere_reach[i] + sphere_reach[j]))
 
 
-@_leaf
+@leaf
 def _object_distance(objects: Array, o: int, x: float, y: float, z: float) -> float:
     """Signed distance [m] from the point (x, y, z) (base frame) to object row o (see the module
     docstring); nan for an object without an exact distance."""
@@ -321,7 +179,7 @@ def _object_distance(objects: Array, o: int, x: float, y: float, z: float) -> fl
     return math.nan
 
 
-@_leaf
+@leaf
 def _exact_margin(X: Array, s: int, g: int, clear: float, objects: Array, grid_objects: Array,
                   class_objects: Array) -> float:
     """min over grid g's objects of (exact distance - clear) for sphere s [m] (all of them have one)."""
@@ -331,7 +189,7 @@ def _exact_margin(X: Array, s: int, g: int, clear: float, objects: Array, grid_o
     return m
 
 
-@_leaf
+@leaf
 def _apart(X: Array, i: int, j: int, sphere_reach: Array, motion: Array, frame: int, clearance: Array) -> bool:
     """Whether spheres i and j (of a self-collision pair) are farther apart than their reaches; if so,
     clearance[0] is lowered to the steps it takes them to close the gap. `frame`: a common ancestor of
@@ -345,13 +203,13 @@ def _apart(X: Array, i: int, j: int, sphere_reach: Array, motion: Array, frame: 
     return False
 
 
-@_leaf
+@leaf
 def _steps(margin: float, motion: float) -> float:
     """How many edge steps of `motion` [m] fit in `margin` [m] (inf for a sphere that does not move)."""
     return margin / motion if motion > 0.0 else math.inf
 
 
-@_leaf
+@leaf
 def _note(pending: Array, code: int) -> None:
     """Add pair `code` to the state's undecided pairs (pending[0] of them in pending[1:]); -1 in
     pending[0]: too many, every pair is undecided."""
@@ -368,7 +226,7 @@ def _note(pending: Array, code: int) -> None:
     pending[0] = count + 1
 
 
-@_leaf
+@leaf
 def _refine(X: Array, s: int, g: int, clear: float, prove: float, objects: Array, grid_objects: Array,
             class_objects: Array, clearance: Array, motion: Array, code: int, pending: Array) -> int:
     """Sphere s, not cleared by grid g, against the exact distance of each of the grid's objects:
@@ -390,7 +248,7 @@ def _refine(X: Array, s: int, g: int, clear: float, prove: float, objects: Array
     return out
 
 
-@_leaf
+@leaf
 def _overlap(X: Array, i: int, j: int, sphere_prove: Array) -> bool:
     """Whether the inner balls of spheres i and j are certainly within the padding of each other
     (sphere_prove: inner depth plus half of padding - margin; -inf for a center outside its shape)."""
@@ -403,7 +261,7 @@ def _overlap(X: Array, i: int, j: int, sphere_prove: Array) -> bool:
     return bool(dx * dx + dy * dy + dz * dz < r * r)
 
 
-@_kernel
+@kernel
 def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Array, motion: Array,
              joint_terms: Array, joint_links: Array, sphere_frame: Array, sphere_center: Array, sphere_reach: Array,
              sphere_prove: Array, geom_index: Array, grid_values: Array, grid_origin: Array, grid_index: Array,
@@ -435,7 +293,7 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
         if not math.isfinite(q[c]):
             pending[0] = -1
             return MAYBE  # no bound holds for such a state: the exact check decides
-    _frames(q, joint_terms, joint_links, T, A)
+    chain_frames(q, joint_terms, joint_links, T, A)
     done[:] = False
     out = CLEAR
     n_deferred = 0
@@ -523,7 +381,7 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
     return out
 
 
-@_kernel
+@kernel
 def _edge_state(ab: Array, n: int, j: int, q: Array) -> None:
     # the same arithmetic as numpy's a + (b - a) * (j / n), so both give bit-identical states
     t = j / n
@@ -531,14 +389,14 @@ def _edge_state(ab: Array, n: int, j: int, q: Array) -> None:
         q[c] = ab[0, c] + (ab[1, c] - ab[0, c]) * t
 
 
-@_kernel
+@kernel
 def _write_full(q: Array, q_base: Array, q_index: Array, out: Array) -> None:
     out[:] = q_base
     for c in range(q_index.shape[0]):
         out[q_index[c]] = q[c]
 
 
-@_kernel
+@kernel
 def _scratch(joint_terms: Array, sphere_frame: Array, geom_index: Array, grid_geoms: Array,
              grid_members: Array) -> tuple[Array, Array, Array, Array, Array, Array]:
     """The per-state scratch of `_verdict`: T, A, X, done, clearance, deferred."""
@@ -547,7 +405,7 @@ def _scratch(joint_terms: Array, sphere_frame: Array, geom_index: Array, grid_ge
             np.empty((grid_geoms.shape[0] + grid_members.shape[0], 2)))
 
 
-@_kernel
+@kernel
 def _edge_motion(ab: Array, n: int, joint_links: Array, joint_reach: Array) -> Array:
     """Bounds on each sphere's motion [m] from one state of the edge ab cut in n to the next, seen from
     each frame f: motion[f, s] = sum over joints k >= f of |dq_k| * joint_reach[s, k], shape (G + 1, S).
@@ -564,7 +422,7 @@ def _edge_motion(ab: Array, n: int, joint_links: Array, joint_reach: Array) -> A
 
 
 # --- kernels ---------------------------------------------------------------------------------------------
-@_kernel
+@kernel
 def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base: Array, q_index: Array,
               joint_reach: Array, model: Model) -> tuple[Array, Array, int, int]:
     """Walk the edge `edges.edge_states(ab, n, first)` (the same states, bit for bit) with the model arrays
@@ -636,7 +494,7 @@ def edge_pass(ab: Array, n: int, first: int, phase: int, flag_all: bool, q_base:
     return out[:k], pend[:k], DONE, visited
 
 
-@_kernel
+@kernel
 def state_verdicts(Q: Array, model: Model) -> tuple[Array, Array]:
     """Per row of Q (m, dof): CLEAR, MAYBE or COLLIDES (int8 (m,)), and the pairs a MAYBE state leaves
     undecided ((m, PENDING_PAIRS + 1), see `_verdict`); `model`: the model arrays."""
@@ -658,7 +516,7 @@ def state_verdicts(Q: Array, model: Model) -> tuple[Array, Array]:
     return out, pend
 
 
-@_kernel
+@kernel
 def sphere_centers(Q: Array, joint_terms: Array, joint_links: Array, sphere_frame: Array,
                    sphere_center: Array) -> Array:
     """Centers of every sphere [m] in the base frame for each row of Q (m, dof): shape (m, S, 3)."""
@@ -666,13 +524,13 @@ def sphere_centers(Q: Array, joint_terms: Array, joint_links: Array, sphere_fram
     A = np.empty(12)
     out = np.empty((Q.shape[0], sphere_frame.shape[0], 3))
     for r in range(Q.shape[0]):
-        _frames(Q[r], joint_terms, joint_links, T, A)
+        chain_frames(Q[r], joint_terms, joint_links, T, A)
         for i in range(sphere_frame.shape[0]):
             _center(T, sphere_frame, sphere_center, i, out[r])
     return out
 
 
-@_kernel
+@kernel
 def fill_grid(values: Array, lo: Array, step: float, unit: float, cap: float, objects: Array, o: int,
               first: Array, end: Array) -> None:
     """Lower the nodes first..end - 1 (per axis) of the grid `values` (uint8 (nx, ny, nz), node (i, j, k) at
@@ -689,7 +547,7 @@ def fill_grid(values: Array, lo: Array, step: float, unit: float, cap: float, ob
                     values[i, j, k] = v
 
 
-@_kernel
+@kernel
 def grid_lookup(P: Array, grid_values: Array, grid_origin: Array, grid_index: Array, g: int) -> Array:
     """Values of the nearest nodes of grid g to the points P (k, 3) [m] (uint8 (k,))."""
     out = np.empty(P.shape[0], dtype=np.uint8)
@@ -716,13 +574,10 @@ __all__ = [
     "PENDING_PAIRS",
     "SPHERE",
     "Model",
-    "borrowed",
     "borrowed_model",
     "edge_pass",
     "fill_grid",
     "grid_lookup",
-    "random_state",
     "sphere_centers",
     "state_verdicts",
-    "uniform",
 ]

@@ -22,7 +22,7 @@ are the ones `manipctl.planning.edges.edge_states` gives (the same cut as the ex
 Shortcutting counts an undecided state as blocked: it only gives up a shortcut.
 
 Randomness comes from the caller's `numpy.random.Generator`, through the kernels' random stream seeded
-from it (`kernels.random_state`), so the same seed gives the same path. The search also returns to
+from it (`manipctl.compiled.random_state`), so the same seed gives the same path. The search also returns to
 Python every `chunk` edge checks, so the caller can keep its wall-clock limit; the trees, the search's
 state array and the random stream carry over.
 """
@@ -36,9 +36,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from manipctl.compiled import borrowed, kernel, random_state, uniform
 from manipctl.planning import kernels
 from manipctl.planning.edges import edge_count
-from manipctl.planning.kernels import CLEAR, COLLIDES, Model, _kernel, borrowed, borrowed_model, random_state, uniform
+from manipctl.planning.kernels import CLEAR, COLLIDES, Model, borrowed_model
 
 Array = np.ndarray
 
@@ -55,7 +56,7 @@ _EXTEND, _CONNECT, _DIRECT = 0, 1, 2
 the new node; the direct start-goal motion (before the first iteration)."""
 
 
-@_kernel
+@kernel
 def _edge_count(a: Array, b: Array, max_step: float, segment: float) -> int:
     # the arithmetic of manipctl.planning.edges.edge_count
     largest = 0.0
@@ -67,7 +68,7 @@ def _edge_count(a: Array, b: Array, max_step: float, segment: float) -> int:
     return max(1, math.ceil(largest / max_step - 1e-12), math.ceil(math.sqrt(length) / segment - 1e-12))
 
 
-@_kernel
+@kernel
 def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array, undecided: Array,
               pending: Array, joint_reach: Array, model: Model) -> int:
     """The motion a -> b (a excluded) by the spheres: FREE when every state of `edge_states((a, b), n, 1)`
@@ -148,7 +149,7 @@ def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array,
     return UNSURE if stats[2] > 0 else FREE
 
 
-@_kernel
+@kernel
 def _nearest(trees: Array, size: int, t: int, x: Array) -> int:
     best = 0
     best_d = math.inf
@@ -163,7 +164,7 @@ def _nearest(trees: Array, size: int, t: int, x: Array) -> int:
     return best
 
 
-@_kernel
+@kernel
 def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array, step: float,
            max_step: float, segment: float, chunk: int, answer: int, trees: Array, parents: Array, sizes: Array,
            state: Array, buf: Array, undecided: Array, pending: Array, joint_reach: Array, model: Model) -> int:
@@ -176,7 +177,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
     to, and the pending edge's tree node; buf (3, dof): the sample, the pending edge's end, the state the
     other tree connects to; `undecided` (m, dof) and `pending` (m, PENDING_PAIRS + 1): room for the states
     the spheres cannot decide and their undecided pairs; `random`: the stream the samples are drawn from
-    (`kernels.random_state`, advanced).
+    (`compiled.random_state`, advanced).
 
     NEED_EXACT: the spheres cannot decide the motion from node state[9] of the pending tree (the
     iteration's tree while extending, the other one while connecting, the start tree for the direct
@@ -264,7 +265,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
         state[4] = 1 - t
 
 
-@_kernel
+@kernel
 def _advance(trees: Array, parents: Array, sizes: Array, t: int, target: Array, resume: bool, answer: int,
              state: Array, buf: Array, step: float, max_step: float, segment: float, stats: Array,
              undecided: Array, pending: Array, joint_reach: Array, model: Model) -> tuple[int, int]:
@@ -279,7 +280,7 @@ def _advance(trees: Array, parents: Array, sizes: Array, t: int, target: Array, 
     return outcome, node
 
 
-@_kernel
+@kernel
 def _settle(trees: Array, parents: Array, sizes: Array, t: int, near: int, new: Array, target: Array,
             free: bool) -> tuple[int, int]:
     """The outcome of a pending extension of tree t from node `near` to `new` toward `target`, once the
@@ -296,7 +297,7 @@ def _settle(trees: Array, parents: Array, sizes: Array, t: int, near: int, new: 
     return (REACHED if reach else ADVANCED), size
 
 
-@_kernel
+@kernel
 def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, step: float, max_step: float,
           segment: float, new: Array, stats: Array, undecided: Array, pending: Array, joint_reach: Array,
           model: Model) -> tuple[int, int]:
@@ -323,7 +324,7 @@ def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, ste
     return _settle(trees, parents, sizes, t, near, new, target, verdict == FREE)
 
 
-@_kernel
+@kernel
 def shortcut(path: Array, random: Array, budget: int, max_step: float, segment: float, stats: Array,
              joint_reach: Array, model: Model) -> Array:
     """Shorten a free path with at most `budget` tries, checked by the spheres as in the search: greedy
@@ -331,7 +332,7 @@ def shortcut(path: Array, random: Array, budget: int, max_step: float, segment: 
     start-goal edge first; a try checks one edge), then random shortcuts between two points on different
     segments (a try checks the three edges the shortcut puts in, so that every edge of the result was
     found free). stats[0] counts the edges checked; `random`: the stream the shortcuts are drawn from
-    (`kernels.random_state`, advanced)."""
+    (`compiled.random_state`, advanced)."""
     stats, joint_reach = borrowed(stats), borrowed(joint_reach)
     model = borrowed_model(model)
     m = path.shape[0]

@@ -1,27 +1,13 @@
-"""Typed results shared by the planners."""
+"""Typed results shared by the planners (`FailureReason` lives below planning/, in `manipctl.failures`;
+importable from here too)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import StrEnum
 
 import numpy as np
 
-
-class FailureReason(StrEnum):
-    """Why a planning query failed."""
-
-    OUT_OF_REACH = "out_of_reach"
-    JOINT_LIMITS = "joint_limits"
-    COLLISION = "collision"
-    TIMEOUT = "timeout"
-    START_IN_COLLISION = "start_in_collision"
-    START_OUT_OF_BOUNDS = "start_out_of_bounds"
-    GOAL_IN_COLLISION = "goal_in_collision"
-    GOAL_OUT_OF_BOUNDS = "goal_out_of_bounds"
-    NO_SOLUTION = "no_solution"
-    INVALID_PATH = "invalid_path"
-    CARTESIAN_FRACTION = "cartesian_fraction"
+from manipctl.failures import FailureReason
 
 
 @dataclass(frozen=True)

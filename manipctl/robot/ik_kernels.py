@@ -8,7 +8,7 @@ inside a 5 ms budget.
 
 One call runs at most `budget` iterations and returns (the caller keeps the wall clock and checks
 candidate solutions for validity). Its state lives in the caller's arrays, so a search resumes where it
-stopped. Random restarts draw from the kernels' random stream (`manipctl.planning.kernels.random_state`).
+stopped. Random restarts draw from the kernels' random stream (`manipctl.compiled.random_state`).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from manipctl.planning.kernels import _frames, _kernel, borrowed, uniform
+from manipctl.compiled import borrowed, chain_frames, kernel, uniform
 
 Array = np.ndarray
 
@@ -32,12 +32,12 @@ STATE_SIZE = 6
 the number of seeds given."""
 
 
-@_kernel
+@kernel
 def _tcp_pose(q: Array, joint_terms: Array, joint_links: Array, tcp_frame: int, tcp: Array, T: Array, A: Array,
               R: Array, p: Array) -> None:
     """R (3, 3), p (3,): the frame's pose in the base frame at group configuration q; tcp (12,): its pose
     (3x4, row-major) in kernel frame tcp_frame."""
-    _frames(q, joint_terms, joint_links, T, A)
+    chain_frames(q, joint_terms, joint_links, T, A)
     f = tcp_frame
     for r in range(3):
         for c in range(3):
@@ -45,7 +45,7 @@ def _tcp_pose(q: Array, joint_terms: Array, joint_links: Array, tcp_frame: int, 
         p[r] = T[f, 4 * r] * tcp[3] + T[f, 4 * r + 1] * tcp[7] + T[f, 4 * r + 2] * tcp[11] + T[f, 4 * r + 3]
 
 
-@_kernel
+@kernel
 def _jacobian(T: Array, p: Array, joint_links: Array, axes: Array, moves: Array, J: Array) -> None:
     """J (6, dof): the world-aligned Jacobian of the point p (linear rows, then angular), columns in the
     group's order."""
@@ -69,7 +69,7 @@ def _jacobian(T: Array, p: Array, joint_links: Array, axes: Array, moves: Array,
         J[3, col], J[4, col], J[5, col] = ax, ay, az
 
 
-@_kernel
+@kernel
 def _log3(M: Array, out: Array) -> None:
     """out (3,): the rotation vector of the rotation matrix M (3, 3), as pinocchio's log3."""
     trace = M[0, 0] + M[1, 1] + M[2, 2]
@@ -104,7 +104,7 @@ def _log3(M: Array, out: Array) -> None:
         out[j] *= theta / n
 
 
-@_kernel
+@kernel
 def _axis_error(u: Array, v: Array, out: Array) -> None:
     """out (3,): the rotation vector of the shortest rotation taking unit vector u onto v."""
     cx, cy, cz = u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]
@@ -124,7 +124,7 @@ def _axis_error(u: Array, v: Array, out: Array) -> None:
     out[0], out[1], out[2] = math.pi * px / n, math.pi * py / n, math.pi * pz / n
 
 
-@_kernel
+@kernel
 def _solve_spd(A: Array, b: Array, rows: int, L: Array, x: Array) -> None:
     """x = A^-1 b for the symmetric positive definite leading rows x rows block of A (Cholesky; L scratch)."""
     for i in range(rows):
@@ -148,7 +148,7 @@ def _solve_spd(A: Array, b: Array, rows: int, L: Array, x: Array) -> None:
         x[i] = s / L[i, i]
 
 
-@_kernel
+@kernel
 def _damped_step(J: Array, e: Array, rows: int, damping: float, skip: Array, A: Array, L: Array, x: Array,
                  out: Array) -> None:
     """out (dof,) = J^T (J J^T + damping I)^-1 e over the first `rows` rows, the columns in `skip` left out."""
@@ -171,7 +171,7 @@ def _damped_step(J: Array, e: Array, rows: int, damping: float, skip: Array, A: 
         out[c] = s
 
 
-@_kernel
+@kernel
 def search(p_target: Array, R_target: Array, axis: Array, axis_target: Array, mode: int, seeds: Array,
            random: Array, lower: Array, upper: Array, sample_lower: Array, sample_upper: Array,
            schedules: Array, trac: bool, limits: bool, tol2: float, stall_ratio: float, patient_below: float,
@@ -299,7 +299,7 @@ def search(p_target: Array, R_target: Array, axis: Array, axis_target: Array, mo
             q[:] = qn
 
 
-@_kernel
+@kernel
 def _note(q: Array, ep2: float, err2: float, best: Array, best_q: Array) -> None:
     """Remember the last iterate of an attempt if it is the best so far (for the failure report)."""
     if err2 < best[0]:

@@ -52,7 +52,7 @@ from scipy.linalg import lapack  # type: ignore[import-untyped]
 from scipy.spatial import cKDTree  # type: ignore[import-untyped]
 
 from manipctl.errors import UserError
-from manipctl.planning.types import FailureReason
+from manipctl.failures import FailureReason
 from manipctl.robot.model import Group, RobotModel
 from manipctl.spec.planning import KINEMATICS_SOLVERS, KinematicsConfig
 
@@ -728,7 +728,7 @@ class IkSolver:
         """`_search` with the local method compiled (`manipctl.robot.ik_kernels`): from the seeds `given`
         (rows), then uniform restarts drawn inside the kernel from a random stream seeded from `rng`. The
         wall clock and validity are checked here, between calls of at most `_COMPILED_CHUNK` iterations."""
-        from manipctl.planning.kernels import random_state
+        from manipctl.compiled import random_state
         from manipctl.robot import ik_kernels as kernels
 
         p_target, R_target, mode, axis = run.p_target, run.R_target, run.mode, run.axis

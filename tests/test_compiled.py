@@ -1,0 +1,46 @@
+"""The compiled primitives: the random stream the kernels carry, and the chain's frame poses against
+pinocchio."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from manipctl import compiled
+from manipctl.robot.chain import group_chain
+from manipctl.robot.description import load_description
+from manipctl.robot.model import RobotModel
+
+
+def test_the_random_stream_is_xoshiro256starstar() -> None:
+    # the reference sequence of xoshiro256** from the state (1, 2, 3, 4)
+    state = np.array([1, 2, 3, 4], dtype=np.uint64)
+    assert [int(compiled._next(state)) for _ in range(10)] == [
+        11520, 0, 1509978240, 1215971899390074240, 1216172134540287360, 607988272756665600,
+        16172922978634559625, 8476171486693032832, 10595114339597558777, 2904607092377533576]
+    draws = np.array([compiled.uniform(state) for _ in range(20_000)])
+    assert np.all((draws >= 0.0) & (draws < 1.0))
+    assert abs(draws.mean() - 0.5) < 0.01 and abs(draws.var() - 1.0 / 12.0) < 0.005
+    # seeded from the caller's generator: the same seed, the same stream
+    first = compiled.random_state(np.random.default_rng(7))
+    assert np.array_equal(first, compiled.random_state(np.random.default_rng(7)))
+    assert not np.array_equal(first, compiled.random_state(np.random.default_rng(8)))
+
+
+def test_chain_frames_are_pinocchio_joint_placements() -> None:
+    robot = RobotModel(load_description("panda"))
+    group = robot.group()
+    q_full = robot.neutral()
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, q_full)
+    chain = group_chain(robot.model, data, group)
+    T = np.empty((len(chain.joint_ids) + 1, 12))
+    A = np.empty(12)
+    rng = np.random.default_rng(3)
+    for qg in rng.uniform(group.lower, group.upper, size=(20, group.dof)):
+        q_full[group.q_indices] = qg
+        pin.forwardKinematics(robot.model, data, q_full)
+        compiled.chain_frames(qg, chain.joint_terms, chain.joint_links, T, A)
+        assert np.allclose(T[0].reshape(3, 4), np.eye(4)[:3])
+        for k, joint in enumerate(chain.joint_ids):
+            assert np.allclose(T[k + 1].reshape(3, 4), data.oMi[joint].homogeneous[:3], atol=1e-12)
