@@ -7,7 +7,6 @@ import pinocchio as pin
 import pytest
 
 from manipctl.planning.timing import time_parameterize
-from manipctl.planning.types import JointPath, Trajectory
 from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
 from manipctl.robot.resources import available_robots, worlds_dir
@@ -23,6 +22,7 @@ from manipctl.sim.session import (
 from manipctl.spec.loader import load_file
 from manipctl.spec.scene import BoxObject, World
 from manipctl.spec.validation import validate_model
+from manipctl.trajectory import JointPath, Trajectory
 
 CUBE = 0.04
 """Cube side [m]."""

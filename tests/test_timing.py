@@ -17,9 +17,9 @@ from manipctl.planning.timing import (
     time_parameterize,
     time_parameterize_report,
 )
-from manipctl.planning.types import JointPath, Trajectory
 from manipctl.robot.description import load_description
 from manipctl.robot.model import Group, RobotModel
+from manipctl.trajectory import JointPath, Trajectory
 
 
 @pytest.fixture(scope="module")

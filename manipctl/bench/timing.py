@@ -21,8 +21,8 @@ from manipctl.planning.timing import (
     straight_segment_time,
     time_parameterize_report,
 )
-from manipctl.planning.types import JointPath
 from manipctl.robot.model import Group
+from manipctl.trajectory import JointPath
 
 
 def _overshoot(values: np.ndarray, limit: np.ndarray) -> float:

@@ -17,10 +17,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from manipctl.planning.types import JointPath, Trajectory
 from manipctl.sim.scene import Scene
 from manipctl.sim.session import ExecutionResult, Session
 from manipctl.spec.scene import World
+from manipctl.trajectory import JointPath, Trajectory
 
 DEFAULT_CLEARANCE = 0.01
 """Smallest distance between robot links and between the robot and the world along a random move [m]."""

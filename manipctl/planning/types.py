@@ -1,60 +1,14 @@
-"""Typed results shared by the planners (`FailureReason` lives below planning/, in `manipctl.failures`;
-importable from here too)."""
+"""Typed results shared by the planners.
+
+`FailureReason`, `JointPath` and `Trajectory` live below planning/ (`manipctl.failures`,
+`manipctl.trajectory`); they are importable from here too for the modules that have not moved yet."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from manipctl.failures import FailureReason
-
-
-@dataclass(frozen=True)
-class JointPath:
-    """A geometric path: waypoints of the group's joints, no timing. `waypoints` has shape (n, dof)."""
-
-    joint_names: tuple[str, ...]
-    waypoints: np.ndarray
-
-    def __post_init__(self) -> None:
-        if self.waypoints.ndim != 2 or self.waypoints.shape[1] != len(self.joint_names):
-            raise ValueError("waypoints must have shape (n, len(joint_names))")
-
-    @property
-    def start(self) -> np.ndarray:
-        return np.asarray(self.waypoints[0])
-
-    @property
-    def goal(self) -> np.ndarray:
-        return np.asarray(self.waypoints[-1])
-
-    def length(self) -> float:
-        return float(np.sum(np.linalg.norm(np.diff(self.waypoints, axis=0), axis=1)))
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """A time-parameterized joint trajectory sampled at times `t` (shape (n,)); q/qd/qdd have shape (n, dof)."""
-
-    joint_names: tuple[str, ...]
-    t: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    qdd: np.ndarray
-
-    @property
-    def duration(self) -> float:
-        return float(self.t[-1]) if len(self.t) else 0.0
-
-    def to_json(self) -> dict[str, object]:
-        return {
-            "joint_names": list(self.joint_names),
-            "points": [
-                {"t": float(t), "q": q.tolist(), "qd": qd.tolist(), "qdd": qdd.tolist()}
-                for t, q, qd, qdd in zip(self.t, self.q, self.qd, self.qdd, strict=True)
-            ],
-        }
+from manipctl.trajectory import JointPath, Trajectory
 
 
 @dataclass(frozen=True)

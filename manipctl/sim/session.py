@@ -32,7 +32,6 @@ from enum import StrEnum
 import mujoco
 import numpy as np
 
-from manipctl.planning.types import Trajectory
 from manipctl.sim.scene import (
     FLOOR_GEOM,
     GripperInfo,
@@ -41,6 +40,7 @@ from manipctl.sim.scene import (
     Scene,
     matrix_quat_wxyz,
 )
+from manipctl.trajectory import Trajectory
 
 DEFAULT_CONTROL_PERIOD = 0.004
 """Setpoint update period [s] (rounded to a multiple of the physics time step)."""
