@@ -33,6 +33,7 @@ from manipctl.planning.types import JointPath, PlanFailure, Trajectory
 from manipctl.resolve import MotionSettings, ResolvedTask
 from manipctl.robot.kinematics import IkFailure, IkOptions, IkSolver, IkSuccess, solver_kind
 from manipctl.robot.model import Group, RobotModel
+from manipctl.robot.se3 import rigid, se3
 from manipctl.sim.scene import RigidPose, build_scene
 from manipctl.sim.session import ExecutionFailure, ExecutionResult, Session
 from manipctl.spec.conditions import Condition
@@ -94,16 +95,6 @@ class RunState:
     """Grasp candidates stored by `detect_grasps` under their `store` name, best first; `pick` reads them."""
     grasped_at: dict[str, np.ndarray] = field(default_factory=dict)
     """4x4 `T_tcp_object` of each object when it was attached: the `held` check measures slip against it."""
-
-
-def se3(pose: RigidPose) -> pin.SE3:
-    x, y, z, w = (float(v) for v in pose.quat_xyzw)
-    return pin.SE3(pin.Quaternion(w, x, y, z).normalized().toRotationMatrix(), np.asarray(pose.xyz, dtype=float))
-
-
-def rigid(T: pin.SE3) -> RigidPose:
-    q = pin.Quaternion(T.rotation)
-    return RigidPose(xyz=np.array(T.translation, dtype=float), quat_xyzw=np.array([q.x, q.y, q.z, q.w]))
 
 
 class RunContext:

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from manipctl.runtime import RunContext, se3
+from manipctl.robot.se3 import se3
+from manipctl.runtime import RunContext
 from manipctl.steps.base import StepError
 
 FULLY_CLOSED = "gripper fully closed: object missed or too small"

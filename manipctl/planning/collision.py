@@ -30,7 +30,9 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from manipctl.robot.model import RobotModel, se3_from_transform
+from manipctl.geometry import rot_z
+from manipctl.robot.model import RobotModel
+from manipctl.robot.se3 import se3_from_transform
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import BoxObject, CylinderObject, MeshObject, SceneObject, SphereObject
 from manipctl.spec.suggest import closest
@@ -184,7 +186,7 @@ def pose_se3(pose: Pose) -> pin.SE3:
         raise ValueError(f"orientation '{pose.orientation}' is not supported for scene objects: use rpy or quat_xyzw")
     T_pose = se3_from_transform(pose.xyz, pose.quat_xyzw, pose.rpy)
     if pose.yaw is not None:
-        T_pose = pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, pose.yaw), np.zeros(3)) * T_pose
+        T_pose = pin.SE3(rot_z(pose.yaw), np.zeros(3)) * T_pose
     return T_pose
 
 

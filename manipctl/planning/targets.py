@@ -12,6 +12,9 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import pinocchio as pin
 
+from manipctl import geometry
+from manipctl.geometry import quat_matrix as quat_matrix  # re-exported: runtime, spec.deep (phase 2: from geometry)
+from manipctl.geometry import rot_z
 from manipctl.spec.poses import Pose
 from manipctl.spec.robot import RobotConfig
 from manipctl.spec.scene import BoxObject, CylinderObject, SceneObject, SphereObject
@@ -19,21 +22,8 @@ from manipctl.steps.base import GraspGeometry
 
 
 def rpy_matrix(rpy: Sequence[float]) -> np.ndarray:
-    """R = Rz(yaw) Ry(pitch) Rx(roll) from [roll, pitch, yaw] [rad]."""
-    return np.asarray(pin.rpy.rpyToMatrix(float(rpy[0]), float(rpy[1]), float(rpy[2])), dtype=float)
-
-
-def quat_matrix(q: Sequence[float] | None) -> np.ndarray:
-    """Rotation of a quaternion [x, y, z, w] (identity for None)."""
-    if q is None:
-        return np.eye(3)
-    x, y, z, w = (float(v) for v in q)
-    return np.asarray(pin.Quaternion(w, x, y, z).normalized().toRotationMatrix(), dtype=float)
-
-
-def rot_z(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    """R = Rz(yaw) Ry(pitch) Rx(roll) from [roll, pitch, yaw] [rad] (`manipctl.geometry.rpy_matrix`)."""
+    return geometry.rpy_matrix(float(rpy[0]), float(rpy[1]), float(rpy[2]))
 
 
 def yaw_of(R: np.ndarray) -> float:

@@ -16,25 +16,10 @@ import pinocchio as pin
 from manipctl.robot.description import RobotDescription
 from manipctl.robot.hulls import collision_hull_urdf
 from manipctl.robot.resources import share_dirs
+from manipctl.robot.se3 import se3_from_transform
 from manipctl.spec.suggest import closest
 
 FloatArray = np.ndarray
-
-
-def se3_from_transform(
-    xyz: tuple[float, float, float],
-    quat_xyzw: tuple[float, float, float, float] | None,
-    rpy: tuple[float, float, float] | None,
-) -> pin.SE3:
-    """An SE3 from a translation and an optional quaternion or rpy."""
-    if quat_xyzw is not None:
-        x, y, z, w = quat_xyzw
-        rot = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
-    elif rpy is not None:
-        rot = pin.rpy.rpyToMatrix(*rpy)
-    else:
-        rot = np.eye(3)
-    return pin.SE3(np.asarray(rot, dtype=float), np.asarray(xyz, dtype=float))
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,8 @@ import mujoco
 import numpy as np
 
 from manipctl.errors import UserError
+from manipctl.geometry import RigidPose, homogeneous, quat_matrix, rpy_matrix
+from manipctl.geometry import transform_matrix as geometry_transform_matrix
 from manipctl.robot.description import RobotDescription
 from manipctl.robot.hulls import collision_hull_urdf
 from manipctl.robot.resources import PACKAGE_PREFIX, resolve_uri, worlds_dir
@@ -70,83 +72,21 @@ class SceneError(UserError):
     """The scene cannot be built from the given robot, world and objects (exit code 2 at the CLI)."""
 
 
-# --- rotations (numpy; quaternions are [x, y, z, w] like the file format unless named wxyz) -----------------
-def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """R = Rz(yaw) Ry(pitch) Rx(roll), the file format's (and URDF's) convention."""
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
-
-
-def quat_xyzw_matrix(quat_xyzw: Sequence[float] | np.ndarray) -> np.ndarray:
-    """Rotation matrix of a quaternion [x, y, z, w] (normalized here)."""
-    x, y, z, w = (float(c) for c in quat_xyzw)
-    wxyz = np.array([w, x, y, z]) / math.sqrt(w * w + x * x + y * y + z * z)
-    mat = np.zeros(9)
-    mujoco.mju_quat2Mat(mat, wxyz)
-    return mat.reshape(3, 3)
+# --- rotations: manipctl.geometry (quaternions are [x, y, z, w] like the file format unless named wxyz) ------
+quat_xyzw_matrix = quat_matrix
 
 
 def matrix_quat_wxyz(rotation: np.ndarray) -> np.ndarray:
-    """Quaternion [w, x, y, z] (MuJoCo's order) of a rotation matrix."""
+    """Quaternion [w, x, y, z] of a rotation matrix in MuJoCo's order and arithmetic (`mju_mat2Quat`): the
+    poses the simulation reports are MuJoCo's to the last bit."""
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rotation, dtype=float).reshape(9))
     return quat
 
 
-def homogeneous(rotation: np.ndarray, translation: Sequence[float] | np.ndarray) -> np.ndarray:
-    """A 4x4 homogeneous transform."""
-    out = np.eye(4)
-    out[:3, :3] = rotation
-    out[:3, 3] = np.asarray(translation, dtype=float)
-    return out
-
-
 def transform_matrix(t: Transform) -> np.ndarray:
     """4x4 matrix of a file-format Transform (xyz plus optional rpy or quaternion)."""
-    if t.quat_xyzw is not None:
-        rot = quat_xyzw_matrix(t.quat_xyzw)
-    elif t.rpy is not None:
-        rot = rpy_matrix(*t.rpy)
-    else:
-        rot = np.eye(3)
-    return homogeneous(rot, t.xyz)
-
-
-@dataclass(frozen=True)
-class RigidPose:
-    """A pose: position [m] and unit quaternion [x, y, z, w] (the file format's order)."""
-
-    xyz: np.ndarray
-    quat_xyzw: np.ndarray
-
-    @staticmethod
-    def from_matrix(T: np.ndarray) -> RigidPose:
-        wxyz = matrix_quat_wxyz(T[:3, :3])
-        return RigidPose(np.array(T[:3, 3], dtype=float), np.array([wxyz[1], wxyz[2], wxyz[3], wxyz[0]]))
-
-    @staticmethod
-    def from_mujoco(xpos: np.ndarray, xquat_wxyz: np.ndarray) -> RigidPose:
-        """From MuJoCo arrays (copied; MuJoCo arrays are views into live data)."""
-        q = np.array(xquat_wxyz, dtype=float)
-        return RigidPose(np.array(xpos, dtype=float), np.array([q[1], q[2], q[3], q[0]]))
-
-    @property
-    def rotation(self) -> np.ndarray:
-        return quat_xyzw_matrix(self.quat_xyzw)
-
-    def matrix(self) -> np.ndarray:
-        return homogeneous(self.rotation, self.xyz)
-
-    def to_json(self) -> dict[str, list[float]]:
-        return {"xyz": [float(v) for v in self.xyz], "quat_xyzw": [float(v) for v in self.quat_xyzw]}
+    return geometry_transform_matrix(t.xyz, t.quat_xyzw, t.rpy)
 
 
 # --- name maps of the compiled scene ------------------------------------------------------------------------

@@ -745,11 +745,8 @@ class Session:
         s.qpos[self._qadr] = np.asarray(q, dtype=float)
         mujoco.mj_kinematics(self.model, s)
         site = self.scene.tcp_site_id
-        R = np.array(s.site_xmat[site]).reshape(3, 3)
-        T = np.eye(4)
-        T[:3, :3] = R
-        T[:3, 3] = s.site_xpos[site]
-        return RigidPose.from_matrix(T)
+        wxyz = matrix_quat_wxyz(np.array(s.site_xmat[site]).reshape(3, 3))
+        return RigidPose(np.array(s.site_xpos[site]), np.array([wxyz[1], wxyz[2], wxyz[3], wxyz[0]]))
 
 
 __all__ = [
