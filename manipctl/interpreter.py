@@ -20,11 +20,10 @@ from manipctl.steps.registry import STEPS
 ProgressFn = Callable[[str, str, "StepReport | None"], None]
 """(step label, step type, report or None at the start of the step)."""
 
-# Steps after which an object just released may still touch the opened fingers.
-_KEEP_RELEASED = ("retreat", "wait", "check", "gripper", "move_relative")
-
-
-_MOTIONS = ("move", "move_relative", "cartesian", "approach", "descend", "retreat", "place")
+# What each step type is (its registry entry): steps during which an object just released may still touch
+# the opened fingers, and the arm motions after which a support allowed for a lift is forbidden again.
+_KEEP_RELEASED = frozenset(name for name, spec in STEPS.items() if spec.keeps_released)
+_MOTIONS = frozenset(name for name, spec in STEPS.items() if spec.moves_arm)
 
 
 @dataclass(frozen=True)

@@ -87,3 +87,22 @@ def test_registry_is_the_one_list() -> None:
     assert all(isinstance(s, StepSpec) for s in STEPS.values())
     models = [s.model for s in STEPS.values()]
     assert len(set(models)) == len(models)
+
+
+def test_step_traits_come_from_the_registry() -> None:
+    from manipctl import interpreter
+    from manipctl.steps.base import CartesianOptions, MotionOptions
+
+    moves = {name for name, spec in STEPS.items() if spec.moves_arm}
+    keeps = {name for name, spec in STEPS.items() if spec.keeps_released}
+    assert moves == interpreter._MOTIONS and keeps == interpreter._KEEP_RELEASED
+    # a step that moves the arm in a straight line takes the motion options; pick runs its own motions
+    for name, spec in STEPS.items():
+        if issubclass(spec.model, CartesianOptions):
+            assert spec.moves_arm, name
+        if spec.moves_arm:
+            assert issubclass(spec.model, MotionOptions), name
+    assert moves == {"move", "move_relative", "cartesian", "approach", "descend", "retreat", "place"}
+    # after a release: backing off, waiting, checking and opening further keep the fingers' contact allowed
+    assert keeps == {"retreat", "wait", "check", "gripper", "move_relative"}
+    assert not STEPS["pick"].moves_arm and not STEPS["release"].keeps_released
