@@ -605,11 +605,10 @@ def world_from_reference(robot: RobotModel, ref: str, padding: float | None = No
     """A CollisionWorld from a world name (worlds/<name>.yaml), a world YAML path or a MoveIt
     PlanningScene YAML path. Raises UserError (unknown name, missing file) or DiagnosticError (bad file)."""
     from manipctl.errors import UserError
-    from manipctl.robot.resources import available_worlds
+    from manipctl.robot.resources import available_worlds, worlds_dir
     from manipctl.spec.loader import load_file
     from manipctl.spec.moveit_scene import is_planning_scene, planning_scene_from, read_planning_scene
     from manipctl.spec.scene import World
-    from manipctl.spec.validate import world_path
     from manipctl.spec.validation import validate_model
 
     here = base_dir or Path.cwd()
@@ -620,8 +619,8 @@ def world_from_reference(robot: RobotModel, ref: str, padding: float | None = No
         if not path.exists():
             raise UserError(f"world file not found: {ref}")
     else:
-        found = world_path(ref, here)
-        if found is None:
+        found = worlds_dir() / f"{ref}.yaml"
+        if not found.exists():
             if ref == "empty":
                 return CollisionWorld(robot, pad)
             names = available_worlds()

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -18,7 +19,22 @@ from manipctl.geometry import rot_z
 from manipctl.spec.poses import Pose
 from manipctl.spec.robot import RobotConfig
 from manipctl.spec.scene import BoxObject, CylinderObject, SceneObject, SphereObject
-from manipctl.steps.base import GraspGeometry
+
+
+class GraspShape(Protocol):
+    """How a grasp pose is derived from an object's pose: plain values (a step's `GraspGeometry` has them)."""
+
+    @property
+    def yaw(self) -> float | None:
+        """Grasp rotation about world z [rad]; None: the object's symmetric yaws, nearest the current TCP first."""
+
+    @property
+    def height(self) -> float:
+        """TCP height above the object's center at the grasp [m]."""
+
+    @property
+    def grasp_offset(self) -> Sequence[float]:
+        """Correction from the TCP to the jaw center, in the TCP frame [m] (zeros: derived from the object)."""
 
 
 def rpy_matrix(rpy: Sequence[float]) -> np.ndarray:
@@ -83,7 +99,7 @@ def top_down_grasps(
     R_world_base: np.ndarray,
     obj: SceneObject,
     T_world_object: pin.SE3,
-    geometry: GraspGeometry,
+    geometry: GraspShape,
     R_world_tcp_now: np.ndarray,
 ) -> list[pin.SE3]:
     """`T_world_tcp` of top-down grasps of `obj`: the yaws of its symmetry, the one closest to the current TCP first.

@@ -161,11 +161,11 @@ def _message(err: ErrorDetails, root: type[BaseModel], loc: Sequence[str | int])
         owner = model_at(root, loc[:-1])
         allowed = sorted(owner.model_fields) if owner is not None else []
         if owner is not None and owner.__name__ == "StepEntry":
-            from manipctl.steps.registry import STEPS
-
-            hint = closest(key, STEPS)
+            # a step entry's keys are its name and the step types, in the registry's order
+            types = [k for k in owner.model_fields if k != "name"]
+            hint = closest(key, types)
             did = f" (did you mean '{hint}'?)" if hint else ""
-            return f"unknown step type '{key}'{did}; step types: {', '.join(STEPS)} (see manipctl steps)"
+            return f"unknown step type '{key}'{did}; step types: {', '.join(types)} (see manipctl steps)"
         hint = closest(key, allowed)
         did = f" (did you mean '{hint}'?)" if hint else ""
         listing = f"; allowed keys: {', '.join(allowed)}" if allowed else ""
