@@ -12,6 +12,7 @@ from mbm_problems import FIXTURES, mbm_problem
 from typer.testing import CliRunner
 
 from manipctl.cli import app
+from manipctl.failures import FailureReason
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.joint import (
     COMPILED_RRTCONNECT,
@@ -23,7 +24,7 @@ from manipctl.planning.joint import (
     plan_joint,
     setter_name,
 )
-from manipctl.planning.types import FailureReason, PlanFailure, PlanSuccess
+from manipctl.planning.types import PlanFailure, PlanSuccess
 from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
 from manipctl.spec.moveit_scene import load_planning_scene

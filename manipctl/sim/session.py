@@ -32,11 +32,11 @@ from enum import StrEnum
 import mujoco
 import numpy as np
 
+from manipctl.geometry import RigidPose
 from manipctl.sim.scene import (
     FLOOR_GEOM,
     GripperInfo,
     ObjectInfo,
-    RigidPose,
     Scene,
     matrix_quat_wxyz,
 )
