@@ -62,7 +62,7 @@ def run_task(
     resolved = resolve_task(path)
     refuse_unexecutable(resolved)
     seed = resolved.task.seed if options.seed is None else options.seed
-    ctx = RunContext(resolved, np.random.default_rng(seed), events)
+    ctx = RunContext(resolved, np.random.default_rng(seed), events, seed=seed)
     if ctx.events.on_start is not None:
         ctx.events.on_start(ctx)
     reports: list[StepReport] = []
@@ -81,6 +81,8 @@ def run_task(
             ctx.state.released = None
         handler = STEPS[entry.kind].handler
         assert handler is not None
+        ctx.state.step_index = i
+        ctx.state.pending_planning_s = 0.0
         sim_t0 = ctx.sim.time
         wall_t0 = time.perf_counter()
         try:
@@ -91,9 +93,8 @@ def run_task(
             )
             aborted, abort_message = label, str(exc)
         else:
-            report = StepReport(
-                label, entry.kind, "succeeded", outcome.planning_s, ctx.sim.time - sim_t0, outcome.message
-            )
+            planning_s = outcome.planning_s + ctx.state.pending_planning_s
+            report = StepReport(label, entry.kind, "succeeded", planning_s, ctx.sim.time - sim_t0, outcome.message)
             if ctx.state.supports and entry.kind in _MOTIONS:
                 ctx.forbid_supports()
         reports.append(report)

@@ -17,21 +17,24 @@ import numpy as np
 import pinocchio as pin
 
 from manipctl.grasping.types import GraspCandidate
-from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, KinematicsLocalIk, cartesian_path
+from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.joint import JointPlanRequest, plan_joint
-from manipctl.planning.targets import (
-    pose_target,
-    quat_matrix,
-    rpy_matrix,
-    top_down_grasps,
-    top_down_rotation,
-    yaw_of,
+from manipctl.planning.sequence import (
+    Candidates,
+    Kinematics,
+    KinState,
+    LineSettings,
+    PlaceTarget,
+    SequenceFailure,
+    SequencePlan,
+    StageChoice,
 )
+from manipctl.planning.targets import place_pose, pose_target, quat_matrix, rpy_matrix
 from manipctl.planning.timing import time_parameterize
 from manipctl.planning.types import JointPath, PlanFailure, Trajectory
 from manipctl.resolve import MotionSettings, ResolvedTask
-from manipctl.robot.kinematics import IkFailure, IkOptions, IkSolver, IkSuccess, solver_kind
+from manipctl.robot.kinematics import IkFailure, IkOptions, IkSolver, IkSuccess
 from manipctl.robot.model import Group, RobotModel
 from manipctl.sim.scene import RigidPose, build_scene
 from manipctl.sim.session import ExecutionFailure, ExecutionResult, Session
@@ -39,10 +42,10 @@ from manipctl.spec.conditions import Condition
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import SceneObject
 from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions, StepError, StepOutcome
+from manipctl.steps.place import Place
 
-# Wall-clock IK timeouts would make runs depend on the machine's load; a run converts them into iteration
-# budgets instead (about 30 us per iteration here), so the same task and seed give the same motions.
-IK_SECONDS_PER_ITERATION = 3e-5
+DIVERGED = 0.005
+"""An object farther than this [m] from where the look-ahead assumed it makes the run plan again."""
 
 
 @dataclass(frozen=True)
@@ -94,6 +97,17 @@ class RunState:
     """Grasp candidates stored by `detect_grasps` under their `store` name, best first; `pick` reads them."""
     grasped_at: dict[str, np.ndarray] = field(default_factory=dict)
     """4x4 `T_tcp_object` of each object when it was attached: the `held` check measures slip against it."""
+    step_index: int = -1
+    """The index of the step being run (set by the interpreter)."""
+    plan: dict[int, StageChoice] = field(default_factory=dict)
+    """The look-ahead's choice for each step of the planned sequence (by step index)."""
+    plan_poses: dict[str, np.ndarray] = field(default_factory=dict)
+    """Where the look-ahead assumed each free object [m]."""
+    lookaheads: dict[int, int] = field(default_factory=dict)
+    """How many look-aheads started at each step (the seed of the next one)."""
+    pending_planning_s: float = 0.0
+    """Planning time [s] spent outside the motions of the current step (its look-ahead, candidate evaluation):
+    the interpreter adds it to the step's reported planning time."""
 
 
 def se3(pose: RigidPose) -> pin.SE3:
@@ -109,9 +123,18 @@ def rigid(T: pin.SE3) -> RigidPose:
 class RunContext:
     """Everything a step handler needs: one per run, built from the resolved task."""
 
-    def __init__(self, resolved: ResolvedTask, rng: np.random.Generator, events: RunEvents | None = None) -> None:
+    def __init__(
+        self,
+        resolved: ResolvedTask,
+        rng: np.random.Generator,
+        events: RunEvents | None = None,
+        *,
+        seed: int | None = None,
+    ) -> None:
         self.resolved = resolved
         self.rng = rng
+        self.seed = resolved.task.seed if seed is None else seed
+        """The run's seed: look-aheads draw from generators derived from it, not from `rng`."""
         self.events = events or RunEvents()
         self.robot = RobotModel(resolved.robot)
         cfg = resolved.robot.config
@@ -136,6 +159,9 @@ class RunContext:
         self.sim.reset(q0)
         self.state = RunState(initial_poses=self.sim.object_poses())
         self._ik: dict[str, IkSolver] = {}
+        self.kin = Kinematics(
+            self.robot, self.world, cfg, self.T_world_base, resolved.kinematics, self.ik_solver
+        )
         self._extra_objects: dict[str, SceneObject] = {}
         self._removed_objects: set[str] = set()
         self._attempt = 0
@@ -169,7 +195,7 @@ class RunContext:
     # --- targets --------------------------------------------------------------------------------------
     def top_down(self, yaw: float = 0.0) -> np.ndarray:
         """The TCP orientation of `orientation: top_down` in the world, rotated by `yaw` about world z."""
-        return top_down_rotation(self.resolved.robot.config, self.T_world_base.rotation, yaw)
+        return self.kin.top_down(yaw)
 
     def frame_pose(self, frame: str) -> pin.SE3:
         """`T_world_frame` for `world`, a robot link, a task/world frame or an object."""
@@ -199,10 +225,7 @@ class RunContext:
     ) -> pin.SE3:
         """The TCP pose moved by a translation [m] and rotation [rad], in world or TCP axes."""
         T_now = self.tcp_world() if T_world_tcp is None else T_world_tcp
-        offset = pin.SE3(rpy_matrix(rotation_rpy), np.asarray(translation, dtype=float))
-        if frame == "tcp":
-            return T_now * offset
-        return pin.SE3(offset.rotation @ T_now.rotation, T_now.translation + offset.translation)
+        return self.kin.offset_tcp(T_now, translation, rotation_rpy, frame)
 
     def grasp_target(self, name: str, geometry: GraspGeometry) -> pin.SE3:
         """`T_world_tcp` that grasps object `name` from above (candidate yaws tried by the caller)."""
@@ -212,13 +235,8 @@ class RunContext:
         """Top-down grasps of object `name` where it is now, the yaw closest to the current TCP first."""
         if name not in self.resolved.objects:
             raise StepError(f"unknown object '{name}'")
-        return top_down_grasps(
-            self.resolved.robot.config,
-            self.T_world_base.rotation,
-            self.resolved.objects[name],
-            se3(self.sim.object_pose(name)),
-            geometry,
-            self.tcp_world().rotation,
+        return self.kin.grasp_candidates(
+            self.resolved.objects[name], se3(self.sim.object_pose(name)), geometry, self.tcp_world().rotation
         )
 
     def approach_axis_world(self, R_world_tcp: np.ndarray) -> np.ndarray:
@@ -226,46 +244,113 @@ class RunContext:
 
     def along_approach(self, T_world_tcp: pin.SE3, distance: float) -> pin.SE3:
         """The TCP pose moved `distance` [m] along its approach axis (negative: back, away from the object)."""
-        axis = self.approach_axis_world(T_world_tcp.rotation)
-        return pin.SE3(T_world_tcp.rotation, T_world_tcp.translation + distance * axis)
+        return self.kin.along_approach(T_world_tcp, distance)
 
     def with_position(self, T_world_tcp: pin.SE3, xyz: Sequence[float]) -> pin.SE3:
         return pin.SE3(T_world_tcp.rotation, np.asarray(xyz, dtype=float))
 
-    def place_target(self, at: Sequence[float], geometry: GraspGeometry, name: str | None) -> pin.SE3:
-        """`T_world_tcp` that puts the held object's center at `at`, top-down at the current grasp yaw."""
-        yaw = geometry.yaw
-        if yaw is None:
-            yaw = yaw_of(self.tcp_world().rotation @ np.linalg.inv(self.top_down()))
-        R = self.top_down(yaw)
-        held = name or self.state.held
-        if held is not None:
-            # keep the object where it sits in the hand
-            T_tcp_obj = self.tcp_world().actInv(se3(self.sim.object_pose(held)))
-            p_tcp = np.asarray(at, dtype=float) - R @ T_tcp_obj.translation
-        else:
-            p_tcp = np.asarray(at, dtype=float) - R @ np.asarray(geometry.grasp_offset, dtype=float)
-        return pin.SE3(R, p_tcp + np.array([0.0, 0.0, geometry.height]))
+    def place_target(
+        self,
+        at: Sequence[float],
+        geometry: GraspGeometry,
+        name: str | None,
+        *,
+        T_world_tcp: pin.SE3 | None = None,
+        T_tcp_object: pin.SE3 | None = None,
+        held: str | None = None,
+    ) -> pin.SE3:
+        """`T_world_tcp` that puts the held object's center at `at`, top-down at the current grasp yaw.
+
+        By default of the simulated state; a look-ahead passes its own TCP pose, held object and `T_tcp_object`.
+        """
+        T_now = self.tcp_world() if T_world_tcp is None else T_world_tcp
+        if T_world_tcp is None:
+            held = name or self.state.held
+            if held is not None:
+                # keep the object where it sits in the hand
+                T_tcp_object = T_now.actInv(se3(self.sim.object_pose(held)))
+        return place_pose(
+            self.resolved.robot.config, self.T_world_base.rotation, at, geometry, T_now.rotation, T_tcp_object
+        )
+
+    def place_at(self, step: Place) -> Sequence[float]:
+        """Where a `place` step puts the object: its `at`, or its region's center."""
+        if step.at is not None:
+            return step.at
+        assert step.region is not None
+        return self.resolved.regions[step.region].center
+
+    def place_function(self, step: Place) -> PlaceTarget:
+        """The place pose of `step` as a function of a look-ahead's state."""
+        at = self.place_at(step)
+        return lambda T_tcp, held, T_tcp_obj: self.place_target(
+            at, step, step.object, T_world_tcp=T_tcp, T_tcp_object=T_tcp_obj, held=held
+        )
+
+    # --- look-ahead -----------------------------------------------------------------------------------
+    def look_ahead(self, *, pick: Candidates | None = None, lift: float = 0.0) -> SequencePlan | SequenceFailure:
+        """Plan the manipulation sequence that starts at the current step, on the simulated state.
+
+        The choices are kept in `state.plan` (by step index) for the steps to execute; with `pick`, the
+        current step is a pick and these are its ranked candidates.
+        """
+        from manipctl.lookahead import lookahead_seed, plan_steps, sequence_stages
+        from manipctl.steps.approach import Approach
+
+        i = self.state.step_index
+        steps = self.resolved.task.steps
+
+        def approach_pose(step: Approach) -> pin.SE3 | None:
+            return self.pose_target(step.pose) if step.pose is not None else None
+
+        stages = sequence_stages(self.resolved, steps, i, self.place_function, approach_pose, pick=pick, lift=lift)
+        self.sync_world()
+        n = self.state.lookaheads.get(i, 0)
+        self.state.lookaheads[i] = n + 1
+        held = self.state.held
+        start = KinState(q=self.q(), held=held)
+        t0 = time.perf_counter()
+        result = plan_steps(self.kin, stages, start, lookahead_seed(self.seed, i, n))
+        self.state.pending_planning_s += time.perf_counter() - t0
+        self.state.plan = {}
+        self.state.plan_poses = {name: np.asarray(p.xyz, dtype=float) for name, p in self.sim.object_poses().items()}
+        if isinstance(result, SequencePlan):
+            for choice in result.choices:
+                self.state.plan.setdefault(stages.steps[choice.index], choice)
+        return result
+
+    def planned(self) -> StageChoice | None:
+        """The look-ahead's choice for the current step, unless an object moved since it planned."""
+        choice = self.state.plan.get(self.state.step_index)
+        if choice is None:
+            return None
+        for name, p in self.sim.object_poses().items():
+            assumed = self.state.plan_poses.get(name)
+            if name == self.state.held or assumed is None:
+                continue  # the held object moves with the hand, as planned
+            if float(np.linalg.norm(np.asarray(p.xyz) - assumed)) > DIVERGED:
+                return None
+        return choice
+
+    def plan_here(self) -> StageChoice:
+        """The current step's choice: the planned one, else a new look-ahead from here (a StepError if none)."""
+        choice = self.planned()
+        if choice is not None:
+            return choice
+        result = self.look_ahead()
+        if isinstance(result, SequenceFailure):
+            raise StepError(f"no feasible plan from here: {result.message}")
+        choice = self.state.plan.get(self.state.step_index)
+        if choice is None:
+            raise StepError("the look-ahead planned nothing for this step")
+        return choice
 
     # --- kinematics -------------------------------------------------------------------------------------
     def ik_options(self, group: str, *, position_only: bool | None = None) -> IkOptions:
-        k = self.resolved.kinematics(group)
-        budget = k.kinematics_solver_timeout * k.kinematics_solver_attempts
-        free_axis = tuple(k.free_axis) if k.free_axis is not None else None
-        pos_only = k.position_only_ik if position_only is None else position_only
-        return IkOptions(
-            solver=solver_kind(k.kinematics_solver),
-            timeout=None,
-            attempts=k.kinematics_solver_attempts,
-            max_iterations=max(50, int(budget / IK_SECONDS_PER_ITERATION)),
-            tolerance=k.tolerance,
-            position_only=pos_only,
-            free_axis=None if pos_only else (free_axis[0], free_axis[1], free_axis[2]) if free_axis else None,
-        )
+        return self.kin.ik_options(group, position_only=position_only)
 
     def cartesian_ik_options(self, group: str) -> CartesianIkOptions:
-        k = self.resolved.kinematics(group)
-        return CartesianIkOptions.from_kinematics(k.position_only_ik, k.free_axis, min(k.tolerance, 1e-5))
+        return self.kin.cartesian_ik_options(group)
 
     def solve_ik(
         self,
@@ -276,26 +361,12 @@ class RunContext:
         position_only: bool | None = None,
         collision_free: bool = True,
     ) -> IkSuccess | IkFailure:
-        solver = self.ik_solver(group)
-        q_now = self.q()
-        T_base_target = self.T_world_base.actInv(T_world_target)
-        options = self.ik_options(group.name, position_only=position_only)
-        valid = (lambda q: not self.world.in_collision(q)) if collision_free else None
-        seeds: list[str | np.ndarray | None] = [seed] if seed is not None else [q_now, self.resolved.robot.config.home]
-        result: IkSuccess | IkFailure | None = None
-        for s in seeds:
-            result = solver.solve(
-                T_base_target,
-                q_now,
-                np.random.default_rng(self.next_seed()),
-                seed=s,
-                is_valid=valid,
-                options=options,
-            )
-            if isinstance(result, IkSuccess):
-                return result
-        assert result is not None
-        return result
+        """IK from the current state (seeded from `seed`, else the current state then home), restarts drawn
+        from the run's generator."""
+        return self.kin.solve_ik(
+            T_world_target, group, self.q(), self.next_seed, seed=seed, position_only=position_only,
+            collision_free=collision_free,
+        )
 
     # --- planning and execution -----------------------------------------------------------------------
     def group(self, name: str | None) -> Group:
@@ -338,19 +409,8 @@ class RunContext:
     ) -> tuple[JointPath, float, float]:
         """A straight-line path through `waypoints` (T_world_tcp); returns (path, fraction, planning time)."""
         start = time.perf_counter()
-        ik_options = self.cartesian_ik_options(group.name)
-        result = cartesian_path(
-            self.robot,
-            group,
-            self.q(),
-            [self.T_world_base.actInv(T) for T in waypoints],
-            eef_step=options.eef_step,
-            jump_threshold=options.jump_threshold,
-            min_fraction=options.min_fraction,
-            is_valid=(lambda q: not self.world.in_collision(q)) if avoid_collisions else None,
-            ik=KinematicsLocalIk(self.robot, group, ik_options, solver=self.ik_solver(group)),
-            ik_options=ik_options,
-        )
+        settings = LineSettings(options.eef_step, options.jump_threshold, options.min_fraction)
+        result = self.kin.line(self.q(), waypoints, group, settings, avoid_collisions=avoid_collisions)
         elapsed = time.perf_counter() - start
         if isinstance(result, CartesianFailure):
             raise StepError(

@@ -131,6 +131,14 @@ class WorldSnapshot:
     """[m]"""
 
 
+@dataclass(frozen=True)
+class WorldState:
+    """What `CollisionWorld.save` keeps: per object (placement, attached link, touch links), and the ACM."""
+
+    objects: dict[str, tuple[pin.SE3, str | None, frozenset[str]]]
+    acm: dict[frozenset[str], bool]
+
+
 @dataclass
 class _Object:
     geometry: coal.CollisionGeometry
@@ -378,6 +386,20 @@ class CollisionWorld:
             if obj is not None and obj.link is not None and y in obj.touch_links:
                 return True
         return False
+
+    def save(self) -> WorldState:
+        """The objects' poses and attachments and the allowed contacts, to `restore` after trying changes."""
+        objects = {n: (o.placement.copy(), o.link, o.touch_links) for n, o in self._objects.items()}
+        return WorldState(objects, dict(self._acm))
+
+    def restore(self, saved: WorldState) -> None:
+        """Back to a saved state (objects added or removed since are left as they are)."""
+        for name, (placement, link, touch) in saved.objects.items():
+            obj = self._objects.get(name)
+            if obj is not None:
+                obj.placement, obj.link, obj.touch_links = placement.copy(), link, touch
+        self._acm = dict(saved.acm)
+        self._changed()
 
     # --- the pinocchio model -----------------------------------------------------------------------------
     def _build(self) -> _Built:
@@ -653,6 +675,7 @@ __all__ = [
     "GeometryInfo",
     "PathCheck",
     "WorldSnapshot",
+    "WorldState",
     "coal_geometry",
     "interpolate_path",
     "pose_se3",

@@ -119,3 +119,22 @@ def top_down_grasps(
         p = T_world_object.translation + np.array([0.0, 0.0, geometry.height]) - R @ offset
         out.append(pin.SE3(R, p))
     return out
+
+
+def place_pose(
+    robot: RobotConfig,
+    R_world_base: np.ndarray,
+    at: Sequence[float],
+    geometry: GraspGeometry,
+    R_world_tcp_now: np.ndarray,
+    T_tcp_object: pin.SE3 | None,
+) -> pin.SE3:
+    """`T_world_tcp` that puts a held object's center at `at`, top-down at `geometry.yaw` (default: the current
+    TCP yaw). `T_tcp_object` keeps the object where it sits in the hand; without one, `geometry.grasp_offset`."""
+    yaw = geometry.yaw
+    if yaw is None:
+        yaw = yaw_of(R_world_tcp_now @ np.linalg.inv(top_down_rotation(robot, R_world_base)))
+    R = top_down_rotation(robot, R_world_base, yaw)
+    offset = T_tcp_object.translation if T_tcp_object is not None else np.asarray(geometry.grasp_offset, dtype=float)
+    p_tcp = np.asarray(at, dtype=float) - R @ np.asarray(offset, dtype=float)
+    return pin.SE3(R, p_tcp + np.array([0.0, 0.0, geometry.height]))

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 from pydantic import Field, model_validator
 
 from manipctl.spec.base import Name, PosFloat
 from manipctl.spec.poses import Pose
-from manipctl.steps.base import GraspGeometry, MotionOptions, StepError, StepOutcome, fmt_xyz
+from manipctl.steps.base import GraspGeometry, MotionOptions, StepOutcome, fmt_xyz
 
 if TYPE_CHECKING:
     from manipctl.runtime import RunContext
@@ -29,23 +30,19 @@ class Approach(MotionOptions, GraspGeometry):
 
 
 def run(step: Approach, ctx: RunContext, label: str) -> StepOutcome:
-    """Pre-grasp pose `distance` back along the approach axis; grasp yaws of the object's symmetry tried in turn."""
+    """Plan the sequence that starts here (grasp yaws of the object's symmetry, IK solutions), then move to
+    the chosen pre-grasp; the message names the chosen yaw and why the others were rejected."""
     group = ctx.group(step.group)
     ctx.sync_world()
     if step.object is not None:
         ctx.allow_fingers(step.object)
-        candidates = ctx.grasp_candidates(step.object, step)
+    choice = ctx.plan_here()
+    assert choice.target is not None
+    T_pre = ctx.along_approach(choice.target, -step.distance)
+    if choice.q_goal is not None:
+        result = ctx.move_joints(label, choice.q_goal, group, step)
     else:
-        assert step.pose is not None
-        candidates = [ctx.pose_target(step.pose)]
-    errors: list[str] = []
-    for T_grasp in candidates:
-        T_pre = ctx.along_approach(T_grasp, -step.distance)
-        try:
-            result = ctx.move_pose(label, T_pre, group, step)
-        except StepError as exc:
-            errors.append(str(exc))
-            continue
-        return result.outcome(f"pre-grasp at {fmt_xyz(T_pre.translation)}")
-    tried = f" ({len(candidates)} grasp orientations tried)" if len(candidates) > 1 else ""
-    raise StepError(f"{errors[0]}{tried}")
+        result = ctx.move_pose(label, T_pre, group, step)
+    outcome = result.outcome(f"pre-grasp at {fmt_xyz(T_pre.translation)}")
+    why = choice.describe()
+    return replace(outcome, message=f"{outcome.message}; {why}") if why else outcome

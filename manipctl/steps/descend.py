@@ -37,7 +37,10 @@ def run(step: Descend, ctx: RunContext, label: str) -> StepOutcome:
     T_now = ctx.tcp_world()
     if step.object is not None:
         ctx.allow_fingers(step.object)
-        T_goal = ctx.grasp_candidates(step.object, step)[0]
+        # the grasp the look-ahead chose (planned again when the object moved since)
+        choice = ctx.plan_here()
+        assert choice.target is not None
+        T_goal = choice.target
     elif step.to is not None:
         T_goal = ctx.with_position(T_now, step.to)
     else:
