@@ -643,6 +643,32 @@ def bench_grasp(
     raise typer.Exit(guarded(body))
 
 
+@bench_app.command("pick")
+def bench_pick(
+    task: Annotated[Path, typer.Argument(help="Task file with a `pick` step (planner candidates).")],
+    seed: Annotated[int | None, typer.Option("--seed", help="Run seed (default: the task's).")] = None,
+    repeat: Annotated[int, typer.Option("--repeat", min=1, help="Evaluations from the same state.")] = 1,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """The candidate evaluation of a task's first pick: candidates, IK calls, wall and CPU time.
+
+    Example: manipctl bench pick tests/fixtures/lookahead/shelf_side_pick.yaml --format json
+    """
+    from manipctl.bench.pick import format_pick_bench, run_pick_bench
+
+    def body() -> int:
+        if fmt not in ("text", "json"):
+            raise UserError(f"unknown format '{fmt}': use text or json")
+        result = run_pick_bench(task, seed, repeat)
+        if fmt == "json":
+            print_json(result)
+        else:
+            typer.echo(format_pick_bench(result))
+        return 0
+
+    raise typer.Exit(guarded(body))
+
+
 def _print_summary_table(report: Any) -> None:
     """The run summary as a rich table (on a terminal)."""
     from rich.console import Console

@@ -175,13 +175,11 @@ def test_the_pick_and_place_tasks_are_really_checked() -> None:
         checks = {(c.at, c.check): c.status for c in report.checks}
         assert "failed" not in checks.values()
         assert checks[("steps[0].move", "joint_goal")] == "passed"
-        assert checks[("steps[2].approach", "ik")] == "passed"
-        assert checks[("steps[3].descend", "line")] == "passed"  # from the solved pre-grasp
-        assert checks[("steps[5].retreat", "line")] == "passed"  # the arm did not move during the grasp
-        # where the held object sits in the hand is simulated: placing it and what follows is skipped ...
-        assert checks[("steps[6].place", "place pose depends on the grasp in the simulation")] == "skipped"
-        assert checks[("steps[8].retreat", "line from an unknown configuration")] == "skipped"
-        # ... until a fixed goal makes the configuration known again
+        # the look-ahead plans the whole sequence, as a run does: approach, descend, grasp (the cube attached
+        # to the hand), retreat, place (where the cube sits in the planned grasp), release, retreat
+        for step in ("2].approach", "3].descend", "5].retreat", "6].place", "8].retreat"):
+            assert checks[(f"steps[{step}", "sequence")] == "passed"
+        assert report.choices[0][0] == "steps[2].approach"
         assert checks[("steps[9].move", "joint_goal")] == "passed"
 
 
@@ -235,14 +233,17 @@ def test_deep_results_are_deterministic() -> None:
 
 def test_dry_run_targets_and_ik_match_a_run() -> None:
     """The dry run computes what RunContext computes: grasp poses, pose targets, IK budget and IK answers."""
-    from manipctl import runtime
     from manipctl.resolve import resolve_task
     from manipctl.runtime import RunContext
     from manipctl.spec import deep
+    from manipctl.planning.sequence import SequenceFailure
     from manipctl.steps.approach import Approach
     from manipctl.steps.move import Move
 
-    assert deep.IK_SECONDS_PER_ITERATION == runtime.IK_SECONDS_PER_ITERATION
+    # one implementation of targets, IK and lines: the dry run's is the run's, on another world and state
+    assert type(deep._DryRun(resolve_task(TASKS / "cartesian_line.yaml"), deep.DeepSession()).kin) is type(
+        RunContext(resolve_task(TASKS / "cartesian_line.yaml"), np.random.default_rng(0)).kin
+    )
 
     # cartesian_line: the first IK query of the run and of the dry run draw the same seed
     resolved = resolve_task(TASKS / "cartesian_line.yaml")
@@ -255,7 +256,7 @@ def test_dry_run_targets_and_ik_match_a_run() -> None:
     T_run, T_dry = ctx.pose_target(move.pose), dry.pose_target(move.pose)
     assert T_dry is not None and T_run.isApprox(T_dry, 1e-12)
     group = ctx.group(None)
-    assert dry.ik_options(group, None) == ctx.ik_options(group.name)
+    assert dry.kin.ik_options(group.name) == ctx.ik_options(group.name)
     ik = ctx.solve_ik(T_run, group)
     dry.at = ("steps", 0, "move")
     dry.step(dry.at, move)
@@ -277,9 +278,14 @@ def test_dry_run_targets_and_ik_match_a_run() -> None:
     assert dry_candidates is not None and len(dry_candidates) == len(run_candidates) == 4
     for a, b in zip(run_candidates, dry_candidates, strict=True):
         assert a.isApprox(b, 1e-9)
-    ik = ctx.solve_ik(ctx.along_approach(run_candidates[0], -approach.distance), group)
+    # the approach is the look-ahead's choice in both
+    ctx.state.step_index = 2
+    ctx.allow_fingers("cube")
+    planned = ctx.look_ahead()
     dry.step(("steps", 2, "approach"), approach)
-    assert ik.success and np.allclose(dry.q, ik.q, atol=1e-9)
+    assert not isinstance(planned, SequenceFailure)
+    q_goal = ctx.state.plan[2].q_goal
+    assert q_goal is not None and np.allclose(dry.q, q_goal, atol=1e-9)
 
 
 def test_plain_validate_imports_no_heavy_library() -> None:

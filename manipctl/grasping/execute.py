@@ -9,6 +9,7 @@ the pick began (the remaining candidates were computed for the old pose).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -17,6 +18,7 @@ import pinocchio as pin
 from manipctl.grasping.candidates import SamplingOptions
 from manipctl.grasping.hold import FULLY_CLOSED, HoldState, close_to_force, hold_state, slip
 from manipctl.grasping.planner import RankedGrasp, evaluate, plan_grasps
+from manipctl.planning.sequence import SequenceFailure
 from manipctl.robot.model import Group
 from manipctl.runtime import RunContext
 from manipctl.steps.base import CartesianOptions, StepError, StepOutcome
@@ -177,11 +179,15 @@ def pick_object(step: Pick, ctx: RunContext, label: str) -> StepOutcome:
     planning_s0 = ctx.state.planning_s
     # the candidates' collision checks assume open jaws
     ctx.sim.gripper_to_state(cfg.open_state)
+    t0 = time.perf_counter()
     ranked, rejected, origin = _candidates(step, ctx, group)
+    # the candidates' IK and lines are planning: the step's planning time includes them
+    ctx.state.pending_planning_s += time.perf_counter() - t0
     start = {n: np.asarray(p.xyz, dtype=float) for n, p in ctx.sim.object_poses().items()}
     if not ranked:
         listed = "; ".join(rejected[:MAX_LISTED]) or "no candidate fits between the jaws"
         raise StepError(f"no feasible grasp ({origin}): {listed}")
+    ranked, chosen = _look_ahead(step, ctx, label, group, ranked, origin)
     failures: list[str] = []
     for i, (name, g) in enumerate(ranked):
         tag = f"#{i + 1} {g.candidate.label} (score {g.candidate.score:.2f})"
@@ -198,12 +204,39 @@ def pick_object(step: Pick, ctx: RunContext, label: str) -> StepOutcome:
                     + "; ".join(failures)
                 ) from None
             continue
+        text = _message(ctx, name, tag, result, failures, rejected, origin, len(ranked))
         return StepOutcome(
-            _message(ctx, name, tag, result, failures, rejected, origin, len(ranked)),
+            text + (f"; look-ahead: {chosen}" if chosen else ""),
             ctx.state.planning_s - planning_s0,
             0.0,
         )
     raise StepError(f"all {len(ranked)} feasible grasps failed ({origin}): " + "; ".join(failures))
+
+
+def _look_ahead(
+    step: Pick, ctx: RunContext, label: str, group: Group, ranked: list[tuple[str, RankedGrasp]], origin: str
+) -> tuple[list[tuple[str, RankedGrasp]], str]:
+    """Plan the pick with the steps after it (descent, lift, place, ...): the first candidate whose whole
+    sequence is feasible goes first, the others keep their order behind it as fallbacks. Returns the new
+    order and what the look-ahead chose and rejected (empty when the best candidate was fine)."""
+    from manipctl.lookahead import pick_choices
+
+    names = {name for name, _ in ranked}
+    if len(names) != 1:
+        return ranked, ""  # detected grasps on several objects: each attempt is planned on its own
+    tags = [f"#{i + 1} {g.candidate.label}" for i, (_, g) in enumerate(ranked)]
+    choices = pick_choices(
+        label,
+        group.name,
+        ranked[0][0],
+        [(tag, g.q_pre, g.q_grasp, _se3(g.candidate.T_world_tcp)) for tag, (_, g) in zip(tags, ranked, strict=True)],
+    )
+    result = ctx.look_ahead(pick=choices, lift=step.lift)
+    if isinstance(result, SequenceFailure):
+        raise StepError(f"no grasp makes the sequence feasible ({len(ranked)} feasible, {origin}): {result.message}")
+    choice = ctx.state.plan[ctx.state.step_index]
+    k = tags.index(choice.chosen)
+    return [ranked[k], *ranked[:k], *ranked[k + 1 :]], choice.describe()
 
 
 def _message(

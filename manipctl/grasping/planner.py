@@ -1,8 +1,9 @@
 """Score and rank grasp candidates on the run's robot and collision world (seed 000's GraspPlanner).
 
-A candidate is kept when both its pre-grasp and its grasp have a collision-free IK solution (the fingers may
-touch the grasped object; the grasp IK is seeded from the pre-grasp solution so the descent between them is
-short). Its score in [0, 1] is a weighted sum of the top-down preference, the fit (face-aligned grasps of a box
+A candidate is kept when its pre-grasp has a collision-free IK solution and the straight descent from there
+to the grasp is collision-free (the fingers may touch the grasped object on the way down). Candidates out of
+the arm's reach, or whose hand alone collides at the pre-grasp or the grasp, are rejected before any IK.
+Its score in [0, 1] is a weighted sum of the top-down preference, the fit (face-aligned grasps of a box
 are narrowest), the robot-world clearance at the grasp and how close the pre-grasp configuration is to the
 current one.
 """
@@ -10,6 +11,7 @@ current one.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -28,6 +30,8 @@ from manipctl.grasping.candidates import (
     sample_grasps,
 )
 from manipctl.grasping.types import GraspCandidate
+from manipctl.planning.cartesian import CartesianFailure
+from manipctl.planning.sequence import LineSettings
 from manipctl.planning.types import FailureReason
 from manipctl.robot.kinematics import IkFailure
 from manipctl.spec.scene import BoxObject, CylinderObject, MeshObject, SceneObject, SphereObject
@@ -127,27 +131,80 @@ def _why(failure: IkFailure) -> str:
     return f"unreachable (IK: {failure.reason.value})"
 
 
-def evaluate(ctx: RunContext, name: str, candidate: GraspCandidate, group: Group) -> RankedGrasp | str:
-    """IK at the pre-grasp and the grasp (collision-free), or why the candidate is infeasible."""
+PREFILTER_REASONS = ("pre-grasp out of reach", "grasp out of reach", "pre-grasp in collision (the hand alone",
+                     "grasp in collision (the hand alone")
+"""How the reasons of candidates rejected without IK begin."""
+
+
+def _hand_message(where: str, pairs: str) -> str:
+    return f"{where} in collision (the hand alone: {pairs})"
+
+
+def _poses(ctx: RunContext, candidate: GraspCandidate) -> tuple[pin.SE3, pin.SE3]:
+    """(T_pre, T_grasp) of a candidate, T_world_tcp."""
     approach = ctx.resolved.robot.config.tcp.approach_axis
-    T_pre = _se3(pre_grasp_pose(candidate, approach))
-    T_grasp = _se3(candidate.T_world_tcp)
-    p_base = ctx.T_world_base.actInv(T_pre).translation
-    if float(np.linalg.norm(p_base)) > ctx.robot.reach:
-        return "pre-grasp out of reach"
+    return _se3(pre_grasp_pose(candidate, approach)), _se3(candidate.T_world_tcp)
+
+
+def prefilter(ctx: RunContext, name: str, candidates: Sequence[GraspCandidate], group: Group) -> list[str | None]:
+    """Why each candidate fails without any IK (None: it may be feasible): the pre-grasp or the grasp out of
+    the arm's reach from its shoulder, or the hand alone in collision there (every IK solution would collide).
+    The fingers may touch the object at the grasp only; the world is left with them allowed."""
+    solver = ctx.ik_solver(group)
+    q_now = ctx.q()
+    shoulder, reach = solver.shoulder(q_now), solver.reach(q_now)
+    poses = [_poses(ctx, c) for c in candidates]
+    out: list[str | None] = []
+    for T_pre, T_grasp in poses:
+        why = None
+        for where, T in (("pre-grasp", T_pre), ("grasp", T_grasp)):
+            p_base = ctx.T_world_base.actInv(T).translation
+            if why is None and float(np.linalg.norm(p_base - shoulder)) > reach * 1.002 + 1e-4:
+                why = f"{where} out of reach"
+        out.append(why)
+    # one world state per phase: every change of the allowed contacts rebuilds the collision model
+    ctx.allow_fingers(name, False)
+    for k, (T_pre, _) in enumerate(poses):
+        if out[k] is None:
+            pre = ctx.world.tool_collisions(q_now, T_pre)
+            if pre.in_collision:
+                out[k] = _hand_message("pre-grasp", ", ".join(p.describe() for p in pre.pairs[:2]))
+    ctx.allow_fingers(name, True)
+    for k, (_, T_grasp) in enumerate(poses):
+        if out[k] is None:
+            grasp = ctx.world.tool_collisions(q_now, T_grasp)
+            if grasp.in_collision:
+                out[k] = _hand_message("grasp", ", ".join(p.describe() for p in grasp.pairs[:2]))
+    return out
+
+
+def evaluate(
+    ctx: RunContext, name: str, candidate: GraspCandidate, group: Group, *, filtered: bool = False
+) -> RankedGrasp | str:
+    """IK at the pre-grasp (collision-free) and the straight descent to the grasp, or why the candidate is
+    infeasible (`filtered`: the caller already ran `prefilter` on it)."""
+    if not filtered:
+        why = prefilter(ctx, name, [candidate], group)[0]
+        if why is not None:
+            return why
+    T_pre, T_grasp = _poses(ctx, candidate)
     # the fingers may touch the object at the grasp, not at the pre-grasp (nor on the way there)
     ctx.allow_fingers(name, False)
     pre = ctx.solve_ik(T_pre, group)
     ctx.allow_fingers(name, True)
     if isinstance(pre, IkFailure):
         return f"pre-grasp {_why(pre)}"
-    grasp = ctx.solve_ik(T_grasp, group, seed=pre.q)
-    if isinstance(grasp, IkFailure):
-        return f"grasp {_why(grasp)}"
+    # the pick descends from the pre-grasp in a straight line: that line is the check (and far cheaper than a
+    # grasp IK that exhausts its restarts when the arm collides there)
+    down = ctx.kin.line(pre.q, [T_grasp], group, LineSettings())
+    if isinstance(down, CartesianFailure):
+        return f"descent to the grasp {ctx.kin.line_message(down)}"
+    q_grasp = np.array(pre.q, dtype=float)
+    q_grasp[group.q_indices] = down.path.goal
     others = [n for n in ctx.world.object_names if n != name]
-    report = ctx.world.distance_report(grasp.q, names=others) if others else None
+    report = ctx.world.distance_report(q_grasp, names=others) if others else None
     clearance = report.distance if report is not None else CLEARANCE_FULL
-    return RankedGrasp(candidate, pre.q, grasp.q, clearance)
+    return RankedGrasp(candidate, pre.q, q_grasp, clearance)
 
 
 def plan_grasps(
@@ -185,14 +242,18 @@ def plan_grasps(
         return (-round(W_TOP * c.score + W_SNUG * snug(c), 6), _orientation_distance(R_now, c.rotation))
 
     ordered = sorted(sampled, key=prior)
+    blocked = prefilter(ctx, name, ordered, group)
     budget = max_evaluations if max_evaluations is not None else 4 * max_candidates
     q_now = ctx.q()
     feasible: list[RankedGrasp] = []
     rejected: list[tuple[GraspCandidate, str]] = []
-    for c in ordered:
+    for c, why in zip(ordered, blocked, strict=True):
         if len(feasible) >= max_candidates or len(feasible) + len(rejected) >= budget:
             break
-        result = evaluate(ctx, name, c, group)
+        if why is not None:
+            rejected.append((c, why))
+            continue
+        result = evaluate(ctx, name, c, group, filtered=True)
         if isinstance(result, str):
             rejected.append((c, result))
             continue
@@ -213,6 +274,7 @@ def plan_grasps(
 
 
 __all__ = [
+    "PREFILTER_REASONS",
     "GraspPlan",
     "RankedGrasp",
     "evaluate",

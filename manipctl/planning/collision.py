@@ -547,6 +547,43 @@ class CollisionWorld:
                 found[key] = max(found.get(key, 0.0), depth)
         return CollisionReport(tuple(ContactPair(a, b, d) for (a, b), d in found.items()))
 
+    def tool_collisions(self, q: Array, T_world_tcp: pin.SE3) -> CollisionReport:
+        """The pairs in contact when the tool alone (everything rigidly carried by the TCP's parent joint and
+        the joints below it, at q's values of those joints, with what is attached there) is moved to
+        `T_world_tcp`, against the world objects. Any configuration with the TCP there has these contacts,
+        so a pose found in collision here needs no IK."""
+        built = self._build()
+        model = self.robot.model
+        qa = self._q(q)
+        tcp_joint = int(model.frames[self.robot.tcp_frame_id].parentJoint)
+        below = {tcp_joint}
+        for j in range(tcp_joint + 1, model.njoints):
+            if int(model.parents[j]) in below:
+                below.add(j)
+        pin.forwardKinematics(model, built.data, qa)
+        pin.updateGeometryPlacements(model, built.data, built.gmodel, built.gdata)
+        T_base_tcp = self.robot.fk(qa)
+        move = self.T_world_base.actInv(T_world_tcp) * T_base_tcp.inverse()
+        tool = [k for k, go in enumerate(built.gmodel.geometryObjects) if int(go.parentJoint) in below]
+        world = [k for k, go in enumerate(built.gmodel.geometryObjects)
+                 if int(go.parentJoint) == 0 and k >= len(self._robot_geoms)]
+        req = coal.CollisionRequest()
+        req.security_margin = self._padding
+        found: list[ContactPair] = []
+        for i in tool:
+            Ti = move * built.gdata.oMg[i]
+            ti = coal.Transform3s(np.asarray(Ti.rotation), np.asarray(Ti.translation))
+            gi = built.gmodel.geometryObjects[i].geometry
+            for j in world:
+                if self.allowed(built.owners[i], built.owners[j]):
+                    continue
+                Tj = built.gdata.oMg[j]
+                tj = coal.Transform3s(np.asarray(Tj.rotation), np.asarray(Tj.translation))
+                res = coal.CollisionResult()
+                if coal.collide(gi, ti, built.gmodel.geometryObjects[j].geometry, tj, req, res):
+                    found.append(ContactPair(built.owners[i], built.owners[j]))
+        return CollisionReport(tuple(dict.fromkeys(found)))
+
     def distance_report(self, q: Array, *, names: Sequence[str] | None = None) -> DistanceReport | None:
         """The closest checked pair at q (optionally only pairs that involve one of `names`); None if no pairs."""
         built = self._build()

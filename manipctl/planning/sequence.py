@@ -80,6 +80,8 @@ class Kinematics:
         self.kinematics = kinematics
         self.solver = solver
         self.last_invalid: FloatArray | None = None
+        self.ik_queries = 0
+        """IK solver calls made so far (a benchmark's count)."""
         """The configuration that stopped the last `line` (in collision), if one did."""
 
     # --- targets --------------------------------------------------------------------------------------
@@ -169,6 +171,7 @@ class Kinematics:
         seeds: list[str | FloatArray] = [seed] if seed is not None else [q_now, self.config.home]
         result: IkSuccess | IkFailure | None = None
         for s in seeds:
+            self.ik_queries += 1
             result = solver.solve(
                 T_base,
                 q_now,

@@ -41,13 +41,21 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
-from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, CartesianResult, cartesian_path
+from manipctl.lookahead import lookahead_seed, plan_steps, sequence_stages
+from manipctl.planning.cartesian import CartesianFailure, CartesianResult
 from manipctl.planning.collision import CollisionWorld
-from manipctl.planning.targets import pose_target, quat_matrix, rpy_matrix, top_down_grasps, top_down_rotation, yaw_of
-from manipctl.planning.types import FailureReason
+from manipctl.planning.sequence import (
+    Kinematics,
+    KinState,
+    LineSettings,
+    PlaceTarget,
+    SequencePlan,
+    StageChoice,
+)
+from manipctl.planning.targets import place_pose, pose_target, quat_matrix, rpy_matrix, yaw_of
 from manipctl.resolve import ResolvedTask, resolve_task
 from manipctl.robot.description import RobotDescription
-from manipctl.robot.kinematics import IkFailure, IkOptions, IkSolver, IkSuccess, solver_kind
+from manipctl.robot.kinematics import IkFailure, IkSolver, IkSuccess
 from manipctl.robot.model import Group, RobotModel
 from manipctl.spec.diagnostics import Diagnostic, FieldPath, format_path
 from manipctl.spec.loader import LoadedYaml, load_file
@@ -71,9 +79,6 @@ from manipctl.steps.retreat import Retreat
 
 FloatArray = np.ndarray
 
-IK_SECONDS_PER_ITERATION = 3e-5
-"""The run's conversion of a wall-clock IK budget into iterations [s per iteration]
-(`manipctl.runtime.IK_SECONDS_PER_ITERATION`; a test keeps the two equal)."""
 ROTATION_STEP = 0.05
 """`cartesian_path`'s default rotation step [rad] (the run leaves it at the default): used only to tell which
 waypoint a Cartesian path stopped before."""
@@ -106,6 +111,8 @@ class DryRunReport:
 
     findings: tuple[Finding, ...]
     checks: tuple[Check, ...]
+    choices: tuple[tuple[str, str], ...] = ()
+    """(step, alternative) for every choice a look-ahead made, e.g. (`steps[2].approach`, `yaw 1.571`)."""
 
 
 class DeepSession:
@@ -151,7 +158,7 @@ def dry_run(resolved: ResolvedTask, session: DeepSession | None = None) -> DryRu
     """Walk the steps of a resolved task without simulating: every problem found and every check made."""
     run = _DryRun(resolved, session or DeepSession())
     run.run()
-    return DryRunReport(tuple(run.findings), tuple(run.checks))
+    return DryRunReport(tuple(run.findings), tuple(run.checks), tuple(run.choices))
 
 
 def _fmt(v: FloatArray) -> str:
@@ -174,6 +181,15 @@ class _DryRun:
         base = resolved.world.robot_base
         self.T_world_base = pin.SE3(rpy_matrix(base.rpy), np.asarray(base.xyz, dtype=float))
         self.world = CollisionWorld(self.robot, padding=cfg.collision_padding, T_world_base=self.T_world_base)
+        self.kin = Kinematics(
+            self.robot, self.world, cfg, self.T_world_base, resolved.kinematics,
+            lambda group: session.solver(self.robot, group),
+        )
+        """Targets, IK and lines: the run's code (`RunContext.kin`), on the dry run's world and state."""
+        self.planned: dict[int, StageChoice] = {}
+        """The look-ahead's choices by step index (as a run keeps them in `RunState.plan`)."""
+        self.choices: list[tuple[str, str]] = []
+        """(step, what the look-ahead chose there) for reports and tests."""
         # as in a run: the seed of every IK query and plan is drawn from one Generator seeded by the task
         self.rng = np.random.default_rng(resolved.task.seed)
         # IK queries a run does not make (reachability of a LIN goal, say) draw from their own Generator,
@@ -264,7 +280,7 @@ class _DryRun:
         return self.T_world_base * self.robot.fk(self.q if q is None else q)
 
     def top_down(self, yaw: float = 0.0) -> FloatArray:
-        return top_down_rotation(self.cfg, self.T_world_base.rotation, yaw)
+        return self.kin.top_down(yaw)
 
     def frame_pose(self, frame: str, depth: int = 0) -> pin.SE3 | None:
         """`T_world_frame`, or None when it is not statically known (a moving link, a taken object)."""
@@ -294,47 +310,25 @@ class _DryRun:
     def offset_tcp(
         self, translation: Sequence[float], rotation_rpy: Sequence[float], frame: str, T_now: pin.SE3
     ) -> pin.SE3:
-        offset = pin.SE3(rpy_matrix(rotation_rpy), np.asarray(translation, dtype=float))
-        if frame == "tcp":
-            return T_now * offset
-        return pin.SE3(offset.rotation @ T_now.rotation, T_now.translation + offset.translation)
+        return self.kin.offset_tcp(T_now, translation, rotation_rpy, frame)
 
     def along_approach(self, T_world_tcp: pin.SE3, distance: float) -> pin.SE3:
-        axis = T_world_tcp.rotation @ np.asarray(self.cfg.tcp.approach_axis, dtype=float)
-        return pin.SE3(T_world_tcp.rotation, T_world_tcp.translation + distance * axis)
+        return self.kin.along_approach(T_world_tcp, distance)
 
     def grasp_candidates(self, name: str, geometry: GraspGeometry) -> list[pin.SE3] | None:
         """Top-down grasps of an object at its initial pose, closest yaw to the current TCP first (as a run)."""
         if name in self.lost or name not in self.initial_poses:
             return None
-        return top_down_grasps(
-            self.cfg,
-            self.T_world_base.rotation,
-            self.resolved.objects[name],
-            self.initial_poses[name],
-            geometry,
-            self.tcp_world().rotation,
+        return self.kin.grasp_candidates(
+            self.resolved.objects[name], self.initial_poses[name], geometry, self.tcp_world().rotation
         )
 
     # --- kinematics -----------------------------------------------------------------------------------------
-    def ik_options(self, group: Group, position_only: bool | None) -> IkOptions:
-        """RunContext.ik_options: the group's kinematics config with an iteration budget."""
-        k = self.resolved.kinematics(group.name)
-        budget = k.kinematics_solver_timeout * k.kinematics_solver_attempts
-        pos_only = k.position_only_ik if position_only is None else position_only
-        axis = k.free_axis
-        return IkOptions(
-            solver=solver_kind(k.kinematics_solver),
-            timeout=None,
-            attempts=k.kinematics_solver_attempts,
-            max_iterations=max(50, int(budget / IK_SECONDS_PER_ITERATION)),
-            tolerance=k.tolerance,
-            position_only=pos_only,
-            free_axis=None if pos_only or axis is None else (float(axis[0]), float(axis[1]), float(axis[2])),
-        )
-
     def valid(self, q: FloatArray) -> bool:
-        return not self.world.in_collision(q)
+        return self.kin.valid(q)
+
+    def side_draw(self) -> int:
+        return int(self.side_rng.integers(0, 2**31 - 1))
 
     def solve_ik(
         self,
@@ -346,48 +340,56 @@ class _DryRun:
         side: bool = False,
     ) -> IkSuccess | IkFailure:
         """RunContext.solve_ik: seeded from `seed`, else the current state then home; collision-free."""
-        try:
-            solver = self.session.solver(self.robot, group)
-        except ValueError as exc:  # a group that does not move the TCP: a run fails the same way
-            return IkFailure(FailureReason.NO_SOLUTION, str(exc), 0.0, 0, math.inf, math.inf)
-        options = self.ik_options(group, position_only)
-        T_base = self.T_world_base.actInv(T_world)
-        seeds: list[str | FloatArray] = [seed] if seed is not None else [self.q, self.cfg.home]
-        result: IkSuccess | IkFailure | None = None
-        for s in seeds:
-            rng = self.side_rng if side else np.random.default_rng(self.draw())
-            result = solver.solve(T_base, self.q, rng, seed=s, is_valid=self.valid, options=options)
-            if isinstance(result, IkSuccess):
-                return result
-        assert result is not None
-        return result
+        draw = self.side_draw if side else self.draw
+        return self.kin.solve_ik(T_world, group, self.q, draw, seed=seed, position_only=position_only)
 
     def ik_message(self, result: IkFailure) -> str:
-        if result.reason == FailureReason.COLLISION:
-            detail = ""
-            if result.best_q is not None:
-                report = self.world.check(result.best_q)
-                if report.in_collision:
-                    detail = "; e.g. " + ", ".join(p.describe() for p in report.pairs[:3])
-            return f"no collision-free IK solution: {result.message}{detail}"
-        return f"no IK solution: {result.message}"
+        return self.kin.ik_message(result)
 
     def line(
         self, targets: Sequence[pin.SE3], group: Group, options: CartesianOptions, avoid_collisions: bool = True
     ) -> CartesianResult:
         """RunContext.cartesian_to from the known configuration (targets are T_world_tcp)."""
-        k = self.resolved.kinematics(group.name)
-        return cartesian_path(
-            self.robot,
-            group,
-            self.q,
-            [self.T_world_base.actInv(T) for T in targets],
-            eef_step=options.eef_step,
-            jump_threshold=options.jump_threshold,
-            min_fraction=options.min_fraction,
-            is_valid=self.valid if avoid_collisions else None,
-            ik_options=CartesianIkOptions.from_kinematics(k.position_only_ik, k.free_axis, min(k.tolerance, 1e-5)),
-        )
+        settings = LineSettings(options.eef_step, options.jump_threshold, options.min_fraction)
+        return self.kin.line(self.q, targets, group, settings, avoid_collisions=avoid_collisions)
+
+    # --- look-ahead (RunContext.look_ahead) --------------------------------------------------------------
+    def place_function(self, step: Place) -> PlaceTarget:
+        """RunContext.place_function: the place pose of `step` for a look-ahead's state."""
+        if step.at is not None:
+            at: Sequence[float] = step.at
+        else:
+            assert step.region is not None
+            at = self.resolved.regions[step.region].center
+        cfg, R_base = self.cfg, self.T_world_base.rotation
+        return lambda T_tcp, held, T_tcp_obj: place_pose(cfg, R_base, at, step, T_tcp.rotation, T_tcp_obj)
+
+    def look_ahead(self, index: int) -> SequencePlan | str:
+        """The run's look-ahead of the sequence starting at step `index`, on the dry run's state."""
+
+        def approach_pose(step: Approach) -> pin.SE3 | None:
+            return self.pose_target(step.pose) if step.pose is not None else None
+
+        stages = sequence_stages(self.resolved, self.resolved.task.steps, index, self.place_function, approach_pose)
+        start = KinState(q=self.q.copy(), held=self.held)
+        result = plan_steps(self.kin, stages, start, lookahead_seed(self.resolved.task.seed, index, 0))
+        self.planned = {}
+        if not isinstance(result, SequencePlan):
+            return result.message
+        for choice in result.choices:
+            self.planned.setdefault(stages.steps[choice.index], choice)
+        return result
+
+    def adopt(self, index: int, group: Group) -> bool:
+        """A step the look-ahead planned: its end state is the planned one (True), or not planned (False)."""
+        choice = self.planned.get(index)
+        if choice is None:
+            return False
+        self.record("sequence", True)
+        self.q = self.q.copy()
+        self.q[group.q_indices] = choice.q[group.q_indices]
+        self.known[group.q_indices] = True
+        return True
 
     def follow(
         self,
@@ -643,6 +645,32 @@ class _DryRun:
 
     def approach(self, at: FieldPath, body: Approach) -> None:
         group = self.group_of(body)
+        index = int(at[1])
+        movable = body.object is None or (body.object not in self.lost and body.object in self.initial_poses)
+        if not self.arm_known(group) or not movable:
+            self.planned = {}
+            self.stepwise_approach(at, body)
+            return
+        if body.object is not None:
+            self.allow_fingers(body.object)
+        planned = self.look_ahead(index)
+        if isinstance(planned, SequencePlan):
+            choice = self.planned[index]
+            self.choices.append((format_path(at), choice.chosen))
+            if choice.q_goal is not None:
+                self.draw()  # the joint-space plan's seed, as the run's move_joints draws it
+            self.adopt(index, group)
+            return
+        self.record("sequence", False)
+        found = len(self.findings)
+        self.stepwise_approach(at, body)
+        if len(self.findings) == found:
+            self.error((*at, "object" if body.object is not None else "pose"), f"no feasible plan: {planned}")
+            self.forget(group)
+
+    def stepwise_approach(self, at: FieldPath, body: Approach) -> None:
+        """The approach alone (its first reachable pre-grasp), where no look-ahead applies or none succeeded."""
+        group = self.group_of(body)
         was_known = self.arm_known(group)
         if body.object is not None:
             candidates = self.grasp_candidates(body.object, body)
@@ -676,6 +704,8 @@ class _DryRun:
 
     def descend(self, at: FieldPath, body: Descend) -> None:
         group = self.group_of(body)
+        if self.adopt(int(at[1]), group):
+            return
         if body.object is not None:
             candidates = self.grasp_candidates(body.object, body)
             if candidates is None:
@@ -714,6 +744,8 @@ class _DryRun:
 
     def retreat(self, at: FieldPath, body: Retreat) -> None:
         group = self.group_of(body)
+        if self.adopt(int(at[1]), group):
+            return
         if not self.arm_known(group):
             self.skip(group, "line from an unknown configuration")
             return
@@ -726,6 +758,12 @@ class _DryRun:
 
     def place(self, at: FieldPath, body: Place) -> None:
         group = self.group_of(body)
+        choice = self.planned.get(int(at[1]))
+        if choice is not None:
+            if choice.q_goal is not None:
+                self.draw()  # the joint-space plan above the place
+            self.adopt(int(at[1]), group)
+            return
         if body.object is not None or self.held is not None:
             # the TCP target keeps the object where it sits in the hand: a simulated quantity
             self.skip(group, "place pose depends on the grasp in the simulation")
