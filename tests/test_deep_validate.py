@@ -233,10 +233,10 @@ def test_deep_results_are_deterministic() -> None:
 
 def test_dry_run_targets_and_ik_match_a_run() -> None:
     """The dry run computes what RunContext computes: grasp poses, pose targets, IK budget and IK answers."""
+    from manipctl.planning.sequence import SequenceFailure
     from manipctl.resolve import resolve_task
     from manipctl.runtime import RunContext
     from manipctl.spec import deep
-    from manipctl.planning.sequence import SequenceFailure
     from manipctl.steps.approach import Approach
     from manipctl.steps.move import Move
 

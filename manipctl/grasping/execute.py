@@ -187,10 +187,10 @@ def pick_object(step: Pick, ctx: RunContext, label: str) -> StepOutcome:
     if not ranked:
         listed = "; ".join(rejected[:MAX_LISTED]) or "no candidate fits between the jaws"
         raise StepError(f"no feasible grasp ({origin}): {listed}")
-    ranked, chosen = _look_ahead(step, ctx, label, group, ranked, origin)
+    ranked, ranks, chosen = _look_ahead(step, ctx, label, group, ranked, origin)
     failures: list[str] = []
-    for i, (name, g) in enumerate(ranked):
-        tag = f"#{i + 1} {g.candidate.label} (score {g.candidate.score:.2f})"
+    for rank, (name, g) in zip(ranks, ranked, strict=True):
+        tag = f"#{rank} {g.candidate.label} (score {g.candidate.score:.2f})"
         try:
             result = _attempt(step, ctx, label, group, name, g)
         except _AttemptFailed as exc:
@@ -215,15 +215,17 @@ def pick_object(step: Pick, ctx: RunContext, label: str) -> StepOutcome:
 
 def _look_ahead(
     step: Pick, ctx: RunContext, label: str, group: Group, ranked: list[tuple[str, RankedGrasp]], origin: str
-) -> tuple[list[tuple[str, RankedGrasp]], str]:
+) -> tuple[list[tuple[str, RankedGrasp]], list[int], str]:
     """Plan the pick with the steps after it (descent, lift, place, ...): the first candidate whose whole
     sequence is feasible goes first, the others keep their order behind it as fallbacks. Returns the new
-    order and what the look-ahead chose and rejected (empty when the best candidate was fine)."""
+    order, the candidates' ranks (1 = best score) in it, and what the look-ahead chose and rejected (empty
+    when the best candidate was fine)."""
     from manipctl.lookahead import pick_choices
 
     names = {name for name, _ in ranked}
     if len(names) != 1:
-        return ranked, ""  # detected grasps on several objects: each attempt is planned on its own
+        # detected grasps on several objects: each attempt is planned on its own
+        return ranked, list(range(1, len(ranked) + 1)), ""
     tags = [f"#{i + 1} {g.candidate.label}" for i, (_, g) in enumerate(ranked)]
     choices = pick_choices(
         label,
@@ -236,7 +238,8 @@ def _look_ahead(
         raise StepError(f"no grasp makes the sequence feasible ({len(ranked)} feasible, {origin}): {result.message}")
     choice = ctx.state.plan[ctx.state.step_index]
     k = tags.index(choice.chosen)
-    return [ranked[k], *ranked[:k], *ranked[k + 1 :]], choice.describe()
+    order = [k, *range(k), *range(k + 1, len(ranked))]
+    return [ranked[j] for j in order], [j + 1 for j in order], choice.describe()
 
 
 def _message(

@@ -48,6 +48,8 @@ FloatArray = np.ndarray
 IK_SECONDS_PER_ITERATION = 3e-5
 """Wall-clock IK timeouts would make answers depend on the machine's load: a timeout becomes an iteration
 budget instead (about 30 us per iteration here), so the same state and seed give the same solutions."""
+_MORE_SOLUTIONS = "IK solution "
+"""The key prefix of an alternative's second and later IK solutions."""
 SAME_SOLUTION = 1e-3
 """Two IK solutions closer than this in every joint [rad] are one alternative, not two."""
 
@@ -368,7 +370,20 @@ class StageChoice:
         """`yaw 1.571 chosen; yaw 0.000: descend#3: ...` (empty when there was nothing to choose)."""
         if not self.rejected:
             return ""
-        return "; ".join([f"{self.chosen} chosen", *(f"{name}: {why}" for name, why in self.rejected)])
+        return f"{self.chosen} chosen; {summarize(dict(self.rejected))}"
+
+
+def summarize(rejected: dict[str, str]) -> str:
+    """Rejected alternatives by reason: `yaw 0.000, yaw 3.142: descend#3: ...` (the keys of further IK
+    solutions of one alternative are left out)."""
+    by_reason: dict[str, list[str]] = {}
+    for key, why in rejected.items():
+        by_reason.setdefault(why, []).append(key)
+    parts = []
+    for why, keys in by_reason.items():
+        named = [k for k in keys if k and not k.startswith(_MORE_SOLUTIONS)]
+        parts.append(f"{', '.join(named)}: {why}" if named else why)
+    return "; ".join(parts)
 
 
 @dataclass(frozen=True)
@@ -462,10 +477,9 @@ class SequencePlanner:
             return (choice, *rest)
         if not rejected:
             return _Dead(f"{stage.label}: nothing to try", k)
-        if len(rejected) == 1:
-            ((key, why),) = rejected.items()
-            return _Dead(why if key == "" else f"{key}: {why}", k if deepest is None else deepest.stage)
-        return _Dead("; ".join(f"{key}: {why}" for key, why in rejected.items()), k)
+        if len(set(rejected.values())) == 1 and deepest is not None:
+            return _Dead(summarize(rejected), deepest.stage)
+        return _Dead(summarize(rejected), k)
 
     def _alternatives(self, stage: Stage, state: KinState) -> Iterator[_Alt | _Reject]:
         self._apply(state)
@@ -647,7 +661,7 @@ class SequencePlanner:
         n = 0
         for q, why in self._reach(T_above, group, replace(state, supports=()), stage.lin):
             n += 1
-            key = "" if n == 1 else f"IK solution {n}"
+            key = "" if n == 1 else f"{_MORE_SOLUTIONS}{n}"
             if why is not None:
                 yield _Reject(key, f"{stage.label}: above the place pose {_fmt(T_above.translation)}: {why}")
                 continue
