@@ -7,8 +7,13 @@ walked in order and every motion that can be judged without simulating is checke
 - `move` to a pose in a fixed frame (world, robot base, a task frame, an object at its initial pose): a
   collision-free IK solution with the step's solver settings (the group's kinematics config, `position_only`,
   `ik_seed`);
-- `approach` to an object at its initial pose: a collision-free IK solution of one of the pre-grasp poses
-  (the fingers may touch the object, as in a run);
+- `approach` from a known configuration: the sequence it starts (descend, grasp, retreat, place, release...)
+  planned ahead with the run's own look-ahead (`manipctl.lookahead`, `manipctl.planning.sequence`), on the
+  dry run's state and with the run's generator seed, so that it makes the run's choices; the steps it
+  planned take its end states. Without a feasible plan the stepwise checks below say where it fails, else
+  the approach reports the look-ahead's reasons;
+- `approach` to an object at its initial pose otherwise: a collision-free IK solution of one of the pre-grasp
+  poses (the fingers may touch the object, as in a run);
 - straight lines (`cartesian`, `descend`, `retreat`, `move_relative`, the Pilz `LIN` planner) that start from a
   known configuration: reach their `min_fraction`; a `descend` to an object from an unknown configuration
   still needs a collision-free IK solution of the grasp pose, and absolute `cartesian` waypoints one each.
@@ -24,10 +29,11 @@ then on their pose comes from the simulation, so they leave the dry run's collis
 later checks more lenient, never report a collision the run will not meet. `allow_collision`, `add_object`
 and `remove_object` edit the world as in a run.
 
-Targets are computed as `manipctl.runtime.RunContext` computes them (named orientations, grasp yaws, grasp
-offsets), with the same iteration budget instead of a wall-clock IK timeout, and IK draws its seeds from a
-Generator seeded with the task's seed in the order of a run: the same file gives the same answers on any
-machine. This module imports pinocchio and coal; `manipctl.spec.validate` imports it only for `--deep`.
+Targets, IK and straight lines are `manipctl.planning.sequence.Kinematics`, the code `RunContext` uses (named
+orientations, grasp yaws, grasp offsets, the same iteration budget instead of a wall-clock IK timeout), and
+IK draws its seeds from a Generator seeded with the task's seed in the order of a run: the same file gives
+the same answers on any machine. This module imports pinocchio and coal; `manipctl.spec.validate` imports it
+only for `--deep`.
 """
 
 from __future__ import annotations
