@@ -298,7 +298,9 @@ class RunContext:
         from manipctl.steps.approach import Approach
 
         i = self.state.step_index
-        steps = self.resolved.task.steps
+        # a handler called outside the step loop (no position in the task): only the given pick is planned
+        steps = self.resolved.task.steps if i >= 0 else []
+        i = max(i, 0)
 
         def approach_pose(step: Approach) -> pin.SE3 | None:
             return self.pose_target(step.pose) if step.pose is not None else None
@@ -319,9 +321,14 @@ class RunContext:
                 self.state.plan.setdefault(stages.steps[choice.index], choice)
         return result
 
+    @property
+    def planned_step(self) -> int:
+        """The key of the current step in `state.plan` (0 outside the step loop, as `look_ahead` plans it)."""
+        return max(self.state.step_index, 0)
+
     def planned(self) -> StageChoice | None:
         """The look-ahead's choice for the current step, unless an object moved since it planned."""
-        choice = self.state.plan.get(self.state.step_index)
+        choice = self.state.plan.get(self.planned_step)
         if choice is None:
             return None
         for name, p in self.sim.object_poses().items():
@@ -340,7 +347,7 @@ class RunContext:
         result = self.look_ahead()
         if isinstance(result, SequenceFailure):
             raise StepError(f"no feasible plan from here: {result.message}")
-        choice = self.state.plan.get(self.state.step_index)
+        choice = self.state.plan.get(self.planned_step)
         if choice is None:
             raise StepError("the look-ahead planned nothing for this step")
         return choice

@@ -236,7 +236,7 @@ def _look_ahead(
     result = ctx.look_ahead(pick=choices, lift=step.lift)
     if isinstance(result, SequenceFailure):
         raise StepError(f"no grasp makes the sequence feasible ({len(ranked)} feasible, {origin}): {result.message}")
-    choice = ctx.state.plan[ctx.state.step_index]
+    choice = ctx.state.plan[ctx.planned_step]
     k = tags.index(choice.chosen)
     order = [k, *range(k), *range(k + 1, len(ranked))]
     return [ranked[j] for j in order], [j + 1 for j in order], choice.describe()
