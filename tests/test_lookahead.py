@@ -231,3 +231,30 @@ def test_an_object_that_moved_makes_the_next_step_plan_again() -> None:
     assert ctx.state.lookaheads[3] == 1
     assert again.target is not None
     assert np.allclose(again.target.translation - planned.target.translation, [0.01, 0.0, 0.0], atol=1e-6)
+
+
+def test_pick_look_ahead_puts_a_placeable_candidate_first() -> None:
+    """Kinematically, without simulating the pick: the ranking's first grasp cannot be set down between the
+    walls, the look-ahead moves the first one that can be to the front, and the world is left as it was."""
+    import manipctl.grasping.execute as execute
+    from manipctl.resolve import resolve_task
+    from manipctl.runtime import RunContext
+    from manipctl.steps.pick import Pick
+
+    resolved = resolve_task(FIXTURES / "place_between_walls.yaml")
+    ctx = RunContext(resolved, np.random.default_rng(0))
+    ctx.sim.set_configuration(ctx.robot.named_configuration("ready", ctx.q()))
+    ctx.state.step_index = 1
+    step = resolved.task.steps[1].body
+    assert isinstance(step, Pick)
+    group = ctx.group(None)
+    ranked, _, origin = execute._candidates(step, ctx, group)
+    acm = ctx.world.save().acm
+    order, ranks, chosen = execute._look_ahead(step, ctx, "pick#1", group, ranked, origin)
+    assert ranks[0] > 1 and sorted(ranks) == list(range(1, len(ranked) + 1))
+    assert order[0] is ranked[ranks[0] - 1]
+    assert chosen.startswith(f"#{ranks[0]} ") and "; #1 " in chosen
+    assert "place#2: descent to the place pose: in collision (" in chosen
+    # the place step has its planned IK goal above the place; the world is back as it was
+    assert ctx.state.plan[2].q_goal is not None
+    assert ctx.world.attached_objects() == {} and ctx.world.save().acm == acm

@@ -659,13 +659,13 @@ class SequencePlanner:
         T_place = stage.target(T_now, state.held, T_tcp_obj)
         T_above = self.kin.offset_tcp(T_place, (0.0, 0.0, stage.approach), (0.0, 0.0, 0.0), "world")
         n = 0
-        for q, why in self._reach(T_above, group, replace(state, supports=()), stage.lin):
+        # what the held object rested on may still touch it if this is the first motion after the grasp
+        for q, why in self._reach(T_above, group, state, stage.lin):
             n += 1
             key = "" if n == 1 else f"{_MORE_SOLUTIONS}{n}"
             if why is not None:
                 yield _Reject(key, f"{stage.label}: above the place pose {_fmt(T_above.translation)}: {why}")
                 continue
-            self._apply(replace(state, supports=()))
             down = self.kin.line(q, [T_place], group, stage.settings)
             if isinstance(down, CartesianFailure):
                 yield _Reject(key, f"{stage.label}: descent to the place pose: {self.kin.line_message(down)}")
@@ -673,6 +673,7 @@ class SequencePlanner:
             end = _end(q, group, down.path.goal)
             yield _Alt(key, replace(state, q=end, grasp=None, supports=(), released=None),
                        None if stage.lin else q.copy(), T_place)
+            self._apply(state)  # the next IK solution is tried in this stage's world
 
     def _held_in_tcp(self, state: KinState) -> pin.SE3 | None:
         """`T_tcp_object` of the held object in the state's world (None when nothing is held)."""
