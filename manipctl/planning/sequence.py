@@ -34,7 +34,7 @@ from manipctl.planning.cartesian import (
     cartesian_path,
 )
 from manipctl.planning.collision import CollisionWorld
-from manipctl.planning.targets import top_down_grasps, top_down_rotation, yaw_of
+from manipctl.planning.targets import rpy_matrix, top_down_grasps, top_down_rotation, yaw_of
 from manipctl.planning.types import FailureReason
 from manipctl.robot.kinematics import IkFailure, IkOptions, IkSolver, IkSuccess, solver_kind
 from manipctl.robot.model import Group, RobotModel
@@ -114,8 +114,7 @@ class Kinematics:
         T_now: pin.SE3, translation: Sequence[float], rotation_rpy: Sequence[float], frame: str
     ) -> pin.SE3:
         """The TCP pose moved by a translation [m] and rotation [rad], in world or TCP axes."""
-        R = np.asarray(pin.rpy.rpyToMatrix(*(float(v) for v in rotation_rpy)), dtype=float)
-        offset = pin.SE3(R, np.asarray(translation, dtype=float))
+        offset = pin.SE3(rpy_matrix(rotation_rpy), np.asarray(translation, dtype=float))
         if frame == "tcp":
             return T_now * offset
         return pin.SE3(offset.rotation @ T_now.rotation, T_now.translation + offset.translation)
