@@ -34,14 +34,13 @@ from manipctl.planning.cartesian import (
     cartesian_path,
 )
 from manipctl.planning.collision import CollisionWorld
-from manipctl.planning.targets import rpy_matrix, top_down_grasps, top_down_rotation, yaw_of
+from manipctl.planning.targets import GraspParams, GraspShape, rpy_matrix, top_down_grasps, top_down_rotation, yaw_of
 from manipctl.planning.types import FailureReason
 from manipctl.robot.kinematics import IkFailure, IkOptions, IkSolver, IkSuccess, solver_kind
 from manipctl.robot.model import Group, RobotModel
 from manipctl.spec.planning import KinematicsConfig
 from manipctl.spec.robot import RobotConfig
 from manipctl.spec.scene import SceneObject
-from manipctl.steps.base import GraspGeometry
 
 FloatArray = np.ndarray
 
@@ -120,7 +119,7 @@ class Kinematics:
         return pin.SE3(offset.rotation @ T_now.rotation, T_now.translation + offset.translation)
 
     def grasp_candidates(
-        self, obj: SceneObject, T_world_object: pin.SE3, geometry: GraspGeometry, R_world_tcp_now: FloatArray
+        self, obj: SceneObject, T_world_object: pin.SE3, geometry: GraspShape, R_world_tcp_now: FloatArray
     ) -> list[pin.SE3]:
         """Top-down grasps of an object at `T_world_object`, the yaw closest to the current TCP first."""
         return top_down_grasps(
@@ -253,7 +252,7 @@ class PreGrasp:
     distance: float
     object: str | None = None
     shape: SceneObject | None = None
-    geometry: GraspGeometry = field(default_factory=GraspGeometry)
+    geometry: GraspShape = field(default_factory=GraspParams)
     pose: pin.SE3 | None = None
     lin: bool = False
 
@@ -292,7 +291,7 @@ class Line:
     to: tuple[float, float, float] | None = None
     object: str | None = None
     shape: SceneObject | None = None
-    geometry: GraspGeometry = field(default_factory=GraspGeometry)
+    geometry: GraspShape = field(default_factory=GraspParams)
 
 
 @dataclass(frozen=True)

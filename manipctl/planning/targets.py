@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -35,6 +36,15 @@ class GraspShape(Protocol):
     @property
     def grasp_offset(self) -> Sequence[float]:
         """Correction from the TCP to the jaw center, in the TCP frame [m] (zeros: derived from the object)."""
+
+
+@dataclass(frozen=True)
+class GraspParams:
+    """Plain `GraspShape` values: the object's symmetric yaws, at its center, no offset."""
+
+    yaw: float | None = None
+    height: float = 0.0
+    grasp_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 def rpy_matrix(rpy: Sequence[float]) -> np.ndarray:
@@ -131,7 +141,7 @@ def place_pose(
     robot: RobotConfig,
     R_world_base: np.ndarray,
     at: Sequence[float],
-    geometry: GraspGeometry,
+    geometry: GraspShape,
     R_world_tcp_now: np.ndarray,
     T_tcp_object: pin.SE3 | None,
 ) -> pin.SE3:
