@@ -439,6 +439,10 @@ def run(
         bool, typer.Option("--log-timing", help="Also log wall-clock planning times (logs then differ run to run).")
     ] = False,
     video: Annotated[Path | None, typer.Option("--video", help="Also render the run to this MP4.")] = None,
+    log_perception: Annotated[
+        str, typer.Option("--log-perception", help="What detections and picks log: none, clouds (calibration, "
+                          "downsampled cloud, ranked grasps) or all (also depth and color images).")
+    ] = "clouds",
 ) -> None:
     """Plan every step with the real planners and execute it in the MuJoCo simulation; log it to MCAP.
 
@@ -451,6 +455,10 @@ def run(
         raise fail(f"unknown format '{fmt}': use text or json")
     if no_log and (log is not None or video is not None):
         raise fail("--no-log excludes --log and --video")
+    if log_perception not in ("none", "clouds", "all"):
+        raise fail(f"unknown --log-perception '{log_perception}': use none, clouds or all")
+    perception: Literal["none", "clouds", "all"] = (
+        "none" if log_perception == "none" else "all" if log_perception == "all" else "clouds")
 
     def body() -> int:
         from rich.console import Console
@@ -487,7 +495,8 @@ def run(
             log_path = log or default_log_path(task)
             try:
                 report, _ = record_run(task, log_path, RunOptions(seed=seed),
-                                       RecordOptions(wall_clock=log_timing, command_line=tuple(sys.argv)),
+                                       RecordOptions(wall_clock=log_timing, command_line=tuple(sys.argv),
+                                                     perception=perception),
                                        progress=None if no_progress else progress)
             finally:
                 if log_path.exists():
@@ -558,6 +567,13 @@ def replay(
     fps: Annotated[float, typer.Option("--fps", min=0.1, help="Video frames per simulated second.")] = 30.0,
     fmt: Annotated[str, typer.Option("--format", help="text or json (as manipctl run --format json).")] = "text",
     strict: Annotated[bool, typer.Option("--strict", help="Exit 3 for a damaged or incomplete log.")] = False,
+    overlay: Annotated[
+        str, typer.Option("--overlay", help="none, or perception: draw the logged clouds and ranked grasps into "
+                          "--png / --video (the PNG then shows the last detection unless --time is given).")
+    ] = "none",
+    at: Annotated[
+        float | None, typer.Option("--time", min=0.0, help="Simulated time [s] of the --png frame (default: the end).")
+    ] = None,
 ) -> None:
     """Summarize a run log (steps, times, final object poses); verify it by re-simulation; render it.
 
@@ -567,12 +583,15 @@ def replay(
     """
     if fmt not in ("text", "json"):
         raise fail(f"unknown format '{fmt}': use text or json")
+    if overlay not in ("none", "perception"):
+        raise fail(f"unknown --overlay '{overlay}': use none or perception")
+    drawn: Literal["none", "perception"] = "perception" if overlay == "perception" else "none"
 
     def body() -> int:
         from manipctl.record.commands import ReplayRequest, replay_log
 
         outcome = replay_log(log, ReplayRequest(verify=verify, tolerance=tolerance, video=video, png=png, plot=plot,
-                                                strict=strict, camera=camera, fps=fps))
+                                                strict=strict, camera=camera, fps=fps, overlay=drawn, time=at))
         for line in outcome.warnings:
             typer.secho(f"warning: {line}", fg=typer.colors.YELLOW, err=True)
         if outcome.error is not None:

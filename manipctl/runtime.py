@@ -11,12 +11,12 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import pinocchio as pin
 
-from manipctl.grasping.types import GraspCandidate
+from manipctl.grasping.types import GraspCandidate, PickCandidates
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, KinematicsLocalIk, cartesian_path
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.joint import JointPlanRequest, plan_joint
@@ -39,6 +39,9 @@ from manipctl.spec.conditions import Condition
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import SceneObject
 from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions, StepError, StepOutcome
+
+if TYPE_CHECKING:
+    from manipctl.perception.pipeline import Detection
 
 # Wall-clock IK timeouts would make runs depend on the machine's load; a run converts them into iteration
 # budgets instead (about 30 us per iteration here), so the same task and seed give the same motions.
@@ -74,6 +77,12 @@ class RunEvents:
     """(step label, trajectory, planner, planning time [s], Cartesian fraction)."""
     on_start: Callable[[RunContext], None] | None = None
     """The run context is built and the robot is at its start state; no step has run yet."""
+    on_detection: Callable[[str, Detection], None] | None = None
+    """(step label, detection): a `detect_grasps` rendered its camera and ranked grasps (also when none is kept)."""
+    on_grasp_candidates: Callable[[str, PickCandidates], None] | None = None
+    """(step label, candidates): a `pick` ranked its candidates, and again when it finished."""
+    color_images: bool = False
+    """Detections also render the camera's color image (for `on_detection`; the detector does not use it)."""
 
 
 @dataclass

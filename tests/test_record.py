@@ -153,6 +153,9 @@ def test_every_executed_trajectory_and_step_is_logged(log: RunLog) -> None:
 def test_messages_match_their_schemas(log: RunLog) -> None:
     schemas = dict(S.CHANNELS)
     for topic, schema in schemas.items():
+        if topic in S.PERCEPTION_TOPICS:  # a task without detect_grasps or pick (tests/test_perception_log.py)
+            assert not log.topic(topic), topic
+            continue
         messages = log.topic(topic)
         assert messages, topic
         for m in messages[:3] + messages[-1:]:

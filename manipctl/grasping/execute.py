@@ -17,6 +17,7 @@ import pinocchio as pin
 from manipctl.grasping.candidates import SamplingOptions
 from manipctl.grasping.hold import FULLY_CLOSED, HoldState, close_to_force, hold_state, slip
 from manipctl.grasping.planner import RankedGrasp, evaluate, plan_grasps
+from manipctl.grasping.types import CandidateState, CandidateStatus, GraspCandidate, PickCandidates
 from manipctl.robot.model import Group
 from manipctl.runtime import RunContext
 from manipctl.steps.base import CartesianOptions, StepError, StepOutcome
@@ -57,35 +58,38 @@ def _nearest_object(ctx: RunContext, p_world: np.ndarray) -> str:
     return min(movable, key=lambda n: float(np.linalg.norm(np.asarray(ctx.object_pose(n).xyz) - p_world)))
 
 
-def _candidates(step: Pick, ctx: RunContext, group: Group) -> tuple[list[tuple[str, RankedGrasp]], list[str], str]:
-    """Feasible (object, grasp) pairs best first, the rejections as text, and a summary of where they came from."""
+_Rejected = list[tuple[GraspCandidate, str]]
+
+
+def _candidates(step: Pick, ctx: RunContext, group: Group) -> tuple[list[tuple[str, RankedGrasp]], _Rejected, str]:
+    """Feasible (object, grasp) pairs best first, the rejected candidates with why, and where they came from."""
     if step.candidates == "planner":
         assert step.object is not None
         options = SamplingOptions(angle_step=step.angle_step, pre_grasp=step.pre_grasp)
         plan = plan_grasps(
             ctx, step.object, group, options, max_candidates=step.max_candidates, score_threshold=step.score_threshold
         )
-        rejected = [f"{c.label}: {why}" for c, why in plan.rejected]
         name = step.object
-        return [(name, g) for g in plan.ranked], rejected, f"{plan.sampled} sampled"
+        return [(name, g) for g in plan.ranked], list(plan.rejected), f"{plan.sampled} sampled"
     stored = ctx.state.detections.get(step.detections)
     if stored is None:
         raise StepError(f"no grasp detections stored under '{step.detections}' (run detect_grasps first)")
     ranked: list[tuple[str, RankedGrasp]] = []
-    rejected = []
+    rejected: _Rejected = []
     ctx.sync_world()
     for c in sorted(stored, key=lambda g: -g.score):
         if len(ranked) >= step.max_candidates:
             break
         label = c.label or f"detected score={c.score:.2f}"
+        c = replace(c, pre_grasp=step.pre_grasp, label=label)
         if c.score < step.score_threshold:
-            rejected.append(f"{label}: score {c.score:.2f} below threshold {step.score_threshold:.2f}")
+            rejected.append((c, f"score {c.score:.2f} below threshold {step.score_threshold:.2f}"))
             continue
         name = step.object or _nearest_object(ctx, c.position)
         ctx.allow_fingers(name)
-        result = evaluate(ctx, name, replace(c, pre_grasp=step.pre_grasp, label=label), group)
+        result = evaluate(ctx, name, c, group)
         if isinstance(result, str):
-            rejected.append(f"{label}: {result}")
+            rejected.append((c, result))
         else:
             ranked.append((name, result))
     return ranked, rejected, f"{len(stored)} detected"
@@ -177,33 +181,53 @@ def pick_object(step: Pick, ctx: RunContext, label: str) -> StepOutcome:
     planning_s0 = ctx.state.planning_s
     # the candidates' collision checks assume open jaws
     ctx.sim.gripper_to_state(cfg.open_state)
-    ranked, rejected, origin = _candidates(step, ctx, group)
+    ranked, rejections, origin = _candidates(step, ctx, group)
+    rejected = [f"{c.label}: {why}" for c, why in rejections]
+    outcomes: dict[int, tuple[CandidateStatus, str]] = {}
+    _report(step, ctx, label, ranked, rejections, origin, outcomes, False)
     start = {n: np.asarray(p.xyz, dtype=float) for n, p in ctx.sim.object_poses().items()}
-    if not ranked:
-        listed = "; ".join(rejected[:MAX_LISTED]) or "no candidate fits between the jaws"
-        raise StepError(f"no feasible grasp ({origin}): {listed}")
-    failures: list[str] = []
-    for i, (name, g) in enumerate(ranked):
-        tag = f"#{i + 1} {g.candidate.label} (score {g.candidate.score:.2f})"
-        try:
-            result = _attempt(step, ctx, label, group, name, g)
-        except _AttemptFailed as exc:
-            failures.append(f"{tag}: {exc}")
-            if exc.past_pre_grasp:
-                _recover(step, ctx, label, group, name)
-            moved = float(np.linalg.norm(np.asarray(ctx.object_pose(name).xyz) - start.get(name, 0.0)))
-            if name in start and moved > DISTURBED_TOLERANCE:
-                raise StepError(
-                    f"stopped after {len(failures)} attempt(s): the object moved {moved * 1e3:.0f} mm; "
-                    + "; ".join(failures)
-                ) from None
-            continue
-        return StepOutcome(
-            _message(ctx, name, tag, result, failures, rejected, origin, len(ranked)),
-            ctx.state.planning_s - planning_s0,
-            0.0,
-        )
-    raise StepError(f"all {len(ranked)} feasible grasps failed ({origin}): " + "; ".join(failures))
+    try:
+        if not ranked:
+            listed = "; ".join(rejected[:MAX_LISTED]) or "no candidate fits between the jaws"
+            raise StepError(f"no feasible grasp ({origin}): {listed}")
+        failures: list[str] = []
+        for i, (name, g) in enumerate(ranked):
+            tag = f"#{i + 1} {g.candidate.label} (score {g.candidate.score:.2f})"
+            try:
+                result = _attempt(step, ctx, label, group, name, g)
+            except _AttemptFailed as exc:
+                failures.append(f"{tag}: {exc}")
+                outcomes[i] = ("failed", str(exc))
+                if exc.past_pre_grasp:
+                    _recover(step, ctx, label, group, name)
+                moved = float(np.linalg.norm(np.asarray(ctx.object_pose(name).xyz) - start.get(name, 0.0)))
+                if name in start and moved > DISTURBED_TOLERANCE:
+                    raise StepError(
+                        f"stopped after {len(failures)} attempt(s): the object moved {moved * 1e3:.0f} mm; "
+                        + "; ".join(failures)
+                    ) from None
+                continue
+            outcomes[i] = ("executed", "")
+            return StepOutcome(
+                _message(ctx, name, tag, result, failures, rejected, origin, len(ranked)),
+                ctx.state.planning_s - planning_s0,
+                0.0,
+            )
+        raise StepError(f"all {len(ranked)} feasible grasps failed ({origin}): " + "; ".join(failures))
+    finally:
+        _report(step, ctx, label, ranked, rejections, origin, outcomes, True)
+
+
+def _report(step: Pick, ctx: RunContext, label: str, ranked: list[tuple[str, RankedGrasp]], rejections: _Rejected,
+            origin: str, outcomes: dict[int, tuple[CandidateStatus, str]], finished: bool) -> None:
+    """Tell the run's recorder about the candidates (feasible ones in the order tried, then the rejected ones)."""
+    hook = ctx.events.on_grasp_candidates
+    if hook is None:
+        return
+    states = [CandidateState(g.candidate, *outcomes.get(i, ("untried" if finished else "feasible", "")))
+              for i, (_, g) in enumerate(ranked)]
+    states += [CandidateState(c, "rejected", why) for c, why in rejections]
+    hook(label, PickCandidates(step.object, step.candidates, origin, tuple(states), finished))
 
 
 def _message(

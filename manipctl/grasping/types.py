@@ -55,4 +55,38 @@ class GraspCandidate:
         return np.asarray(self.T_world_tcp[:3, :3], dtype=float)
 
 
-__all__ = ["GraspCandidate", "GraspSource"]
+CandidateStatus = Literal["feasible", "rejected", "executed", "failed", "untried"]
+"""What became of a pick's candidate: ranked `feasible` or `rejected` (with why), then `executed`, `failed` (an
+attempt that did not work, with why) or `untried` (the pick ended before it)."""
+
+
+@dataclass(frozen=True)
+class CandidateState:
+    """One candidate of a pick and what became of it."""
+
+    candidate: GraspCandidate
+    status: CandidateStatus
+    reason: str = ""
+    """Why it was rejected or failed (empty otherwise)."""
+
+
+@dataclass(frozen=True)
+class PickCandidates:
+    """The candidates of a `pick` step, for the log: once ranked, once the pick is finished."""
+
+    object: str | None
+    """The object to pick (None: detected grasps on whichever object is nearest)."""
+    source: GraspSource
+    origin: str
+    """Where they came from, e.g. `16 sampled` or `10 detected`."""
+    candidates: tuple[CandidateState, ...]
+    """Feasible ones first (in the order they are tried), then the rejected ones."""
+    finished: bool
+
+    @property
+    def executed(self) -> int | None:
+        """Index of the executed candidate, if one was."""
+        return next((i for i, c in enumerate(self.candidates) if c.status == "executed"), None)
+
+
+__all__ = ["CandidateState", "CandidateStatus", "GraspCandidate", "GraspSource", "PickCandidates"]

@@ -153,6 +153,23 @@ class DepthCamera:
             depth = depth + rng.normal(0.0, info.depth_noise, size=depth.shape)
         return DepthImage(info.name, depth, self.intrinsics, camera_pose(self.scene, d, info.name))
 
+    def render_color(self, data: mujoco.MjData) -> np.ndarray:
+        """The same view in color, (height, width, 3) uint8, row 0 at the top (the robot included)."""
+        m = self.scene.model
+        d = self._data
+        d.qpos[:] = data.qpos
+        d.mocap_pos[:] = data.mocap_pos
+        d.mocap_quat[:] = data.mocap_quat
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_camlight(m, d)
+        w, h = self.info.width, self.info.height
+        self._target.gl.make_current()
+        mujoco.mjv_updateScene(m, d, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, self._scn)
+        rgb = np.empty((h, w, 3), dtype=np.uint8)
+        mujoco.mjr_render(self._rect, self._scn, self._con)
+        mujoco.mjr_readPixels(rgb, None, self._rect, self._con)
+        return np.ascontiguousarray(np.flipud(rgb))
+
     def _robot_mask(self, w: int, h: int) -> np.ndarray:
         """(h, w) True where a robot geom is seen (a segmentation pass: each geom drawn in its id color)."""
         scn = self._scn

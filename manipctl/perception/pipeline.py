@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from manipctl.grasping.types import GraspCandidate
-from manipctl.perception.camera import DepthCamera, PerceptionError
+from manipctl.perception.camera import DepthCamera, DepthImage, PerceptionError
 from manipctl.perception.detector import AntipodalDetector, DetectedGrasp, GripperGeometry, to_tcp
 from manipctl.sim.scene import transform_matrix
 
@@ -25,10 +25,10 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class Detection:
-    """The outcome of one detection."""
+    """The outcome of one detection, with what the camera saw (for the log)."""
 
     candidates: list[GraspCandidate]
-    """Kept grasps (score >= threshold), best first, TCP poses in the world."""
+    """Kept grasps (score >= threshold, at most max_grasps), best first, TCP poses in the world."""
     n_points: int
     """Points of the cloud the detector saw."""
     n_detected: int
@@ -37,6 +37,22 @@ class Detection:
     """4x4 optical-frame pose at the frame, from the frame tree."""
     seconds: float
     """Wall time of rendering plus detection [s]."""
+    camera: str = ""
+    image: DepthImage | None = None
+    """The depth frame the cloud came from."""
+    points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    """(N, 3) the cloud the detector saw (after the region), optical frame [m]."""
+    detected: list[GraspCandidate] = field(default_factory=list)
+    """Every grasp the detector returned, best first, TCP poses in the world (`candidates` is a prefix of it)."""
+    score_threshold: float = 0.0
+    max_grasps: int = 1
+    color: np.ndarray | None = None
+    """(height, width, 3) uint8 color image of the same view, when the run asked for one."""
+
+    @property
+    def n_above(self) -> int:
+        """Grasps scoring at least the threshold (before the max_grasps cut)."""
+        return sum(1 for g in self.detected if g.score >= self.score_threshold)
 
 
 def camera_in_world(ctx: RunContext, name: str) -> np.ndarray:
@@ -94,6 +110,7 @@ def detect(
     rng = np.random.default_rng(ctx.next_seed())
     with DepthCamera(ctx.scene, camera) as cam:
         image = cam.render(ctx.sim.data, rng)
+        color = cam.render_color(ctx.sim.data) if ctx.events.color_images else None
     points = image.point_cloud()
     T_world_camera = camera_in_world(ctx, camera)
     if region is not None:
@@ -105,9 +122,11 @@ def detect(
     gripper = GripperGeometry.from_width_table([list(row) for row in cfg.gripper.width.table])
     detector = AntipodalDetector(gripper=gripper, pre_grasp=pre_grasp)
     grasps = detector.detect(points, rng)
-    kept = [g for g in grasps if g.score >= score_threshold][:max_grasps]
-    candidates = candidates_in_world(kept, T_world_camera, cfg.tcp.approach_axis, cfg.tcp.closing_axis, pre_grasp)
-    return Detection(candidates, len(points), len(grasps), T_world_camera, time.perf_counter() - start)
+    detected = candidates_in_world(grasps, T_world_camera, cfg.tcp.approach_axis, cfg.tcp.closing_axis, pre_grasp)
+    # the detector ranks best first: the kept grasps are the best ones at or above the threshold
+    candidates = [c for c in detected if c.score >= score_threshold][:max_grasps]
+    return Detection(candidates, len(points), len(grasps), T_world_camera, time.perf_counter() - start, camera,
+                     image, points, detected, score_threshold, max_grasps, color)
 
 
 __all__ = ["Detection", "camera_in_world", "candidates_in_world", "detect", "region_mask"]

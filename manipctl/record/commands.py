@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 from manipctl.errors import ExitCode
 
@@ -41,6 +42,10 @@ class ReplayRequest:
     fps: float = 30.0
     width: int = 640
     height: int = 480
+    overlay: Literal["none", "perception"] = "none"
+    """`perception`: draw the logged clouds and grasps into the PNG and the video."""
+    time: float | None = None
+    """Simulated time of the PNG [s]; default the end, or with the perception overlay the last detection."""
 
 
 @dataclass(frozen=True)
@@ -85,9 +90,12 @@ def replay_log(path: Path, request: ReplayRequest) -> ReplayOutcome:
             from manipctl.record.render import RenderOptions, write_plot, write_png, write_video
 
             options = RenderOptions(width=request.width, height=request.height, fps=request.fps,
-                                    camera=request.camera)
+                                    camera=request.camera, overlay=request.overlay)
             if request.png is not None:
-                wrote["png"] = str(write_png(log, request.png, options))
+                at = request.time
+                if at is None and request.overlay == "perception" and summary.detections:
+                    at = summary.detections[-1].time
+                wrote["png"] = str(write_png(log, request.png, options, time=at))
             if request.video is not None:
                 frames = write_video(log, request.video, options)
                 wrote["video"] = str(request.video)

@@ -22,7 +22,7 @@ import platform
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -30,6 +30,7 @@ import manipctl
 from manipctl.errors import UserError
 from manipctl.interpreter import ProgressFn, RunOptions, run_task
 from manipctl.planning.types import Trajectory
+from manipctl.record import perception as P
 from manipctl.record import schemas as S
 from manipctl.record.scene3d import body_frames, scene_update
 from manipctl.record.writer import LogWriter, SignalGuard, package_version
@@ -40,6 +41,13 @@ from manipctl.sim.scene import RigidPose
 from manipctl.sim.session import DEFAULT_RECORD_PERIOD, Session, Snapshot
 from manipctl.spec.scene import MeshObject
 from manipctl.spec.validate import world_path
+
+if TYPE_CHECKING:
+    from manipctl.grasping.types import PickCandidates
+    from manipctl.perception.pipeline import Detection
+
+PerceptionLevel = Literal["none", "clouds", "all"]
+PERCEPTION_LEVELS: tuple[PerceptionLevel, ...] = ("none", "clouds", "all")
 
 LIBRARIES = ("mujoco", "pin", "coal", "ompl", "toppra", "numpy", "mcap", "example-robot-data", "pydantic")
 """Distributions whose versions go into the log's metadata."""
@@ -59,6 +67,10 @@ class RecordOptions:
     """Also log wall-clock planning times (then two runs no longer give byte-identical files)."""
     command_line: tuple[str, ...] = ()
     """The command line to record (the CLI passes sys.argv)."""
+    perception: PerceptionLevel = "clouds"
+    """What detections and picks log: `none`; `clouds`: per detection the camera calibration and frame, the
+    cloud the detector saw (downsampled) and the ranked grasps, per pick its candidates; `all`: also the depth
+    and color images of every detection."""
 
 
 def _floats(a: np.ndarray) -> list[Any]:
@@ -108,7 +120,11 @@ class RunRecorder:
 
     # --- hooks -----------------------------------------------------------------------------------------------
     def events(self) -> RunEvents:
-        return RunEvents(on_trajectory=self.on_trajectory, on_start=self.on_start)
+        level = self.options.perception
+        if level == "none":
+            return RunEvents(on_trajectory=self.on_trajectory, on_start=self.on_start)
+        return RunEvents(on_trajectory=self.on_trajectory, on_start=self.on_start, on_detection=self.on_detection,
+                         on_grasp_candidates=self.on_grasp_candidates, color_images=level == "all")
 
     def progress(self, inner: ProgressFn | None) -> ProgressFn:
         def progress(label: str, kind: str, report: StepReport | None) -> None:
@@ -217,6 +233,51 @@ class RunRecorder:
         }, ns)
         self._trajectories += 1
         self._last_traj = traj
+
+    def _tcp_axes(self) -> tuple[np.ndarray, np.ndarray]:
+        assert self.ctx is not None
+        tcp = self.ctx.resolved.robot.config.tcp
+        a = np.asarray(tcp.approach_axis, dtype=float)
+        c = np.asarray(tcp.closing_axis, dtype=float)
+        return a / np.linalg.norm(a), c / np.linalg.norm(c)
+
+    def on_detection(self, label: str, detection: Detection) -> None:
+        """A detect_grasps ran: its camera frame in /tf, the calibration, the cloud, the grasps (and the images)."""
+        if self.writer is None or detection.image is None:
+            return
+        ns = self._now_ns()
+        frame = P.camera_frame(detection.camera)
+        k = detection.image.intrinsics
+        self._msg(S.TOPIC_TF, P.camera_transform(detection.T_world_camera, frame, ns), ns)
+        self._msg(S.TOPIC_CAMERA_CALIBRATION,
+                  P.calibration_message(k.width, k.height, k.fx, k.fy, k.cx, k.cy, frame, ns), ns)
+        if self.options.perception == "all":
+            self._msg(S.TOPIC_CAMERA_DEPTH, P.depth_message(detection.image.depth, frame, ns), ns)
+            if detection.color is not None:
+                self._msg(S.TOPIC_CAMERA_COLOR, P.color_message(detection.color, frame, ns), ns)
+        keep = P.downsample(detection.points)
+        self._msg(S.TOPIC_CAMERA_POINTS, P.cloud_message(detection.points[keep], frame, ns), ns)
+        approach, closing = self._tcp_axes()
+        n_kept = len(detection.candidates)
+        kept = [P.grasp_json(i, c, approach, closing) for i, c in enumerate(detection.candidates)]
+        kept_ids = {id(c) for c in detection.candidates}
+        others = [P.grasp_json(n_kept + i, c, approach, closing)
+                  for i, c in enumerate(c for c in detection.detected if id(c) not in kept_ids)]
+        record = P.detection_record(label, detection.camera, ns, detection.T_world_camera, k.width, k.height,
+                                    detection.n_points, len(keep), detection.n_above, detection.score_threshold,
+                                    detection.max_grasps, kept, others, detection.n_detected)
+        self._msg(S.TOPIC_DETECTIONS, record, ns)
+        self._msg(S.TOPIC_GRASPS_DETECTED, P.detection_scene(record, ns), ns)
+
+    def on_grasp_candidates(self, label: str, pick: PickCandidates) -> None:
+        """A pick ranked its candidates, or finished: the record and the scene update (same entity each time)."""
+        if self.writer is None:
+            return
+        ns = self._now_ns()
+        approach, closing = self._tcp_axes()
+        record = P.pick_record(label, pick, ns, approach, closing)
+        self._msg(S.TOPIC_PICK, record, ns)
+        self._msg(S.TOPIC_GRASPS_PICK, P.pick_scene(record, ns), ns)
 
     def _on_snapshot(self, snap: Snapshot) -> None:
         session = self._session
@@ -470,4 +531,4 @@ def record_run(
             guard.uninstall()
 
 
-__all__ = ["RecordOptions", "RunRecorder", "record_run", "trajectory_json"]
+__all__ = ["PERCEPTION_LEVELS", "PerceptionLevel", "RecordOptions", "RunRecorder", "record_run", "trajectory_json"]

@@ -8,10 +8,11 @@ MP4 encoding pipes the frames to the ffmpeg binary that the `imageio-ffmpeg` whe
 from __future__ import annotations
 
 import bisect
-from collections.abc import Iterator
+import functools
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import mujoco
 import numpy as np
@@ -34,6 +35,9 @@ class RenderOptions:
     camera: str | None = None
     """A camera of the world or task by name; default: a view of the robot's workspace from the front left
     (world cameras are often perception cameras close above the table)."""
+    overlay: Literal["none", "perception"] = "none"
+    """`perception`: draw the logged cloud and grasps (manipctl.record.overlay); the default view then looks at
+    the last detection's chosen grasp from closer."""
 
 
 def _target(model: mujoco.MjModel, width: int, height: int) -> OffscreenTarget:
@@ -47,7 +51,8 @@ def _target(model: mujoco.MjModel, width: int, height: int) -> OffscreenTarget:
 class Renderer:
     """Offscreen frames of one scene."""
 
-    def __init__(self, scene: Scene, options: RenderOptions) -> None:
+    def __init__(self, scene: Scene, options: RenderOptions, focus: np.ndarray | None = None) -> None:
+        """focus: a world point the default view looks at from closer (the overlay's grasp)."""
         self.scene = scene
         self.options = options
         m = scene.model
@@ -58,10 +63,10 @@ class Renderer:
                                                        self._target.context, self._target.rect)
         self._pert = mujoco.MjvPerturb()
         self._rgb = np.empty((h, w, 3), dtype=np.uint8)
-        self.camera = self._camera(options.camera)
+        self.camera = self._camera(options.camera, focus)
         self._qpos = scene.joint_qpos
 
-    def _camera(self, name: str | None) -> mujoco.MjvCamera:
+    def _camera(self, name: str | None, focus: np.ndarray | None = None) -> mujoco.MjvCamera:
         cam = mujoco.MjvCamera()
         cameras = self.scene.cameras
         if name is not None and name not in cameras:
@@ -79,6 +84,10 @@ class Renderer:
         cam.distance = 1.9
         cam.azimuth = float(np.degrees(np.arctan2(forward[1], forward[0]))) + 150.0
         cam.elevation = -25.0
+        if focus is not None:
+            cam.lookat[:] = focus
+            cam.distance = 0.75
+            cam.elevation = -35.0
         return cam
 
     def set_state(self, joints: dict[str, float], objects: _Poses) -> None:
@@ -96,11 +105,13 @@ class Renderer:
                 d.qpos[a + 3:a + 7] = [q[3], q[0], q[1], q[2]]
         mujoco.mj_forward(self.scene.model, d)
 
-    def frame(self) -> np.ndarray:
-        """The current state as an RGB image (height, width, 3)."""
+    def frame(self, decorate: Callable[[mujoco.MjvScene], None] | None = None) -> np.ndarray:
+        """The current state as an RGB image (height, width, 3); `decorate` may add geoms to the scene first."""
         m = self.scene.model
         mujoco.mjv_updateScene(m, self.data, self._opt, self._pert, self.camera, mujoco.mjtCatBit.mjCAT_ALL,
                                self._scn)
+        if decorate is not None:
+            decorate(self._scn)
         mujoco.mjr_render(self._rect, self._scn, self._con)
         mujoco.mjr_readPixels(self._rgb, None, self._rect, self._con)
         return np.flipud(self._rgb).copy()
@@ -139,13 +150,18 @@ def frames(log: RunLog, options: RenderOptions, times: list[float] | None = None
     if times is None:
         n = int(t_log[-1] * options.fps) + 1
         times = [k / options.fps for k in range(n)]
+    overlay = None
+    if options.overlay == "perception":
+        from manipctl.record.overlay import PerceptionOverlay
+
+        overlay = PerceptionOverlay(log)
     with scene_from_log(log) as scene:
-        renderer = Renderer(scene, options)
+        renderer = Renderer(scene, options, overlay.focus if overlay is not None else None)
         try:
             for t in times:
                 i = max(0, bisect.bisect_right(t_log, t + 1e-12) - 1)
                 renderer.set_state(joints[i], objects[i])
-                yield renderer.frame()
+                yield renderer.frame(functools.partial(overlay.draw, t=t) if overlay is not None else None)
         finally:
             renderer.close()
 

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from manipctl.record import schemas as S
+from manipctl.record.detections import DetectionSummary, PickSummary, detection_summaries, pick_summaries
 from manipctl.record.reader import LogMessage, RunLog
 
 if TYPE_CHECKING:
@@ -69,6 +70,8 @@ class ReplaySummary:
     """Last logged simulated time [s]."""
     warnings: list[str]
     report: dict[str, Any] = field(default_factory=dict)
+    detections: tuple[DetectionSummary, ...] = ()
+    picks: tuple[PickSummary, ...] = ()
 
     def to_json(self) -> dict[str, object]:
         """`manipctl run --format json`'s object, plus what only the log knows."""
@@ -84,6 +87,8 @@ class ReplaySummary:
             "command_line": self.command_line,
             "complete": not self.warnings,
             "warnings": self.warnings,
+            "detections": [d.to_json() for d in self.detections],
+            "picks": [p.to_json() for p in self.picks],
         }
         return out
 
@@ -105,6 +110,7 @@ class ReplaySummary:
             xyz = ", ".join(f"{v:.3f}" for v in p["xyz"])
             quat = ", ".join(f"{v:.3f}" for v in p["quat_xyzw"])
             out.append(f"object {name}: xyz ({xyz}), quat_xyzw ({quat})")
+        out += [d.line() for d in self.detections] + [p.line() for p in self.picks]
         out.append(f"simulated {self.duration:.2f} s; {self.message}")
         return out
 
@@ -167,6 +173,7 @@ def summarize(log: RunLog) -> ReplaySummary:
         command_line=[str(c) for c in command], steps=tuple(steps[i] for i in sorted(steps)),
         checks=[c for c in report.get("checks", []) if isinstance(c, dict)], objects=objects,
         duration=max(times) * 1e-9 if times else 0.0, warnings=log.warnings(), report=report,
+        detections=tuple(detection_summaries(log)), picks=tuple(pick_summaries(log)),
     )
 
 

@@ -37,6 +37,17 @@ TOPIC_GRIPPER: Final = "/manipctl/gripper"
 TOPIC_CONTACTS: Final = "/manipctl/contacts"
 TOPIC_SCENE: Final = "/scene"
 TOPIC_LOG: Final = "/log"
+TOPIC_CAMERA_DEPTH: Final = "/camera/depth"
+TOPIC_CAMERA_COLOR: Final = "/camera/color"
+TOPIC_CAMERA_CALIBRATION: Final = "/camera/calibration"
+TOPIC_CAMERA_POINTS: Final = "/camera/points"
+TOPIC_GRASPS_DETECTED: Final = "/grasps/detected"
+TOPIC_GRASPS_PICK: Final = "/grasps/pick"
+TOPIC_DETECTIONS: Final = "/manipctl/detections"
+TOPIC_PICK: Final = "/manipctl/pick"
+PERCEPTION_TOPICS: Final = (TOPIC_CAMERA_DEPTH, TOPIC_CAMERA_COLOR, TOPIC_CAMERA_CALIBRATION, TOPIC_CAMERA_POINTS,
+                            TOPIC_GRASPS_DETECTED, TOPIC_GRASPS_PICK, TOPIC_DETECTIONS, TOPIC_PICK)
+"""Topics written only by runs that detect grasps or pick (and only with `--log-perception` clouds or all)."""
 
 WORLD_FRAME: Final = "world"
 
@@ -172,6 +183,30 @@ MODEL: Final = _obj(
     },
     ["pose", "scale", "color", "override_color", "url", "media_type", "data"],
 )
+ARROW: Final = _obj(
+    "foxglove.ArrowPrimitive", "A primitive representing an arrow (identity orientation: along +x from the tail)",
+    {"pose": POSE, "shaft_length": _num(), "shaft_diameter": _num(), "head_length": _num(), "head_diameter": _num(),
+     "color": COLOR},
+    ["pose", "shaft_length", "shaft_diameter", "head_length", "head_diameter", "color"],
+)
+_POINT3: Final = _obj("foxglove.Point3", "A point representing a position in 3D space",
+                      {"x": _num(), "y": _num(), "z": _num()}, ["x", "y", "z"])
+LINE: Final = _obj(
+    "foxglove.LinePrimitive", "A primitive representing a series of points connected by lines",
+    {"type": {"title": "foxglove.LineType", "description": "Drawing primitive to use for lines",
+              "oneOf": [{"title": t, "const": i} for i, t in enumerate(("LINE_STRIP", "LINE_LOOP", "LINE_LIST"))]},
+     "pose": POSE, "thickness": _num(), "scale_invariant": {"type": "boolean"},
+     "points": {"type": "array", "items": _POINT3}, "color": COLOR,
+     "colors": {"type": "array", "items": COLOR},
+     "indices": {"type": "array", "items": {"type": "integer", "minimum": 0}}},
+    ["type", "pose", "thickness", "scale_invariant", "points", "color", "colors", "indices"],
+)
+TEXT: Final = _obj(
+    "foxglove.TextPrimitive", "A primitive representing a text label",
+    {"pose": POSE, "billboard": {"type": "boolean"}, "font_size": _num(), "scale_invariant": {"type": "boolean"},
+     "color": COLOR, "text": {"type": "string"}},
+    ["pose", "billboard", "font_size", "scale_invariant", "color", "text"],
+)
 _EMPTY_ARRAY: Final = {"type": "array", "items": {"type": "object"}}
 SCENE_ENTITY: Final = _obj(
     "foxglove.SceneEntity",
@@ -185,13 +220,13 @@ SCENE_ENTITY: Final = _obj(
         "frame_locked": {"type": "boolean"},
         "metadata": {"type": "array", "items": _obj("foxglove.KeyValuePair", "A key with its associated value",
                                                     {"key": {"type": "string"}, "value": {"type": "string"}})},
-        "arrows": _EMPTY_ARRAY,
+        "arrows": {"type": "array", "items": ARROW},
         "cubes": {"type": "array", "items": CUBE},
         "spheres": {"type": "array", "items": SPHERE},
         "cylinders": {"type": "array", "items": CYLINDER},
-        "lines": _EMPTY_ARRAY,
+        "lines": {"type": "array", "items": LINE},
         "triangles": _EMPTY_ARRAY,
-        "texts": _EMPTY_ARRAY,
+        "texts": {"type": "array", "items": TEXT},
         "models": {"type": "array", "items": MODEL},
     },
     ["timestamp", "frame_id", "id", "lifetime", "frame_locked", "metadata", "arrows", "cubes", "spheres",
@@ -201,6 +236,42 @@ SCENE_UPDATE: Final = _obj(
     "foxglove.SceneUpdate", "An update to the entities displayed in a 3D scene",
     {"deletions": {"type": "array", "items": {"type": "object"}}, "entities": {"type": "array", "items": SCENE_ENTITY}},
     ["deletions", "entities"],
+)
+
+_BASE64: Final = {"type": "string", "contentEncoding": "base64"}
+RAW_IMAGE: Final = _obj(
+    "foxglove.RawImage",
+    "A raw image: depth as `16UC1` in millimetres (0: no return, as ROS depth cameras), color as `rgb8`",
+    {"timestamp": TIME, "frame_id": {"type": "string", "description": "The camera's optical frame (in /tf)"},
+     "width": {"type": "integer", "minimum": 0}, "height": {"type": "integer", "minimum": 0},
+     "encoding": {"type": "string"}, "step": {"type": "integer", "minimum": 0, "description": "Bytes per row"},
+     "data": {**_BASE64, "description": "Pixels, row 0 at the top"}},
+    ["timestamp", "frame_id", "width", "height", "encoding", "step", "data"],
+)
+_NUMBERS: Final = {"type": "array", "items": {"type": "number"}}
+CAMERA_CALIBRATION: Final = _obj(
+    "foxglove.CameraCalibration",
+    "Pinhole intrinsics of the camera (pixel centers at integer coordinates, as OpenCV and ROS)",
+    {"timestamp": TIME, "frame_id": {"type": "string"}, "width": {"type": "integer", "minimum": 0},
+     "height": {"type": "integer", "minimum": 0}, "distortion_model": {"type": "string"}, "D": _NUMBERS,
+     "K": {**_NUMBERS, "minItems": 9, "maxItems": 9, "description": "3x3 row-major intrinsic matrix"},
+     "R": {**_NUMBERS, "minItems": 9, "maxItems": 9}, "P": {**_NUMBERS, "minItems": 12, "maxItems": 12}},
+    ["timestamp", "frame_id", "width", "height", "distortion_model", "D", "K", "R", "P"],
+)
+PACKED_FIELD: Final = _obj(
+    "foxglove.PackedElementField", "A field present within each element in a byte array of packed elements",
+    {"name": {"type": "string"}, "offset": {"type": "integer", "minimum": 0},
+     "type": {"title": "foxglove.NumericType", "description": "Type of data in the field (7: FLOAT32)",
+              "oneOf": [{"title": t, "const": i} for i, t in enumerate(
+                  ("UNKNOWN", "UINT8", "INT8", "UINT16", "INT16", "UINT32", "INT32", "FLOAT32", "FLOAT64"))]}},
+    ["name", "offset", "type"],
+)
+POINT_CLOUD: Final = _obj(
+    "foxglove.PointCloud", "The point cloud a detection used (after cropping, downsampled), in the camera frame",
+    {"timestamp": TIME, "frame_id": {"type": "string"}, "pose": POSE,
+     "point_stride": {"type": "integer", "minimum": 0}, "fields": {"type": "array", "items": PACKED_FIELD},
+     "data": {**_BASE64, "description": "Little-endian float32 x, y, z per point [m]"}},
+    ["timestamp", "frame_id", "pose", "point_stride", "fields", "data"],
 )
 
 # --- manipctl schemas --------------------------------------------------------------------------------------------
@@ -285,6 +356,47 @@ RESULT: Final = _obj(
     ["timestamp", "status", "report", "message"],
 )
 
+_GRASP: Final = _obj(
+    "manipctl.Grasp", "A grasp as the TCP pose in the world",
+    {"rank": {"type": "integer", "minimum": 0}, "score": _num("Quality in [0, 1]"),
+     "width": _num("Object extent between the jaws [m]"), "pose": POSE,
+     "label": {"type": "string"}, "approach": {**VECTOR3, "description": "Approach direction (unit, world)"},
+     "closing": {**VECTOR3, "description": "Closing direction of the jaws (unit, world)"}},
+    ["rank", "score", "width", "pose", "label", "approach", "closing"],
+)
+DETECTION: Final = _obj(
+    "manipctl.Detection",
+    "One detect_grasps: what the camera saw and the grasps found, best first (the chosen one is kept[0])",
+    {"timestamp": TIME, "step": {"type": "string"}, "camera": {"type": "string"},
+     "frame_id": {"type": "string", "description": "The camera's optical frame (in /tf at this time)"},
+     "camera_pose": {**POSE, "description": "The optical frame in the world"},
+     "width": {"type": "integer", "minimum": 0}, "height": {"type": "integer", "minimum": 0},
+     "points": {"type": "integer", "minimum": 0, "description": "Points the detector saw (after the region)"},
+     "logged_points": {"type": "integer", "minimum": 0, "description": "Points on /camera/points (downsampled)"},
+     "detected": {"type": "integer", "minimum": 0, "description": "Grasps found before the score threshold"},
+     "above_threshold": {"type": "integer", "minimum": 0},
+     "score_threshold": _num(), "max_grasps": {"type": "integer", "minimum": 1},
+     "kept": {"type": "array", "items": _GRASP, "description": "The grasps stored for pick, best first"},
+     "others": {"type": "array", "items": _GRASP,
+                "description": "Best of the grasps not kept (below the threshold, or beyond max_grasps)"}},
+    ["timestamp", "step", "camera", "frame_id", "camera_pose", "width", "height", "points", "logged_points",
+     "detected", "above_threshold", "score_threshold", "max_grasps", "kept", "others"],
+)
+PICK: Final = _obj(
+    "manipctl.PickCandidates",
+    "The grasp candidates of a pick: logged once ranked (feasible / rejected) and once finished "
+    "(executed / failed / untried)",
+    {"timestamp": TIME, "step": {"type": "string"}, "object": {"type": ["string", "null"]},
+     "source": {"enum": ["planner", "detected"]}, "origin": {"type": "string"}, "finished": {"type": "boolean"},
+     "executed": {"type": ["integer", "null"], "description": "Index of the executed candidate"},
+     "candidates": {"type": "array", "items": _obj(
+         "manipctl.PickCandidate", "",
+         {**_GRASP["properties"], "status": {"enum": ["feasible", "rejected", "executed", "failed", "untried"]},
+          "reason": {"type": "string"}},
+         [*_GRASP["required"], "status", "reason"])}},
+    ["timestamp", "step", "object", "source", "origin", "finished", "executed", "candidates"],
+)
+
 CHANNELS: Final[tuple[tuple[str, dict[str, Any]], ...]] = (
     (TOPIC_STEPS, STEP_EVENT),
     (TOPIC_TRAJECTORY, TRAJECTORY),
@@ -298,6 +410,14 @@ CHANNELS: Final[tuple[tuple[str, dict[str, Any]], ...]] = (
     (TOPIC_SCENE, SCENE_UPDATE),
     (TOPIC_LOG, LOG),
     (TOPIC_RESULT, RESULT),
+    (TOPIC_CAMERA_DEPTH, RAW_IMAGE),
+    (TOPIC_CAMERA_COLOR, RAW_IMAGE),
+    (TOPIC_CAMERA_CALIBRATION, CAMERA_CALIBRATION),
+    (TOPIC_CAMERA_POINTS, POINT_CLOUD),
+    (TOPIC_GRASPS_DETECTED, SCENE_UPDATE),
+    (TOPIC_GRASPS_PICK, SCENE_UPDATE),
+    (TOPIC_DETECTIONS, DETECTION),
+    (TOPIC_PICK, PICK),
 )
 """(topic, schema) of every channel, in registration order."""
 
@@ -362,6 +482,7 @@ __all__ = [
     "FORMAT_VERSION",
     "METADATA_RESULT",
     "METADATA_RUN",
+    "PERCEPTION_TOPICS",
     "PROFILE",
     "encode",
     "finite",

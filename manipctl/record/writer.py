@@ -25,7 +25,7 @@ from typing import IO, Any, cast
 
 from mcap.writer import CompressionType, Writer
 
-from manipctl.record.schemas import CHANNELS, PROFILE, encode, schema_bytes
+from manipctl.record.schemas import CHANNELS, PERCEPTION_TOPICS, PROFILE, encode, schema_bytes
 
 CHUNK_SIZE = 64 * 1024
 """Uncompressed bytes after which a chunk is closed [B] (about 0.5 s of simulated time of the Panda)."""
@@ -147,21 +147,32 @@ class LogWriter:
         self._writer = Writer(cast(IO[Any], self._file), chunk_size=chunk_size, compression=CompressionType.ZSTD,
                               enable_data_crcs=True)
         self._channels: dict[str, int] = {}
+        self._schema_ids: dict[str, int] = {}
         self._seq = 0
         self.finished = False
         self.bytes_written = 0
         with self.guard.hold():
             self._writer.start(profile=PROFILE,
                                library=f"manipctl/{package_version('manipctl')} mcap-python/{package_version('mcap')}")
-            for topic, schema in CHANNELS:
-                sid = self._writer.register_schema(str(schema["title"]), "jsonschema", schema_bytes(schema))
-                self._channels[topic] = self._writer.register_channel(topic, "json", sid)
+            self._register([(t, schema) for t, schema in CHANNELS if t not in PERCEPTION_TOPICS])
             self._writer.flush()  # type: ignore[no-untyped-call]
 
+    def _register(self, channels: list[tuple[str, dict[str, Any]]]) -> None:
+        for topic, schema in channels:
+            title = str(schema["title"])
+            if title not in self._schema_ids:  # channels of one schema (the images, the scene updates) share it
+                self._schema_ids[title] = self._writer.register_schema(title, "jsonschema", schema_bytes(schema))
+            self._channels[topic] = self._writer.register_channel(topic, "json", self._schema_ids[title])
+
     def message(self, topic: str, log_time_ns: int, payload: object) -> None:
-        """Add a message (a JSON-able object) to `topic` at simulated time `log_time_ns` [ns]."""
+        """Add a message (a JSON-able object) to `topic` at simulated time `log_time_ns` [ns].
+
+        The perception channels are registered together, in `CHANNELS` order, before their first message, so a
+        run without a detection or a pick carries none of their schemas and the channel ids stay in that order."""
         data = encode(payload)
         with self.guard.hold():
+            if topic not in self._channels and topic in PERCEPTION_TOPICS:
+                self._register([(t, schema) for t, schema in CHANNELS if t in PERCEPTION_TOPICS])
             self._writer.add_message(self._channels[topic], log_time_ns, data, log_time_ns, sequence=self._seq)
         self._seq += 1
 

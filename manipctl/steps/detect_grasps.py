@@ -37,6 +37,8 @@ def run(step: DetectGrasps, ctx: RunContext, label: str) -> StepOutcome:
                         region=step.region)
     except PerceptionError as exc:
         raise StepError(str(exc)) from exc
+    if ctx.events.on_detection is not None:
+        ctx.events.on_detection(label, result)
     if not result.candidates:
         raise StepError(
             f"no grasp scores at least {step.score_threshold:.2f} in camera '{step.camera}' "
@@ -44,7 +46,10 @@ def run(step: DetectGrasps, ctx: RunContext, label: str) -> StepOutcome:
         )
     ctx.state.detections[step.store] = result.candidates
     best = result.candidates[0]
+    # the wall time of rendering and detecting is the step's planning time (the message goes into the log,
+    # which holds no wall-clock value)
     return StepOutcome(
         f"{len(result.candidates)} grasps stored as '{step.store}' ({result.n_detected} found in "
-        f"{result.n_points} points in {result.seconds:.2f} s); best: {best.label}, width {best.width * 1e3:.1f} mm"
+        f"{result.n_points} points); best: {best.label}, width {best.width * 1e3:.1f} mm",
+        result.seconds,
     )
