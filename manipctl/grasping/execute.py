@@ -27,6 +27,7 @@ SETTLE = 0.3
 """Time the grasp settles after closing and after the lift [s]."""
 MAX_LISTED = 12
 """Rejected candidates listed in a step message."""
+UNCHECKED = "not checked: enough feasible candidates were found first"
 
 
 class _AttemptFailed(Exception):
@@ -62,7 +63,8 @@ _Rejected = list[tuple[GraspCandidate, str]]
 
 
 def _candidates(step: Pick, ctx: RunContext, group: Group) -> tuple[list[tuple[str, RankedGrasp]], _Rejected, str]:
-    """Feasible (object, grasp) pairs best first, the rejected candidates with why, and where they came from."""
+    """Feasible (object, grasp) pairs best first, the rejected (and unchecked) candidates with why, and where they
+    came from."""
     if step.candidates == "planner":
         assert step.object is not None
         options = SamplingOptions(angle_step=step.angle_step, pre_grasp=step.pre_grasp)
@@ -70,7 +72,8 @@ def _candidates(step: Pick, ctx: RunContext, group: Group) -> tuple[list[tuple[s
             ctx, step.object, group, options, max_candidates=step.max_candidates, score_threshold=step.score_threshold
         )
         name = step.object
-        return [(name, g) for g in plan.ranked], list(plan.rejected), f"{plan.sampled} sampled"
+        unchecked = [(c, UNCHECKED) for c in plan.unchecked]
+        return [(name, g) for g in plan.ranked], list(plan.rejected) + unchecked, f"{plan.sampled} sampled"
     stored = ctx.state.detections.get(step.detections)
     if stored is None:
         raise StepError(f"no grasp detections stored under '{step.detections}' (run detect_grasps first)")
@@ -182,7 +185,7 @@ def pick_object(step: Pick, ctx: RunContext, label: str) -> StepOutcome:
     # the candidates' collision checks assume open jaws
     ctx.sim.gripper_to_state(cfg.open_state)
     ranked, rejections, origin = _candidates(step, ctx, group)
-    rejected = [f"{c.label}: {why}" for c, why in rejections]
+    rejected = [f"{c.label}: {why}" for c, why in rejections if why != UNCHECKED]
     outcomes: dict[int, tuple[CandidateStatus, str]] = {}
     _report(step, ctx, label, ranked, rejections, origin, outcomes, False)
     start = {n: np.asarray(p.xyz, dtype=float) for n, p in ctx.sim.object_poses().items()}
@@ -226,7 +229,7 @@ def _report(step: Pick, ctx: RunContext, label: str, ranked: list[tuple[str, Ran
         return
     states = [CandidateState(g.candidate, *outcomes.get(i, ("untried" if finished else "feasible", "")))
               for i, (_, g) in enumerate(ranked)]
-    states += [CandidateState(c, "rejected", why) for c, why in rejections]
+    states += [CandidateState(c, "unchecked" if why == UNCHECKED else "rejected", why) for c, why in rejections]
     hook(label, PickCandidates(step.object, step.candidates, origin, tuple(states), finished))
 
 

@@ -70,6 +70,8 @@ class GraspPlan:
     rejected: tuple[tuple[GraspCandidate, str], ...]
     sampled: int
     """Number of geometric candidates sampled."""
+    unchecked: tuple[GraspCandidate, ...] = ()
+    """Sampled candidates never checked (enough feasible ones were found first, or the budget ran out)."""
 
 
 def gripper_geometry(ctx: RunContext) -> GripperGeometry:
@@ -209,7 +211,9 @@ def plan_grasps(
             continue
         feasible.append(replace(result, candidate=scored))
     feasible.sort(key=lambda g: -g.candidate.score)
-    return GraspPlan(tuple(feasible), tuple(rejected), len(sampled))
+    # the loop checks a prefix of `ordered`
+    unchecked = tuple(ordered[len(feasible) + len(rejected):])
+    return GraspPlan(tuple(feasible), tuple(rejected), len(sampled), unchecked)
 
 
 __all__ = [

@@ -55,9 +55,10 @@ class GraspCandidate:
         return np.asarray(self.T_world_tcp[:3, :3], dtype=float)
 
 
-CandidateStatus = Literal["feasible", "rejected", "executed", "failed", "untried"]
-"""What became of a pick's candidate: ranked `feasible` or `rejected` (with why), then `executed`, `failed` (an
-attempt that did not work, with why) or `untried` (the pick ended before it)."""
+CandidateStatus = Literal["feasible", "rejected", "unchecked", "executed", "failed", "untried"]
+"""What became of a pick's candidate: ranked `feasible` or `rejected` (with why), or sampled but `unchecked`
+(enough feasible ones were found first); then `executed`, `failed` (an attempt that did not work, with why) or
+`untried` (the pick ended before it)."""
 
 
 @dataclass(frozen=True)
@@ -80,7 +81,7 @@ class PickCandidates:
     origin: str
     """Where they came from, e.g. `16 sampled` or `10 detected`."""
     candidates: tuple[CandidateState, ...]
-    """Feasible ones first (in the order they are tried), then the rejected ones."""
+    """Feasible ones first (in the order they are tried), then the rejected ones, then the unchecked ones."""
     finished: bool
 
     @property

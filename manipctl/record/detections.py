@@ -68,17 +68,18 @@ class PickSummary:
     origin: str
     feasible: int
     rejected: int
+    unchecked: int
     failed: int
     executed: dict[str, Any] | None
     """The executed candidate: label, score, TCP pose in the world (xyz, quat_xyzw)."""
 
     def to_json(self) -> dict[str, Any]:
         return {"step": self.step, "origin": self.origin, "feasible": self.feasible, "rejected": self.rejected,
-                "failed": self.failed, "executed": self.executed}
+                "unchecked": self.unchecked, "failed": self.failed, "executed": self.executed}
 
     def line(self) -> str:
         head = (f"pick {self.step} ({self.origin}): {self.feasible} feasible, {self.rejected} rejected, "
-                f"{self.failed} failed")
+                f"{self.unchecked} unchecked, {self.failed} failed")
         if self.executed is None:
             return head + ", none executed"
         xyz = ", ".join(f"{v:.3f}" for v in self.executed["xyz"])
@@ -115,8 +116,8 @@ def pick_summaries(log: RunLog) -> list[PickSummary]:
         try:
             statuses = [c["status"] for c in d["candidates"]]
             executed = next((c for c in d["candidates"] if c["status"] == "executed"), None)
-            out.append(PickSummary(step, str(d["origin"]), sum(s != "rejected" for s in statuses),
-                                   statuses.count("rejected"), statuses.count("failed"),
+            out.append(PickSummary(step, str(d["origin"]), sum(s not in ("rejected", "unchecked") for s in statuses),
+                                   statuses.count("rejected"), statuses.count("unchecked"), statuses.count("failed"),
                                    _grasp(executed) if executed is not None else None))
         except (KeyError, TypeError, ValueError):
             continue

@@ -123,6 +123,8 @@ class PerceptionOverlay:
                 last.append(Marker(g, FAILED, False, f"failed ({str(g['reason']).split(':')[0]})"))
             elif status == "rejected":
                 out.append(Marker(g, (0.6, 0.6, 0.6, 0.3)))
+            elif status == "unchecked":
+                continue
             else:
                 out.append(Marker(g, _score_rgba(float(g["score"]), 0.85)))
         return tuple(out + last)

@@ -228,7 +228,8 @@ def pick_record(label: str, pick: PickCandidates, ns: int, approach: np.ndarray,
 
 def pick_scene(record: dict[str, Any], ns: int) -> dict[str, Any]:
     """A pick's candidates: the executed one green with its score, failed ones red with the stage that failed,
-    feasible (or untried) ones coloured by score, rejected ones faded (their reasons in the metadata)."""
+    feasible (or untried) ones coloured by score, rejected ones faded (their reasons in the metadata); unchecked
+    ones are only counted."""
     arrows, texts, lines = [], [], []
     meta: dict[str, str] = {"origin": record["origin"], "finished": str(record["finished"]).lower()}
     rejected = 0
@@ -241,6 +242,8 @@ def pick_scene(record: dict[str, Any], ns: int) -> dict[str, Any]:
         elif status == "failed":
             arrows.append(_arrow(g, FAILED_COLOR))
             texts.append(_label(g, f"failed ({g['reason'].split(':')[0]})", FAILED_COLOR))
+        elif status == "unchecked":
+            meta["unchecked"] = str(int(meta.get("unchecked", "0")) + 1)
         elif status == "rejected":
             if rejected < MAX_REJECTED_DRAWN:
                 arrows.append(_arrow(g, {"r": 0.6, "g": 0.6, "b": 0.6, "a": 0.25}))

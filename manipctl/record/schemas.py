@@ -384,14 +384,15 @@ DETECTION: Final = _obj(
 )
 PICK: Final = _obj(
     "manipctl.PickCandidates",
-    "The grasp candidates of a pick: logged once ranked (feasible / rejected) and once finished "
+    "The grasp candidates of a pick: logged once ranked (feasible / rejected / unchecked) and once finished "
     "(executed / failed / untried)",
     {"timestamp": TIME, "step": {"type": "string"}, "object": {"type": ["string", "null"]},
      "source": {"enum": ["planner", "detected"]}, "origin": {"type": "string"}, "finished": {"type": "boolean"},
      "executed": {"type": ["integer", "null"], "description": "Index of the executed candidate"},
      "candidates": {"type": "array", "items": _obj(
          "manipctl.PickCandidate", "",
-         {**_GRASP["properties"], "status": {"enum": ["feasible", "rejected", "executed", "failed", "untried"]},
+         {**_GRASP["properties"],
+          "status": {"enum": ["feasible", "rejected", "unchecked", "executed", "failed", "untried"]},
           "reason": {"type": "string"}},
          [*_GRASP["required"], "status", "reason"])}},
     ["timestamp", "step", "object", "source", "origin", "finished", "executed", "candidates"],
