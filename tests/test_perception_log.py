@@ -230,10 +230,11 @@ def test_replay_overlay_draws_the_cloud_and_the_grasps(detect_runs: tuple[Path, 
     assert bad.exit_code == 2 and "use none or perception" in bad.output
 
 
-def _truncated_task(tmp_path: Path) -> Path:
+def _truncated_task(tmp_path: Path, score_threshold: float) -> Path:
     """panda_grasp_detect up to its detection (no pick)."""
     task = yaml.safe_load(DETECT.read_text())
     task["steps"] = task["steps"][:4]
+    task["steps"][3]["detect_grasps"]["score_threshold"] = score_threshold
     task.pop("success")
     path = tmp_path / "detect_only.yaml"
     path.write_text(yaml.safe_dump(task, sort_keys=False))
@@ -242,19 +243,24 @@ def _truncated_task(tmp_path: Path) -> Path:
 
 @pytest.mark.slow
 def test_log_perception_clouds_leaves_out_the_images_and_none_everything(tmp_path: Path) -> None:
-    task = _truncated_task(tmp_path)
     sizes = {}
     for level in ("clouds", "none"):
+        # with clouds, a detection that keeps no grasp (threshold 0.999: the step fails) is logged all the same
+        task = _truncated_task(tmp_path, 0.999 if level == "clouds" else 0.5)
         path = tmp_path / f"{level}.mcap"
         result = CliRunner().invoke(app, ["run", str(task), "--log", str(path), "--no-progress",
                                           "--log-perception", level])
-        assert result.exit_code == 0, result.output
+        assert result.exit_code == (1 if level == "clouds" else 0), result.output
         log = read_log(path)
         sizes[level] = path.stat().st_size
         present = {t for t in S.PERCEPTION_TOPICS if log.topic(t)}
         if level == "clouds":
             assert present == {S.TOPIC_CAMERA_CALIBRATION, S.TOPIC_CAMERA_POINTS, S.TOPIC_GRASPS_DETECTED,
                                S.TOPIC_DETECTIONS}
+            record = _one(log, S.TOPIC_DETECTIONS)
+            assert record["kept"] == [] and record["detected"] > 0 and len(record["others"]) > 0
+            [line] = [x for x in replay_log(path, ReplayRequest()).lines if x.startswith("detection ")]
+            assert line.endswith("0 kept, none chosen")
         else:
             assert present == set()
             assert not any(t["child_frame_id"].startswith("camera/") for m in log.topic(S.TOPIC_TF)

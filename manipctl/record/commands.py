@@ -45,7 +45,8 @@ class ReplayRequest:
     overlay: Literal["none", "perception"] = "none"
     """`perception`: draw the logged clouds and grasps into the PNG and the video."""
     time: float | None = None
-    """Simulated time of the PNG [s]; default the end, or with the perception overlay the last detection."""
+    """Simulated time of the PNG [s]; default the end, or with the perception overlay the last detection (else the
+    last pick's ranking)."""
 
 
 @dataclass(frozen=True)
@@ -93,8 +94,10 @@ def replay_log(path: Path, request: ReplayRequest) -> ReplayOutcome:
                                     camera=request.camera, overlay=request.overlay)
             if request.png is not None:
                 at = request.time
-                if at is None and request.overlay == "perception" and summary.detections:
-                    at = summary.detections[-1].time
+                if at is None and request.overlay == "perception":
+                    from manipctl.record.overlay import PerceptionOverlay
+
+                    at = PerceptionOverlay(log).moment
                 wrote["png"] = str(write_png(log, request.png, options, time=at))
             if request.video is not None:
                 frames = write_video(log, request.video, options)

@@ -103,9 +103,13 @@ class PerceptionOverlay:
             self.detections.append(_Detection(m.log_time * 1e-9, world, _height_colors(world[:, 2]),
                                               tuple(markers), focus))
         self.picks: list[tuple[float, tuple[Marker, ...]]] = []
+        self._pick_focus: list[tuple[float, np.ndarray]] = []
         for m in log.topic(S.TOPIC_PICK):
             try:
-                self.picks.append((m.log_time * 1e-9, self._pick_markers(m.data["candidates"])))
+                candidates = m.data["candidates"]
+                self.picks.append((m.log_time * 1e-9, self._pick_markers(candidates)))
+                if candidates and not m.data["finished"]:
+                    self._pick_focus.append((m.log_time * 1e-9, _vec(candidates[0]["pose"]["position"])))
             except (KeyError, TypeError, ValueError):
                 continue
         self._detection_times = [d.time for d in self.detections]
@@ -133,13 +137,19 @@ class PerceptionOverlay:
         return bool(self.detections or self.picks)
 
     @property
-    def last_detection_time(self) -> float | None:
-        return self.detections[-1].time if self.detections else None
+    def moment(self) -> float | None:
+        """The time [s] that shows the most: the last detection, else the last pick's ranking."""
+        if self.detections:
+            return self.detections[-1].time
+        return self._pick_focus[-1][0] if self._pick_focus else None
 
     @property
     def focus(self) -> np.ndarray | None:
-        """A point to look at: the last detection's chosen grasp (or its cloud)."""
-        return self.detections[-1].focus if self.detections else None
+        """A point to look at: the last detection's chosen grasp (or its cloud), else the last pick's best
+        candidate."""
+        if self.detections:
+            return self.detections[-1].focus
+        return self._pick_focus[-1][1] if self._pick_focus else None
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, tuple[Marker, ...]]:
         """(cloud points in the world, their RGBA, grasp markers) shown at time `t` [s]."""

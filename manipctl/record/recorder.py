@@ -8,7 +8,9 @@ mesh objects), the scene as a `foxglove.SceneUpdate` and the initial state; then
   their arguments on `/manipctl/commands` before they run: what `manipctl replay --verify` re-executes;
 - a Session recorder samples the state every `period` of simulated time: joint states, link and object
   frames, TCP pose, object poses, gripper width and force, contacts;
-- each planned trajectory (`RunEvents.on_trajectory`), each step start and end, and the final result.
+- each planned trajectory (`RunEvents.on_trajectory`), each step start and end, and the final result;
+- each detection (`RunEvents.on_detection`) and each pick's candidates (`RunEvents.on_grasp_candidates`), as
+  `RecordOptions.perception` says (`manipctl.record.perception`).
 
 No wall-clock value is logged unless `RecordOptions.wall_clock` is set, so the same task and seed give a
 byte-identical file (planning times are then `null`; `manipctl run --log-timing` logs them).

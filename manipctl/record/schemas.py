@@ -2,9 +2,10 @@
 
 Every channel is JSON-encoded with a JSON Schema (MCAP `jsonschema`). Where Foxglove has a well-known schema
 (`foxglove.JointStates`, `foxglove.FrameTransforms`, `foxglove.PoseInFrame`, `foxglove.SceneUpdate`,
-`foxglove.Log`), the channel uses its name and field names, so the log opens in Foxglove's 3D, plot and log
-panels; the others are `manipctl.*` schemas written here. Timestamps are simulated time, as Foxglove's
-`{"sec", "nsec"}` objects (and as the MCAP log time in nanoseconds).
+`foxglove.Log`, and for detections `foxglove.RawImage`, `foxglove.CameraCalibration`, `foxglove.PointCloud`), the
+channel uses its name and field names, so the log opens in Foxglove's 3D, image, plot and log panels; the others
+are `manipctl.*` schemas written here. Binary fields are base64 strings, as Foxglove's JSON schemas say.
+Timestamps are simulated time, as Foxglove's `{"sec", "nsec"}` objects (and as the MCAP log time in nanoseconds).
 
 This module imports nothing heavy: the reader and `manipctl replay` use it without MuJoCo.
 """
