@@ -27,6 +27,8 @@ POINT_SIZE = 0.0018
 """Half edge of the cube drawn for a cloud point [m]."""
 HEIGHT_RANGE = 0.06
 """Cloud colours span this much height above the cloud's lowest point [m]."""
+VIDEO_POINTS = 2000
+"""Cloud points drawn per video frame (every point costs ~0.15 ms of software rendering); a PNG draws them all."""
 _RGBA = tuple[float, float, float, float]
 CHOSEN: _RGBA = (0.1, 0.85, 0.2, 1.0)
 FAILED: _RGBA = (0.9, 0.1, 0.1, 1.0)
@@ -78,7 +80,8 @@ def _height_colors(z: np.ndarray) -> np.ndarray:
 class PerceptionOverlay:
     """The detections and picks of a log, ready to draw at any time of the run."""
 
-    def __init__(self, log: RunLog) -> None:
+    def __init__(self, log: RunLog, max_points: int | None = None) -> None:
+        """max_points: draw at most this many points of each cloud (evenly spread over it); None: all."""
         clouds = {(m.log_time, m.data.get("frame_id")): m.data for m in log.topic(S.TOPIC_CAMERA_POINTS)}
         self.detections: list[_Detection] = []
         for m in log.topic(S.TOPIC_DETECTIONS):
@@ -90,6 +93,8 @@ class PerceptionOverlay:
                 T[:3, 3] = _vec(pose["position"])
                 cloud = clouds.get((m.log_time, d["frame_id"]))
                 local = decode_cloud(cloud) if cloud is not None else np.zeros((0, 3))
+                if max_points is not None and len(local) > max_points:
+                    local = local[np.linspace(0, len(local) - 1, max_points).astype(int)]
                 world = local @ T[:3, :3].T + T[:3, 3]
                 kept, others = list(d["kept"]), list(d["others"])
             except (KeyError, TypeError, ValueError):

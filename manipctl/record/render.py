@@ -152,9 +152,9 @@ def frames(log: RunLog, options: RenderOptions, times: list[float] | None = None
         times = [k / options.fps for k in range(n)]
     overlay = None
     if options.overlay == "perception":
-        from manipctl.record.overlay import PerceptionOverlay
+        from manipctl.record.overlay import VIDEO_POINTS, PerceptionOverlay
 
-        overlay = PerceptionOverlay(log)
+        overlay = PerceptionOverlay(log, None if len(times) == 1 else VIDEO_POINTS)
     with scene_from_log(log) as scene:
         renderer = Renderer(scene, options, overlay.focus if overlay is not None else None)
         try:
