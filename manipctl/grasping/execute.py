@@ -185,40 +185,47 @@ def pick_object(step: Pick, ctx: RunContext, label: str) -> StepOutcome:
     # the candidates' collision checks assume open jaws
     ctx.sim.gripper_to_state(cfg.open_state)
     ranked, rejections, origin = _candidates(step, ctx, group)
-    rejected = [f"{c.label}: {why}" for c, why in rejections if why != UNCHECKED]
     outcomes: dict[int, tuple[CandidateStatus, str]] = {}
     _report(step, ctx, label, ranked, rejections, origin, outcomes, False)
-    start = {n: np.asarray(p.xyz, dtype=float) for n, p in ctx.sim.object_poses().items()}
     try:
-        if not ranked:
-            listed = "; ".join(rejected[:MAX_LISTED]) or "no candidate fits between the jaws"
-            raise StepError(f"no feasible grasp ({origin}): {listed}")
-        failures: list[str] = []
-        for i, (name, g) in enumerate(ranked):
-            tag = f"#{i + 1} {g.candidate.label} (score {g.candidate.score:.2f})"
-            try:
-                result = _attempt(step, ctx, label, group, name, g)
-            except _AttemptFailed as exc:
-                failures.append(f"{tag}: {exc}")
-                outcomes[i] = ("failed", str(exc))
-                if exc.past_pre_grasp:
-                    _recover(step, ctx, label, group, name)
-                moved = float(np.linalg.norm(np.asarray(ctx.object_pose(name).xyz) - start.get(name, 0.0)))
-                if name in start and moved > DISTURBED_TOLERANCE:
-                    raise StepError(
-                        f"stopped after {len(failures)} attempt(s): the object moved {moved * 1e3:.0f} mm; "
-                        + "; ".join(failures)
-                    ) from None
-                continue
-            outcomes[i] = ("executed", "")
-            return StepOutcome(
-                _message(ctx, name, tag, result, failures, rejected, origin, len(ranked)),
-                ctx.state.planning_s - planning_s0,
-                0.0,
-            )
-        raise StepError(f"all {len(ranked)} feasible grasps failed ({origin}): " + "; ".join(failures))
+        return _try_in_order(step, ctx, label, group, ranked, rejections, origin, outcomes, planning_s0)
     finally:
         _report(step, ctx, label, ranked, rejections, origin, outcomes, True)
+
+
+def _try_in_order(step: Pick, ctx: RunContext, label: str, group: Group, ranked: list[tuple[str, RankedGrasp]],
+                  rejections: _Rejected, origin: str, outcomes: dict[int, tuple[CandidateStatus, str]],
+                  planning_s0: float) -> StepOutcome:
+    """Attempt the ranked grasps in order until one works; `outcomes` gets what became of each one tried."""
+    rejected = [f"{c.label}: {why}" for c, why in rejections if why != UNCHECKED]
+    start = {n: np.asarray(p.xyz, dtype=float) for n, p in ctx.sim.object_poses().items()}
+    if not ranked:
+        listed = "; ".join(rejected[:MAX_LISTED]) or "no candidate fits between the jaws"
+        raise StepError(f"no feasible grasp ({origin}): {listed}")
+    failures: list[str] = []
+    for i, (name, g) in enumerate(ranked):
+        tag = f"#{i + 1} {g.candidate.label} (score {g.candidate.score:.2f})"
+        try:
+            result = _attempt(step, ctx, label, group, name, g)
+        except _AttemptFailed as exc:
+            failures.append(f"{tag}: {exc}")
+            outcomes[i] = ("failed", str(exc))
+            if exc.past_pre_grasp:
+                _recover(step, ctx, label, group, name)
+            moved = float(np.linalg.norm(np.asarray(ctx.object_pose(name).xyz) - start.get(name, 0.0)))
+            if name in start and moved > DISTURBED_TOLERANCE:
+                raise StepError(
+                    f"stopped after {len(failures)} attempt(s): the object moved {moved * 1e3:.0f} mm; "
+                    + "; ".join(failures)
+                ) from None
+            continue
+        outcomes[i] = ("executed", "")
+        return StepOutcome(
+            _message(ctx, name, tag, result, failures, rejected, origin, len(ranked)),
+            ctx.state.planning_s - planning_s0,
+            0.0,
+        )
+    raise StepError(f"all {len(ranked)} feasible grasps failed ({origin}): " + "; ".join(failures))
 
 
 def _report(step: Pick, ctx: RunContext, label: str, ranked: list[tuple[str, RankedGrasp]], rejections: _Rejected,
