@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -37,15 +37,15 @@ class Detection:
     """4x4 optical-frame pose at the frame, from the frame tree."""
     seconds: float
     """Wall time of rendering plus detection [s]."""
-    camera: str = ""
-    image: DepthImage | None = None
+    camera: str
+    image: DepthImage
     """The depth frame the cloud came from."""
-    points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    points: np.ndarray
     """(N, 3) the cloud the detector saw (after the region), optical frame [m]."""
-    detected: list[GraspCandidate] = field(default_factory=list)
+    detected: list[GraspCandidate]
     """Every grasp the detector returned, best first, TCP poses in the world (`candidates` is a prefix of it)."""
-    score_threshold: float = 0.0
-    max_grasps: int = 1
+    score_threshold: float
+    max_grasps: int
     color: np.ndarray | None = None
     """(height, width, 3) uint8 color image of the same view, when the run asked for one."""
 

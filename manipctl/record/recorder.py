@@ -245,7 +245,7 @@ class RunRecorder:
 
     def on_detection(self, label: str, detection: Detection) -> None:
         """A detect_grasps ran: its camera frame in /tf, the calibration, the cloud, the grasps (and the images)."""
-        if self.writer is None or detection.image is None:
+        if self.writer is None:
             return
         ns = self._now_ns()
         frame = P.camera_frame(detection.camera)
