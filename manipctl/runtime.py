@@ -11,12 +11,12 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import pinocchio as pin
 
-from manipctl.grasping.types import GraspCandidate
+from manipctl.grasping.types import GraspCandidate, PickCandidates
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.joint import JointPlanRequest, plan_joint
@@ -48,6 +48,9 @@ from manipctl.steps.place import Place
 DIVERGED = 0.005
 """An object farther than this [m] from where the look-ahead assumed it makes the run plan again."""
 
+if TYPE_CHECKING:
+    from manipctl.perception.pipeline import Detection
+
 
 @dataclass(frozen=True)
 class MotionResult:
@@ -78,6 +81,12 @@ class RunEvents:
     """(step label, trajectory, planner, planning time [s], Cartesian fraction)."""
     on_start: Callable[[RunContext], None] | None = None
     """The run context is built and the robot is at its start state; no step has run yet."""
+    on_detection: Callable[[str, Detection], None] | None = None
+    """(step label, detection): a `detect_grasps` rendered its camera and ranked grasps (also when none is kept)."""
+    on_grasp_candidates: Callable[[str, PickCandidates], None] | None = None
+    """(step label, candidates): a `pick` ranked its candidates, and again when it finished."""
+    color_images: bool = False
+    """Detections also render the camera's color image (for `on_detection`; the detector does not use it)."""
 
 
 @dataclass

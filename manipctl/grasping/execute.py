@@ -18,6 +18,7 @@ import pinocchio as pin
 from manipctl.grasping.candidates import SamplingOptions
 from manipctl.grasping.hold import FULLY_CLOSED, HoldState, close_to_force, hold_state, slip
 from manipctl.grasping.planner import RankedGrasp, evaluate, plan_grasps
+from manipctl.grasping.types import CandidateState, CandidateStatus, GraspCandidate, PickCandidates
 from manipctl.planning.sequence import SequenceFailure
 from manipctl.robot.model import Group
 from manipctl.runtime import RunContext
@@ -28,6 +29,7 @@ SETTLE = 0.3
 """Time the grasp settles after closing and after the lift [s]."""
 MAX_LISTED = 12
 """Rejected candidates listed in a step message."""
+UNCHECKED = "not checked: enough feasible candidates were found first"
 
 
 class _AttemptFailed(Exception):
@@ -59,35 +61,40 @@ def _nearest_object(ctx: RunContext, p_world: np.ndarray) -> str:
     return min(movable, key=lambda n: float(np.linalg.norm(np.asarray(ctx.object_pose(n).xyz) - p_world)))
 
 
-def _candidates(step: Pick, ctx: RunContext, group: Group) -> tuple[list[tuple[str, RankedGrasp]], list[str], str]:
-    """Feasible (object, grasp) pairs best first, the rejections as text, and a summary of where they came from."""
+_Rejected = list[tuple[GraspCandidate, str]]
+
+
+def _candidates(step: Pick, ctx: RunContext, group: Group) -> tuple[list[tuple[str, RankedGrasp]], _Rejected, str]:
+    """Feasible (object, grasp) pairs best first, the rejected (and unchecked) candidates with why, and where they
+    came from."""
     if step.candidates == "planner":
         assert step.object is not None
         options = SamplingOptions(angle_step=step.angle_step, pre_grasp=step.pre_grasp)
         plan = plan_grasps(
             ctx, step.object, group, options, max_candidates=step.max_candidates, score_threshold=step.score_threshold
         )
-        rejected = [f"{c.label}: {why}" for c, why in plan.rejected]
         name = step.object
-        return [(name, g) for g in plan.ranked], rejected, f"{plan.sampled} sampled"
+        unchecked = [(c, UNCHECKED) for c in plan.unchecked]
+        return [(name, g) for g in plan.ranked], list(plan.rejected) + unchecked, f"{plan.sampled} sampled"
     stored = ctx.state.detections.get(step.detections)
     if stored is None:
         raise StepError(f"no grasp detections stored under '{step.detections}' (run detect_grasps first)")
     ranked: list[tuple[str, RankedGrasp]] = []
-    rejected = []
+    rejected: _Rejected = []
     ctx.sync_world()
     for c in sorted(stored, key=lambda g: -g.score):
         if len(ranked) >= step.max_candidates:
             break
         label = c.label or f"detected score={c.score:.2f}"
+        c = replace(c, pre_grasp=step.pre_grasp, label=label)
         if c.score < step.score_threshold:
-            rejected.append(f"{label}: score {c.score:.2f} below threshold {step.score_threshold:.2f}")
+            rejected.append((c, f"score {c.score:.2f} below threshold {step.score_threshold:.2f}"))
             continue
         name = step.object or _nearest_object(ctx, c.position)
         ctx.allow_fingers(name)
-        result = evaluate(ctx, name, replace(c, pre_grasp=step.pre_grasp, label=label), group)
+        result = evaluate(ctx, name, c, group)
         if isinstance(result, str):
-            rejected.append(f"{label}: {result}")
+            rejected.append((c, result))
         else:
             ranked.append((name, result))
     return ranked, rejected, f"{len(stored)} detected"
@@ -180,21 +187,36 @@ def pick_object(step: Pick, ctx: RunContext, label: str) -> StepOutcome:
     # the candidates' collision checks assume open jaws
     ctx.sim.gripper_to_state(cfg.open_state)
     t0 = time.perf_counter()
-    ranked, rejected, origin = _candidates(step, ctx, group)
+    ranked, rejections, origin = _candidates(step, ctx, group)
     # the candidates' IK and lines are planning: the step's planning time includes them
     ctx.state.pending_planning_s += time.perf_counter() - t0
+    outcomes: dict[int, tuple[CandidateStatus, str]] = {}
+    _report(step, ctx, label, ranked, rejections, origin, outcomes, False)
+    try:
+        return _try_in_order(step, ctx, label, group, ranked, rejections, origin, outcomes, planning_s0)
+    finally:
+        _report(step, ctx, label, ranked, rejections, origin, outcomes, True)
+
+
+def _try_in_order(step: Pick, ctx: RunContext, label: str, group: Group, ranked: list[tuple[str, RankedGrasp]],
+                  rejections: _Rejected, origin: str, outcomes: dict[int, tuple[CandidateStatus, str]],
+                  planning_s0: float) -> StepOutcome:
+    """Attempt the ranked grasps in the look-ahead's order until one works; `outcomes` gets what became of each
+    one tried (by its index in `ranked`)."""
+    rejected = [f"{c.label}: {why}" for c, why in rejections if why != UNCHECKED]
     start = {n: np.asarray(p.xyz, dtype=float) for n, p in ctx.sim.object_poses().items()}
     if not ranked:
         listed = "; ".join(rejected[:MAX_LISTED]) or "no candidate fits between the jaws"
         raise StepError(f"no feasible grasp ({origin}): {listed}")
-    ranked, ranks, chosen = _look_ahead(step, ctx, label, group, ranked, origin)
+    ordered, ranks, chosen = _look_ahead(step, ctx, label, group, ranked, origin)
     failures: list[str] = []
-    for rank, (name, g) in zip(ranks, ranked, strict=True):
+    for rank, (name, g) in zip(ranks, ordered, strict=True):
         tag = f"#{rank} {g.candidate.label} (score {g.candidate.score:.2f})"
         try:
             result = _attempt(step, ctx, label, group, name, g)
         except _AttemptFailed as exc:
             failures.append(f"{tag}: {exc}")
+            outcomes[rank - 1] = ("failed", str(exc))
             if exc.past_pre_grasp:
                 _recover(step, ctx, label, group, name)
             moved = float(np.linalg.norm(np.asarray(ctx.object_pose(name).xyz) - start.get(name, 0.0)))
@@ -205,6 +227,7 @@ def pick_object(step: Pick, ctx: RunContext, label: str) -> StepOutcome:
                 ) from None
             continue
         text = _message(ctx, name, tag, result, failures, rejected, origin, len(ranked))
+        outcomes[rank - 1] = ("executed", "")
         return StepOutcome(
             text + (f"; look-ahead: {chosen}" if chosen else ""),
             ctx.state.planning_s - planning_s0,
@@ -240,6 +263,18 @@ def _look_ahead(
     k = tags.index(choice.chosen)
     order = [k, *range(k), *range(k + 1, len(ranked))]
     return [ranked[j] for j in order], [j + 1 for j in order], choice.describe()
+
+
+def _report(step: Pick, ctx: RunContext, label: str, ranked: list[tuple[str, RankedGrasp]], rejections: _Rejected,
+            origin: str, outcomes: dict[int, tuple[CandidateStatus, str]], finished: bool) -> None:
+    """Tell the run's recorder about the candidates (feasible ones in the order tried, then the rejected ones)."""
+    hook = ctx.events.on_grasp_candidates
+    if hook is None:
+        return
+    states = [CandidateState(g.candidate, *outcomes.get(i, ("untried" if finished else "feasible", "")))
+              for i, (_, g) in enumerate(ranked)]
+    states += [CandidateState(c, "unchecked" if why == UNCHECKED else "rejected", why) for c, why in rejections]
+    hook(label, PickCandidates(step.object, step.candidates, origin, tuple(states), finished))
 
 
 def _message(
