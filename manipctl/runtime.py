@@ -21,9 +21,13 @@ from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, Ki
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.joint import JointPlanRequest, plan_joint
 from manipctl.planning.targets import (
+    frame_world,
+    in_box,
+    in_world_frame,
+    object_world_pose,
     pose_target,
-    quat_matrix,
     rpy_matrix,
+    start_poses,
     top_down_grasps,
     top_down_rotation,
     yaw_of,
@@ -36,6 +40,7 @@ from manipctl.robot.model import Group, RobotModel
 from manipctl.sim.scene import RigidPose, build_scene
 from manipctl.sim.session import ExecutionFailure, ExecutionResult, Session
 from manipctl.spec.conditions import Condition
+from manipctl.spec.frames import AnchorKind
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import SceneObject
 from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions, StepError, StepOutcome
@@ -119,7 +124,25 @@ class RunContext:
         self.T_world_base = pin.SE3(rpy_matrix(base.rpy), np.asarray(base.xyz, dtype=float))
         self.world = CollisionWorld(self.robot, padding=cfg.collision_padding, T_world_base=self.T_world_base)
         base_dir = resolved.path.resolve().parent
-        self.world.add_objects(resolved.collision_objects(), base_dir=base_dir)
+        self._links = frozenset({*resolved.robot.links, "tcp"})
+        self._extra_objects: dict[str, SceneObject] = {}
+        self._removed_objects: set[str] = set()
+        q0 = self.robot.neutral()
+        if cfg.gripper is not None and cfg.gripper.open_state in resolved.robot.named_states:
+            q0 = self.robot.named_configuration(cfg.gripper.open_state, q0)
+        # object poses in frames are resolved once, where everything stands at the start (as the scene is built)
+        collision_objects = resolved.collision_objects()
+        self._start_poses = start_poses(
+            collision_objects,
+            resolved.frames,
+            self._links,
+            lambda link: self.T_world_base * self.robot.fk(q0, None if link == "tcp" else link),
+            self.top_down,
+        )
+        self.world.add_objects(
+            {name: in_world_frame(obj, self._start_poses[name]) for name, obj in collision_objects.items()},
+            base_dir=base_dir,
+        )
         self.scene = build_scene(
             resolved.robot,
             resolved.world,
@@ -130,14 +153,9 @@ class RunContext:
             task_dir=base_dir,
         )
         self.sim = Session(self.scene)
-        q0 = self.robot.neutral()
-        if cfg.gripper is not None and cfg.gripper.open_state in resolved.robot.named_states:
-            q0 = self.robot.named_configuration(cfg.gripper.open_state, q0)
         self.sim.reset(q0)
         self.state = RunState(initial_poses=self.sim.object_poses())
         self._ik: dict[str, IkSolver] = {}
-        self._extra_objects: dict[str, SceneObject] = {}
-        self._removed_objects: set[str] = set()
         self._attempt = 0
 
     # --- state ----------------------------------------------------------------------------------------
@@ -171,20 +189,40 @@ class RunContext:
         """The TCP orientation of `orientation: top_down` in the world, rotated by `yaw` about world z."""
         return top_down_rotation(self.resolved.robot.config, self.T_world_base.rotation, yaw)
 
+    def objects(self) -> dict[str, SceneObject]:
+        """The objects of the world now: the task's and the world's, plus those added, minus those removed."""
+        objects = {**self.resolved.objects, **self._extra_objects}
+        return {n: o for n, o in objects.items() if n not in self._removed_objects}
+
     def frame_pose(self, frame: str) -> pin.SE3:
-        """`T_world_frame` for `world`, a robot link, a task/world frame or an object."""
-        if frame == "world":
+        """`T_world_frame` now, for `world`, a robot link, a task/world frame or an object.
+
+        Frames on robot links and on objects follow them: they are evaluated here, at the time of use.
+        """
+        objects = self.objects()
+        T = frame_world(frame, self.resolved.frames, objects, self._links, self._anchor_now, self.top_down,
+                        anchors=objects)
+        assert T is not None
+        return T
+
+    def _anchor_now(self, name: str, kind: AnchorKind) -> pin.SE3:
+        if kind == "world":
             return pin.SE3.Identity()
-        if frame in self.resolved.frames:
-            spec = self.resolved.frames[frame]
-            t = spec.transform
-            R = quat_matrix(t.quat_xyzw) if t.quat_xyzw is not None else rpy_matrix(t.rpy or (0.0, 0.0, 0.0))
-            return self.frame_pose(spec.parent) * pin.SE3(R, np.asarray(t.xyz, dtype=float))
-        if frame in self.resolved.objects:
-            return se3(self.object_pose(frame))
-        if frame == "tcp":
+        if kind == "object":
+            return se3(self.object_pose(name))
+        if name == "tcp":
             return self.tcp_world()
-        return self.T_world_base * self.robot.fk(self.q(), frame)
+        return self.T_world_base * self.robot.fk(self.q(), name)
+
+    def point_world(self, xyz: Sequence[float], frame: str) -> np.ndarray:
+        """A point [m] given in `frame`, in the world now."""
+        return np.asarray(self.frame_pose(frame).act(np.asarray(xyz, dtype=float)), dtype=float)
+
+    def region_pose(self, name: str) -> pin.SE3:
+        """`T_world_region` now: the region's center, with the axes of its frame (the box's axes)."""
+        region = self.resolved.regions[name]
+        T_frame = self.frame_pose(region.frame)
+        return pin.SE3(T_frame.rotation, T_frame.act(np.asarray(region.center, dtype=float)))
 
     def pose_target(self, pose: Pose, default: np.ndarray | None = None) -> pin.SE3:
         """`T_world_tcp` for a pose of the file format (orientation: the given one, else `default`, else top-down)."""
@@ -229,10 +267,10 @@ class RunContext:
         axis = self.approach_axis_world(T_world_tcp.rotation)
         return pin.SE3(T_world_tcp.rotation, T_world_tcp.translation + distance * axis)
 
-    def with_position(self, T_world_tcp: pin.SE3, xyz: Sequence[float]) -> pin.SE3:
+    def with_position(self, T_world_tcp: pin.SE3, xyz: Sequence[float] | np.ndarray) -> pin.SE3:
         return pin.SE3(T_world_tcp.rotation, np.asarray(xyz, dtype=float))
 
-    def place_target(self, at: Sequence[float], geometry: GraspGeometry, name: str | None) -> pin.SE3:
+    def place_target(self, at: Sequence[float] | np.ndarray, geometry: GraspGeometry, name: str | None) -> pin.SE3:
         """`T_world_tcp` that puts the held object's center at `at`, top-down at the current grasp yaw."""
         yaw = geometry.yaw
         if yaw is None:
@@ -484,8 +522,13 @@ class RunContext:
             self.state.held = None
 
     def add_object(self, name: str, obj: SceneObject) -> None:
-        """Add an object to the collision world and rebuild the simulation around the current state."""
+        """Add an object to the collision world and rebuild the simulation around the current state.
+
+        Its pose frame is evaluated now (a frame on a link or a free object where that is at this step).
+        """
+        obj = in_world_frame(obj, object_world_pose(obj, self.frame_pose(obj.pose.frame), self.top_down))
         self.world.add_object(name, obj, base_dir=self.resolved.path.resolve().parent)
+        self._removed_objects.discard(name)
         self._extra_objects[name] = obj
         self._rebuild_sim()
 
@@ -533,7 +576,9 @@ class RunContext:
         poses = self.sim.object_poses()
         if name in poses:
             return poses[name]
-        return rigid(self.pose_target(self.resolved.objects[name].pose, default=np.eye(3)))
+        if name in self._extra_objects:
+            return rigid(object_world_pose(self._extra_objects[name], pin.SE3.Identity(), self.top_down))
+        return rigid(self._start_poses[name])
 
     # --- conditions ------------------------------------------------------------------------------------
     def evaluate(self, cond: Condition) -> tuple[bool, str]:
@@ -553,9 +598,7 @@ class RunContext:
         if p == "in_region":
             assert cond.in_region is not None
             region = self.resolved.regions[cond.in_region]
-            lo = np.asarray(region.center) - 0.5 * np.asarray(region.size)
-            hi = np.asarray(region.center) + 0.5 * np.asarray(region.size)
-            inside = bool(np.all(xyz >= lo) and np.all(xyz <= hi))
+            inside = in_box(xyz, self.region_pose(cond.in_region), region.size)
             return inside, f"{cond.object} at {_fmt(xyz)}"
         if p == "lifted":
             assert cond.lifted is not None and start is not None
@@ -568,7 +611,7 @@ class RunContext:
             return held == cond.held, detail
         if p == "near":
             assert cond.near is not None
-            d = float(np.linalg.norm(xyz - np.asarray(cond.near)))
+            d = float(np.linalg.norm(xyz - self.point_world(cond.near, cond.frame)))
             return d <= cond.tolerance, f"{d:.4f} m away"
         if p == "unmoved":
             assert start is not None

@@ -7,14 +7,16 @@ same poses. Pure functions of their inputs; no simulation.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
 
-from manipctl.spec.poses import Pose
+from manipctl.robot.model import se3_from_transform
+from manipctl.spec.frames import AnchorKind, FrameChain, frame_chain
+from manipctl.spec.poses import Pose, Transform
 from manipctl.spec.robot import RobotConfig
-from manipctl.spec.scene import BoxObject, CylinderObject, SceneObject, SphereObject
+from manipctl.spec.scene import BoxObject, CylinderObject, FrameSpec, SceneObject, SphereObject
 from manipctl.steps.base import GraspGeometry
 
 
@@ -86,6 +88,80 @@ def pose_target(pose: Pose, T_world_frame: pin.SE3, top_down: Callable[[float], 
     else:
         return pin.SE3(default if default is not None else top_down(0.0), T_world_frame.act(xyz))
     return T_world_frame * pin.SE3(R, xyz)
+
+
+def chain_se3(chain: FrameChain, top_down: Callable[[float], np.ndarray]) -> pin.SE3:
+    """`T_anchor_frame` of a frame chain (an object's pose in it as `pose_target` reads it, identity default)."""
+
+    def matrix_of(link: Transform | Pose) -> np.ndarray:
+        if isinstance(link, Pose):
+            return np.asarray(pose_target(link, pin.SE3.Identity(), top_down, np.eye(3)).homogeneous)
+        return np.asarray(se3_from_transform(link.xyz, link.quat_xyzw, link.rpy).homogeneous)
+
+    return pin.SE3(chain.matrix(matrix_of))
+
+
+def frame_world(
+    name: str,
+    frames: Mapping[str, FrameSpec],
+    objects: Mapping[str, SceneObject],
+    links: Collection[str],
+    anchor_pose: Callable[[str, AnchorKind], pin.SE3 | None],
+    top_down: Callable[[float], np.ndarray],
+    *,
+    anchors: Collection[str] = (),
+) -> pin.SE3 | None:
+    """`T_world_frame` of a named frame: its chain (`manipctl.spec.frames`) times the pose of its anchor now.
+
+    `anchor_pose(name, kind)` gives `T_world_anchor` of `world`, a robot link or an object of `anchors` (the free
+    objects, evaluated where they are now), or None when it is not known (the dry run's moving links). Raises
+    FrameError for unknown frames and cycles (plain `validate` reports those at their line).
+    """
+    chain = frame_chain(name, frames, objects, links, anchors=anchors)
+    T_world_anchor = anchor_pose(chain.anchor, chain.kind)
+    return None if T_world_anchor is None else T_world_anchor * chain_se3(chain, top_down)
+
+
+def start_poses(
+    objects: Mapping[str, SceneObject],
+    frames: Mapping[str, FrameSpec],
+    links: Collection[str],
+    link_pose: Callable[[str], pin.SE3],
+    top_down: Callable[[float], np.ndarray],
+) -> dict[str, pin.SE3]:
+    """`T_world_object` of every object where it starts: its frame resolved through the other objects' start
+    poses and `link_pose(link)` (`T_world_link` at the start configuration; `tcp` for the TCP)."""
+
+    def anchor(name: str, kind: AnchorKind) -> pin.SE3:
+        return pin.SE3.Identity() if kind == "world" else link_pose(name)
+
+    out: dict[str, pin.SE3] = {}
+    for name, obj in objects.items():
+        T_frame = frame_world(obj.pose.frame, frames, objects, links, anchor, top_down)
+        assert T_frame is not None
+        out[name] = object_world_pose(obj, T_frame, top_down)
+    return out
+
+
+def object_world_pose(
+    obj: SceneObject, T_world_frame: pin.SE3, top_down: Callable[[float], np.ndarray]
+) -> pin.SE3:
+    """`T_world_object` of an object whose pose is given in a frame at `T_world_frame`."""
+    return pose_target(obj.pose, T_world_frame, top_down, np.eye(3))
+
+
+def in_world_frame(obj: SceneObject, T_world_object: pin.SE3) -> SceneObject:
+    """A copy of `obj` with its pose given in the world frame as `T_world_object`."""
+    q = pin.Quaternion(T_world_object.rotation).normalized()
+    xyz = T_world_object.translation
+    pose = Pose(xyz=(float(xyz[0]), float(xyz[1]), float(xyz[2])), quat_xyzw=(q.x, q.y, q.z, q.w))
+    return obj.model_copy(update={"pose": pose})
+
+
+def in_box(point_world: np.ndarray, T_world_box: pin.SE3, size: Sequence[float]) -> bool:
+    """Whether a point lies in a box of full extents `size` [m] centered at `T_world_box`, along its axes."""
+    local = T_world_box.actInv(np.asarray(point_world, dtype=float))
+    return bool(np.all(np.abs(local) <= 0.5 * np.asarray(size, dtype=float) + 1e-12))
 
 
 def top_down_grasps(

@@ -19,7 +19,7 @@ look along their -z axis with y up.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,6 +30,7 @@ from manipctl.errors import UserError
 from manipctl.robot.description import RobotDescription
 from manipctl.robot.hulls import collision_hull_urdf
 from manipctl.robot.resources import PACKAGE_PREFIX, resolve_uri, worlds_dir
+from manipctl.spec.frames import FrameError, frame_chain
 from manipctl.spec.poses import Pose, Transform
 from manipctl.spec.robot import PrimitiveGeometry
 from manipctl.spec.scene import (
@@ -342,63 +343,63 @@ class Scene:
 
 # --- frames ---------------------------------------------------------------------------------------------------
 class _Frames:
-    """Resolves frame names to (anchor, T_anchor_frame): anchor is `world` or a robot link."""
+    """Frame names to (anchor, T_anchor_frame), anchor `world` or a robot body, through `spec.frames.frame_chain`.
+
+    Object poses are taken where the objects start; a camera on a frame that hangs from a free object rides on
+    that object's body (pass `follow`).
+    """
 
     def __init__(self, frames: Mapping[str, FrameSpec], objects: Mapping[str, SceneObject],
-                 robot_links: Sequence[str], top_down: np.ndarray, base_link: str, T_world_base: np.ndarray) -> None:
+                 robot_links: Sequence[str], top_down: np.ndarray, base_link: str, T_world_base: np.ndarray,
+                 tcp_link: str, T_link_tcp: np.ndarray) -> None:
         self.frames = frames
         self.objects = objects
-        self.links = set(robot_links)
+        self.links = {*robot_links, "tcp"}
         self.top_down = top_down
-        # the base link is fixed in the world: poses given in it are world-fixed
-        self._cache: dict[str, tuple[str, np.ndarray]] = {"world": ("world", np.eye(4)),
-                                                          base_link: ("world", T_world_base)}
-        self._visiting: set[str] = set()
+        self.base_link = base_link
+        self.T_world_base = T_world_base
+        self.tcp_link = tcp_link
+        self.T_link_tcp = T_link_tcp
 
-    def resolve(self, name: str) -> tuple[str, np.ndarray]:
-        if name in self._cache:
-            return self._cache[name]
-        if name in self.links:
-            return name, np.eye(4)
-        if name in self._visiting:
-            raise SceneError(f"frame '{name}' is defined in terms of itself")
-        self._visiting.add(name)
+    def resolve(self, name: str, follow: Collection[str] = ()) -> tuple[str, np.ndarray]:
+        """(anchor, T_anchor_frame): anchor `world`, a robot body or one of the objects in `follow`."""
         try:
-            if name in self.frames:
-                spec = self.frames[name]
-                anchor, T_anchor_parent = self.resolve(spec.parent)
-                result = (anchor, T_anchor_parent @ transform_matrix(spec.transform))
-            elif name in self.objects:
-                result = self.pose(self.objects[name].pose)
-            else:
-                known = sorted({*self.frames, *self.objects, "world"})
-                raise SceneError(f"unknown frame '{name}'; frames: {', '.join(known)} or a robot link")
-        finally:
-            self._visiting.discard(name)
-        self._cache[name] = result
-        return result
+            chain = frame_chain(name, self.frames, self.objects, self.links, anchors=follow)
+        except FrameError as exc:
+            raise SceneError(str(exc)) from None
+        T = chain.matrix(self._matrix)
+        if chain.kind == "world":
+            return "world", T
+        if chain.anchor == self.base_link:
+            return "world", self.T_world_base @ T
+        if chain.anchor == "tcp":
+            return self.tcp_link, self.T_link_tcp @ T
+        return chain.anchor, T
 
-    def pose(self, pose: Pose) -> tuple[str, np.ndarray]:
-        """(anchor, T_anchor_pose) of a file-format Pose."""
-        anchor, T_anchor_frame = self.resolve(pose.frame)
+    def _matrix(self, link: Transform | Pose) -> np.ndarray:
+        return self.local(link) if isinstance(link, Pose) else transform_matrix(link)
+
+    def local(self, pose: Pose) -> np.ndarray:
+        """T_frame_pose of a file-format Pose (a named orientation taken in the frame's axes)."""
         if pose.quat_xyzw is not None:
             rot = quat_xyzw_matrix(pose.quat_xyzw)
         elif pose.rpy is not None:
             rot = rpy_matrix(*pose.rpy)
         elif pose.orientation == "top_down":
-            rot = self.top_down.copy()
+            rot = rpy_matrix(0.0, 0.0, pose.yaw or 0.0) @ self.top_down
         else:
             rot = np.eye(3)
-        if pose.yaw is not None:
-            rot = rpy_matrix(0.0, 0.0, pose.yaw) @ rot
-        return anchor, T_anchor_frame @ homogeneous(rot, pose.xyz)
+        return homogeneous(rot, pose.xyz)
 
     def world_pose(self, pose: Pose, what: str) -> np.ndarray:
-        anchor, T = self.pose(pose)
+        """T_world_pose of an object's pose at the start; a named orientation is a world rotation."""
+        anchor, T = self.resolve(pose.frame)
         if anchor != "world":
             raise SceneError(f"{what}: pose frame '{pose.frame}' moves with robot link '{anchor}'; "
                              "objects must be placed in a world-fixed frame")
-        return T
+        if pose.orientation == "top_down":
+            return homogeneous(rpy_matrix(0.0, 0.0, pose.yaw or 0.0) @ self.top_down, (T @ self.local(pose))[:3, 3])
+        return np.asarray(T @ self.local(pose))
 
 
 # --- layer 1: the robot ---------------------------------------------------------------------------------------
@@ -598,10 +599,13 @@ def add_objects(spec: mujoco.MjSpec, objects: Mapping[str, SceneObject], frames:
             geom.contype, geom.conaffinity = MOVABLE_CONTYPE, MOVABLE_CONAFFINITY
 
 
-def add_cameras(spec: mujoco.MjSpec, cameras: Mapping[str, Camera], frames: _Frames) -> None:
-    """Add pinhole cameras; `pose` is the optical frame (z forward, x right, y down) in `frame`."""
+def add_cameras(spec: mujoco.MjSpec, cameras: Mapping[str, Camera], frames: _Frames,
+                movable: Collection[str] = ()) -> None:
+    """Add pinhole cameras; `pose` is the optical frame (z forward, x right, y down) in `frame`.
+
+    A camera on a frame that hangs from a free object of `movable` is mounted on that object's body."""
     for name, cam in cameras.items():
-        anchor, T_anchor_frame = frames.resolve(cam.frame)
+        anchor, T_anchor_frame = frames.resolve(cam.frame, follow=movable)
         T_anchor_optical = T_anchor_frame @ transform_matrix(cam.pose)
         T_anchor_mjcam = T_anchor_optical @ homogeneous(_OPTICAL_TO_MUJOCO_CAMERA, [0.0, 0.0, 0.0])
         parent = spec.worldbody if anchor == "world" else spec.body(anchor)
@@ -726,15 +730,16 @@ def build_scene(
     T_world_base = homogeneous(rpy_matrix(*base.rpy), base.xyz)
     spec = robot_spec(robot, T_world_base)
     robot_body_names = tuple(b.name for b in spec.bodies if b.name != "world")
-    top_down = (transform_matrix(robot.config.tcp.top_down)[:3, :3]
-                if robot.config.tcp.top_down is not None else rpy_matrix(math.pi, 0.0, 0.0))
-    resolver = _Frames(all_frames, {**world.objects, **objects}, robot_body_names, top_down,
-                       robot.config.base_link, T_world_base)
+    top_down = T_world_base[:3, :3] @ (transform_matrix(robot.config.tcp.top_down)[:3, :3]
+                                       if robot.config.tcp.top_down is not None else rpy_matrix(math.pi, 0.0, 0.0))
+    all_objects = {**world.objects, **objects}
+    resolver = _Frames(all_frames, all_objects, robot_body_names, top_down, robot.config.base_link, T_world_base,
+                       robot.config.tcp.link, transform_matrix(robot.config.tcp.offset))
     taken = {*robot_body_names, "world"}
     add_world(spec, world, resolver, world_dir if world_dir is not None else worlds_dir(), taken)
     add_objects(spec, objects, resolver, task_dir if task_dir is not None else Path.cwd(), taken)
     all_cameras = {**world.cameras, **(cameras or {})}
-    add_cameras(spec, all_cameras, resolver)
+    add_cameras(spec, all_cameras, resolver, [n for n, o in all_objects.items() if o.movable])
     if all_cameras:
         spec.visual.global_.offwidth = max(640, *(c.width for c in all_cameras.values()))
         spec.visual.global_.offheight = max(480, *(c.height for c in all_cameras.values()))

@@ -24,6 +24,7 @@ class Condition(Model):
     robot_at: Name | None = Field(
         default=None, description="The arm is at this named state (within `angle_tolerance`)."
     )
+    frame: Name = Field(default="world", description="Frame of the `near` point (evaluated when checked).")
     tolerance: PosFloat = Field(default=0.01, description="Position tolerance [m].")
     angle_tolerance: PosFloat = Field(default=0.05, description="Angle tolerance [rad].")
     description: Str | None = Field(default=None, description="Text shown in reports instead of the generated one.")

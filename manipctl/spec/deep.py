@@ -43,15 +43,27 @@ import pinocchio as pin
 
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, CartesianResult, cartesian_path
 from manipctl.planning.collision import CollisionWorld
-from manipctl.planning.targets import pose_target, quat_matrix, rpy_matrix, top_down_grasps, top_down_rotation, yaw_of
+from manipctl.planning.targets import (
+    frame_world,
+    in_world_frame,
+    object_world_pose,
+    pose_target,
+    rpy_matrix,
+    start_poses,
+    top_down_grasps,
+    top_down_rotation,
+    yaw_of,
+)
 from manipctl.planning.types import FailureReason
 from manipctl.resolve import ResolvedTask, resolve_task
 from manipctl.robot.description import RobotDescription
 from manipctl.robot.kinematics import IkFailure, IkOptions, IkSolver, IkSuccess, solver_kind
 from manipctl.robot.model import Group, RobotModel
 from manipctl.spec.diagnostics import Diagnostic, FieldPath, format_path
+from manipctl.spec.frames import AnchorKind
 from manipctl.spec.loader import LoadedYaml, load_file
 from manipctl.spec.poses import Pose
+from manipctl.spec.scene import SceneObject
 from manipctl.steps.add_object import AddObject
 from manipctl.steps.allow_collision import AllowCollision
 from manipctl.steps.approach import Approach
@@ -189,6 +201,9 @@ class _DryRun:
         """Objects whose pose now comes from the simulation: no longer in the dry run's world."""
         self.held: str | None = None
         self.initial_poses: dict[str, pin.SE3] = {}
+        self.added: dict[str, SceneObject] = {}
+        """Objects added by `add_object` steps so far."""
+        self.links = frozenset({*resolved.robot.links, "tcp"})
         self.finger_q: np.ndarray = (
             self.robot.group(cfg.gripper.group).q_indices if cfg.gripper is not None else np.zeros(0, dtype=int)
         )
@@ -227,9 +242,18 @@ class _DryRun:
     def build_world(self) -> bool:
         base_dir = self.resolved.path.resolve().parent
         ok = True
-        for name, obj in self.resolved.collision_objects().items():
+        objects = self.resolved.collision_objects()
+        # where the objects start, their frames resolved as the run resolves them
+        starts = start_poses(
+            objects,
+            self.resolved.frames,
+            self.links,
+            lambda link: self.T_world_base * self.robot.fk(self.q, None if link == "tcp" else link),
+            self.top_down,
+        )
+        for name, obj in objects.items():
             try:
-                self.world.add_object(name, obj, base_dir=base_dir)
+                self.world.add_object(name, in_world_frame(obj, starts[name]), base_dir=base_dir)
             except ValueError as exc:
                 where: FieldPath = ("objects", name, "pose") if name in self.resolved.task.objects else ("world",)
                 self.error(where, f"object '{name}' cannot be placed in the collision world: {exc}")
@@ -266,25 +290,26 @@ class _DryRun:
     def top_down(self, yaw: float = 0.0) -> FloatArray:
         return top_down_rotation(self.cfg, self.T_world_base.rotation, yaw)
 
-    def frame_pose(self, frame: str, depth: int = 0) -> pin.SE3 | None:
-        """`T_world_frame`, or None when it is not statically known (a moving link, a taken object)."""
-        if frame == "world":
+    def frame_pose(self, frame: str) -> pin.SE3 | None:
+        """`T_world_frame` (as RunContext.frame_pose), or None when it is not statically known (a moving link,
+        an object taken by the simulation)."""
+        objects = {**self.resolved.objects, **self.added}
+        return frame_world(frame, self.resolved.frames, objects, self.links, self.anchor_pose, self.top_down,
+                           anchors=objects)
+
+    def anchor_pose(self, name: str, kind: AnchorKind) -> pin.SE3 | None:
+        if kind == "world":
             return pin.SE3.Identity()
-        if frame in self.resolved.frames:
-            if depth > len(self.resolved.frames):
-                return None  # a cycle of frames: the run's scene refuses it
-            spec = self.resolved.frames[frame]
-            t = spec.transform
-            R = quat_matrix(t.quat_xyzw) if t.quat_xyzw is not None else rpy_matrix(t.rpy or (0.0, 0.0, 0.0))
-            parent = self.frame_pose(spec.parent, depth + 1)
-            return None if parent is None else parent * pin.SE3(R, np.asarray(t.xyz, dtype=float))
-        if frame in self.resolved.objects:
-            return None if frame in self.lost or frame not in self.initial_poses else self.initial_poses[frame]
-        if frame == "tcp":
-            return self.tcp_world() if self.frame_known("tcp") else None
-        if not self.frame_known(frame):
+        if kind == "object":
+            return None if name in self.lost or name not in self.initial_poses else self.initial_poses[name]
+        if not self.frame_known(name):
             return None
-        return self.T_world_base * self.robot.fk(self.q, frame)
+        return self.T_world_base * self.robot.fk(self.q, None if name == "tcp" else name)
+
+    def point_world(self, xyz: Sequence[float], frame: str) -> FloatArray | None:
+        """A point given in `frame`, in the world (RunContext.point_world), None if the frame is not known."""
+        T = self.frame_pose(frame)
+        return None if T is None else np.asarray(T.act(np.asarray(xyz, dtype=float)), dtype=float)
 
     def pose_target(self, pose: Pose, default: FloatArray | None = None) -> pin.SE3 | None:
         """`T_world_tcp` of a file-format pose (RunContext.pose_target), None if its frame is not known."""
@@ -704,7 +729,11 @@ class _DryRun:
             return
         T_now = self.tcp_world()
         if body.to is not None:
-            T_goal = pin.SE3(T_now.rotation, np.asarray(body.to, dtype=float))
+            to = self.point_world(body.to, body.frame)
+            if to is None:
+                self.skip(group, "point in a moving frame")
+                return
+            T_goal = pin.SE3(T_now.rotation, to)
             key = "to"
         else:
             assert body.distance is not None
@@ -732,10 +761,15 @@ class _DryRun:
             return
         key = "at" if body.at is not None else "region"
         if body.at is not None:
-            target = np.asarray(body.at, dtype=float)
+            point = self.point_world(body.at, body.frame)
         else:
             assert body.region is not None
-            target = np.asarray(self.resolved.regions[body.region].center, dtype=float)
+            region = self.resolved.regions[body.region]
+            point = self.point_world(region.center, region.frame)
+        if point is None:
+            self.skip(group, "place point in a moving frame")
+            return
+        target = point
         yaw = body.yaw
         if yaw is None:
             if not self.arm_known(group):
@@ -811,8 +845,16 @@ class _DryRun:
                 self.error(where, str(exc).strip("'\""))
 
     def add_object(self, at: FieldPath, body: AddObject) -> None:
+        T_frame = self.frame_pose(body.object.pose.frame)
+        if T_frame is None:
+            # a frame on a moving link or object: the run places it where that is; the dry run cannot follow
+            self.record("add_object in a moving frame", None)
+            self.lost.add(body.name)
+            return
+        self.added[body.name] = body.object
+        obj = in_world_frame(body.object, object_world_pose(body.object, T_frame, self.top_down))
         try:
-            self.world.add_object(body.name, body.object, base_dir=self.resolved.path.resolve().parent)
+            self.world.add_object(body.name, obj, base_dir=self.resolved.path.resolve().parent)
         except ValueError as exc:
             self.error((*at, "object", "pose"), f"object '{body.name}' cannot be placed in the collision world: {exc}")
             return

@@ -68,16 +68,23 @@ SceneObject = Annotated[
 
 
 class Region(Model):
-    """An axis-aligned box in the world, such as a drop zone."""
+    """A box such as a drop zone, aligned with the axes of its frame (the world's by default)."""
 
-    center: Vec3 = Field(description="Center [m], world frame.")
-    size: PosVec3 = Field(description="Full extents [m].")
+    center: Vec3 = Field(description="Center [m], in `frame`.")
+    size: PosVec3 = Field(description="Full extents [m] along the axes of `frame`.")
+    frame: Name = Field(
+        default="world",
+        description="Frame of `center` and of the box's axes: `world`, a task frame, an object or a robot link "
+        "(a rotated frame makes an oriented box; a moving one is evaluated when the region is used).",
+    )
 
 
 class FrameSpec(Model):
     """A static transform from `parent` to this frame (a camera extrinsic from hand-eye calibration, say)."""
 
-    parent: Name = Field(default="world", description="Parent frame: `world`, a robot link or another frame.")
+    parent: Name = Field(
+        default="world", description="Parent frame: `world`, a robot link, an object or another frame."
+    )
     transform: Transform = Field(description="Pose of this frame in the parent frame.")
 
 

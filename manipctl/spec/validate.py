@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -12,11 +12,12 @@ from pydantic import ValidationError
 from manipctl.robot.description import RobotDescription, RobotNotFound, load_description
 from manipctl.robot.resources import available_worlds, project_root, worlds_dir
 from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath
+from manipctl.spec.frames import FrameChain, FrameError, frame_chain
 from manipctl.spec.loader import LoadedYaml, load_file
 from manipctl.spec.planning import PILZ_PLANNERS, PLANNER_PARAMETERS, PlanningConfig, merge_planning, planner_type
 from manipctl.spec.poses import Pose
 from manipctl.spec.robot import RobotConfig
-from manipctl.spec.scene import MeshObject, MoveItScene, World
+from manipctl.spec.scene import Camera, FrameSpec, MeshObject, MoveItScene, Region, SceneObject, World
 from manipctl.spec.suggest import closest
 from manipctl.spec.task import Task
 from manipctl.spec.validation import validate_model
@@ -27,10 +28,12 @@ from manipctl.steps.attach import Attach
 from manipctl.steps.base import MotionOptions
 from manipctl.steps.cartesian import Cartesian
 from manipctl.steps.check import Check
+from manipctl.steps.descend import Descend
 from manipctl.steps.detect_grasps import DetectGrasps
 from manipctl.steps.grasp import Grasp
 from manipctl.steps.gripper import Gripper as GripperStep
 from manipctl.steps.move import Move
+from manipctl.steps.place import Place
 from manipctl.steps.release import Release
 from manipctl.steps.remove_object import RemoveObject
 
@@ -95,6 +98,19 @@ def _unknown(kind: str, name: str, options: Iterable[str], plural: str | None = 
     hint = closest(name, opts)
     did = f" (did you mean '{hint}'?)" if hint else ""
     return f"unknown {kind} '{name}'{did}; {plural or kind + 's'}: {', '.join(opts) or '(none)'}"
+
+
+@dataclass(frozen=True)
+class _FrameScope:
+    """What frame names can refer to in one file: frames, objects, robot links (None: no robot known)."""
+
+    frames: Mapping[str, FrameSpec]
+    objects: Mapping[str, SceneObject]
+    links: frozenset[str] | None
+    base_link: str
+
+    def with_object(self, name: str, obj: SceneObject) -> _FrameScope:
+        return _FrameScope(self.frames, {**self.objects, name: obj}, self.links, self.base_link)
 
 
 class _Checker:
@@ -222,12 +238,66 @@ class _Checker:
         )
 
     # --- worlds ---------------------------------------------------------------------------------------
-    def world_objects(self, world: World, prefix: FieldPath, base_dir: Path) -> None:
+    def world_objects(
+        self, world: World, prefix: FieldPath, base_dir: Path, scope: _FrameScope | None = None
+    ) -> None:
+        """Meshes and MoveIt scenes found, frames resolved (without a robot, unknown names may be its links)."""
+        scope = scope or _FrameScope(world.frames, world.objects, None, "")
+        self.frames(scope, prefix, world.frames, world.objects, world.regions, world.cameras)
         for name, obj in world.objects.items():
             if isinstance(obj, MeshObject) and not (base_dir / obj.file).exists():
                 self.error((*prefix, "objects", name, "file"), f"mesh file not found: {base_dir / obj.file}")
         if world.moveit_scene is not None and not (base_dir / world.moveit_scene).exists():
             self.error((*prefix, "moveit_scene"), f"file not found: {base_dir / world.moveit_scene}")
+
+    # --- frames ---------------------------------------------------------------------------------------
+    def frame_ref(
+        self, scope: _FrameScope, name: str, path: FieldPath, inside: Sequence[str] = ()
+    ) -> FrameChain | None:
+        """The chain of frame `name`, or None when it does not resolve.
+
+        The reason is reported once, where it is written: an unknown name where it is named, a cycle at the
+        definitions (`inside[0]`) on it; a use of a frame whose definition is broken says nothing more.
+        """
+        try:
+            return frame_chain(name, scope.frames, scope.objects, scope.links or (), inside=inside)
+        except FrameError as exc:
+            if exc.kind == "cycle":
+                here = bool(inside) and inside[0] in exc.names
+            else:
+                here = scope.links is not None and exc.names[0] == name
+            if here:
+                self.error(path, str(exc))
+            return None
+
+    def frames(
+        self,
+        scope: _FrameScope,
+        prefix: FieldPath,
+        frames: Mapping[str, FrameSpec],
+        objects: Mapping[str, SceneObject],
+        regions: Mapping[str, Region],
+        cameras: Mapping[str, Camera],
+    ) -> None:
+        """Every frame of a task or world resolves: parents known, no cycles; objects start in fixed frames."""
+        for name, spec in frames.items():
+            self.frame_ref(scope, spec.parent, (*prefix, "frames", name, "parent"), inside=(name,))
+        for name, obj in objects.items():
+            self.object_frame(scope, name, obj, (*prefix, "objects", name, "pose", "frame"))
+        for name, region in regions.items():
+            self.frame_ref(scope, region.frame, (*prefix, "regions", name, "frame"))
+        for name, cam in cameras.items():
+            self.frame_ref(scope, cam.frame, (*prefix, "cameras", name, "frame"))
+
+    def object_frame(self, scope: _FrameScope, name: str, obj: SceneObject, path: FieldPath) -> None:
+        chain = self.frame_ref(scope, obj.pose.frame, path, inside=(name,))
+        if chain is not None and not chain.fixed(scope.base_link) and chain.kind == "link":
+            self.error(
+                path,
+                f"object '{name}' starts in frame '{obj.pose.frame}', which moves with robot link "
+                f"'{chain.anchor}': give its pose in a frame that stands still (world, the base link "
+                f"'{scope.base_link}', a frame on them, or an object)",
+            )
 
     # --- tasks ----------------------------------------------------------------------------------------
     def task(self, task: Task, base_dir: Path) -> None:
@@ -243,8 +313,16 @@ class _Checker:
             )
             return
         world = self.resolve_world(task, base_dir)
+        world_objects = dict(world.objects) if world is not None else {}
+        scope = _FrameScope(
+            {**(world.frames if world is not None else {}), **task.frames},
+            {**world_objects, **task.objects},
+            frozenset({*desc.links, "tcp"}),
+            desc.config.base_link,
+        )
         if world is not None and not isinstance(task.world, str | MoveItScene):
-            self.world_objects(world, ("world",), base_dir)
+            self.world_objects(world, ("world",), base_dir, scope)
+        self.frames(scope, (), task.frames, task.objects, task.regions, task.cameras)
         planning: PlanningConfig | None = None
         merged = merge_planning(desc.config.planning, data.get("planning") or {})
         try:
@@ -260,19 +338,12 @@ class _Checker:
         for name, obj in task.objects.items():
             if isinstance(obj, MeshObject) and not (base_dir / obj.file).exists():
                 self.error(("objects", name, "file"), f"mesh file not found: {base_dir / obj.file}")
-        world_objects = dict(world.objects) if world is not None else {}
         objects = set(world_objects) | set(task.objects)
         regions = set(task.regions) | (set(world.regions) if world is not None else set())
         frames = (
             set(task.frames) | (set(world.frames) if world is not None else set()) | set(desc.links) | {"world", "tcp"}
         )
         cameras = set(task.cameras) | (set(world.cameras) if world is not None else set())
-        for name, f in task.frames.items():
-            if f.parent not in frames:
-                self.error(("frames", name, "parent"), _unknown("frame", f.parent, frames))
-        for name, cam in task.cameras.items():
-            if cam.frame not in frames:
-                self.error(("cameras", name, "frame"), _unknown("frame", cam.frame, frames))
         seen_names: dict[str, int] = {}
         gripper = desc.config.gripper
         for i, entry in enumerate(task.steps):
@@ -297,7 +368,10 @@ class _Checker:
                 if body.planner is not None:
                     self.planner_name(planning, (*at, "planner"), body.planner)
             if isinstance(body, AddObject):
+                # its pose is resolved when the step runs, in the world of that moment
+                self.frame_ref(scope, body.object.pose.frame, (*at, "object", "pose", "frame"), inside=(body.name,))
                 objects.add(body.name)
+                scope = scope.with_object(body.name, body.object)
                 continue
             if isinstance(body, AllowCollision):
                 names = objects | set(desc.links)
@@ -322,13 +396,16 @@ class _Checker:
                     self.error((*at, "robot_at"), _unknown("named state", body.robot_at, desc.named_states))
             elif isinstance(body, DetectGrasps) and body.camera not in cameras:
                 self.error((*at, "camera"), _unknown("camera", body.camera, cameras))
+            point_frame = getattr(body, "frame", None)
+            if isinstance(body, Place | Descend | Check) and isinstance(point_frame, str):
+                self.frame_ref(scope, point_frame, (*at, "frame"))
             elif isinstance(body, Move):
-                self.move_goal(desc, body, at, group_name, frames, objects)
+                self.move_goal(desc, body, at, group_name, frames, scope)
             elif isinstance(body, Cartesian):
                 for j, wp in enumerate(body.waypoints):
-                    self.pose_frame(wp, (*at, "waypoints", j), frames, objects)
+                    self.pose_frame(wp, (*at, "waypoints", j), scope)
             elif isinstance(body, Approach) and body.pose is not None:
-                self.pose_frame(body.pose, (*at, "pose"), frames, objects)
+                self.pose_frame(body.pose, (*at, "pose"), scope)
             elif isinstance(body, GripperStep | Grasp | Release):
                 if gripper is None:
                     self.error(at, f"robot '{desc.name}' has no gripper")
@@ -341,6 +418,7 @@ class _Checker:
                     if tl not in desc.links:
                         self.error((*at, "touch_links", j), _unknown("link", tl, desc.links))
         for i, cond in enumerate(task.success):
+            self.frame_ref(scope, cond.frame, ("success", i, "frame"))
             if cond.object is not None and cond.object not in objects:
                 self.error(("success", i, "object"), _unknown("object", cond.object, objects))
             if cond.in_region is not None and cond.in_region not in regions:
@@ -354,12 +432,11 @@ class _Checker:
         if state not in options:
             self.error(path, _unknown("gripper state", state, options))
 
-    def pose_frame(self, pose: Pose, path: FieldPath, frames: set[str], objects: set[str]) -> None:
-        if pose.frame not in frames | objects:
-            self.error((*path, "frame"), _unknown("frame", pose.frame, frames | objects))
+    def pose_frame(self, pose: Pose, path: FieldPath, scope: _FrameScope) -> None:
+        self.frame_ref(scope, pose.frame, (*path, "frame"))
 
     def move_goal(
-        self, desc: RobotDescription, body: Move, at: FieldPath, group: str, frames: set[str], objects: set[str]
+        self, desc: RobotDescription, body: Move, at: FieldPath, group: str, frames: set[str], scope: _FrameScope
     ) -> None:
         if body.named is not None:
             states = [
@@ -380,7 +457,7 @@ class _Checker:
         if body.tcp is not None and body.tcp not in frames:
             self.error((*at, "tcp"), _unknown("frame", body.tcp, frames))
         if body.pose is not None:
-            self.pose_frame(body.pose, (*at, "pose"), frames, objects)
+            self.pose_frame(body.pose, (*at, "pose"), scope)
         if isinstance(body.joints, dict):
             for jn, value in body.joints.items():
                 if jn not in desc.groups[group]:

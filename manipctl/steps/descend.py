@@ -17,7 +17,10 @@ class Descend(MotionOptions, CartesianOptions, GraspGeometry):
     """Move the TCP in a straight line to an object's grasp pose, to a point, or down by a distance."""
 
     object: Name | None = Field(default=None, description="Descend to this object's grasp pose.")
-    to: Vec3 | None = Field(default=None, description="Descend to this TCP position (world) [m], keeping orientation.")
+    to: Vec3 | None = Field(
+        default=None, description="Descend to this TCP position (in `frame`) [m], keeping orientation."
+    )
+    frame: Name = Field(default="world", description="Frame of `to`: `world`, a task frame, an object or a link.")
     distance: PosFloat | None = Field(default=None, description="Descend by this much along the approach axis [m].")
 
     @model_validator(mode="after")
@@ -39,7 +42,7 @@ def run(step: Descend, ctx: RunContext, label: str) -> StepOutcome:
         ctx.allow_fingers(step.object)
         T_goal = ctx.grasp_candidates(step.object, step)[0]
     elif step.to is not None:
-        T_goal = ctx.with_position(T_now, step.to)
+        T_goal = ctx.with_position(T_now, ctx.point_world(step.to, step.frame))
     else:
         assert step.distance is not None
         T_goal = ctx.along_approach(T_now, step.distance)

@@ -16,7 +16,8 @@ if TYPE_CHECKING:
 class Place(MotionOptions, CartesianOptions, GraspGeometry):
     """Move above a place position (joint-space plan), then descend in a straight line to it."""
 
-    at: Vec3 | None = Field(default=None, description="TCP position at the place pose (world) [m].")
+    at: Vec3 | None = Field(default=None, description="TCP position at the place pose (in `frame`) [m].")
+    frame: Name = Field(default="world", description="Frame of `at`: `world`, a task frame, an object or a link.")
     region: Name | None = Field(default=None, description="Place at the center of this region instead.")
     object: Name | None = Field(default=None, description="The held object (default: whatever is held).")
     approach: PosFloat = Field(default=0.05, description="Height above the place pose to come from [m].")
@@ -32,10 +33,10 @@ def run(step: Place, ctx: RunContext, label: str) -> StepOutcome:
     """Move above the place position (IK + joint-space plan), then lower the held object in a straight line."""
     group = ctx.group(step.group)
     if step.at is not None:
-        target = step.at
+        target = ctx.point_world(step.at, step.frame)
     else:
         assert step.region is not None
-        target = ctx.resolved.regions[step.region].center
+        target = ctx.region_pose(step.region).translation
     T_place = ctx.place_target(target, step, step.object)
     T_above = ctx.offset_tcp((0.0, 0.0, step.approach), (0.0, 0.0, 0.0), "world", T_place)
     above = ctx.move_pose(label, T_above, group, step)
