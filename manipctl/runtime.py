@@ -25,6 +25,7 @@ from manipctl.planning.targets import (
     in_box,
     in_world_frame,
     object_world_pose,
+    offset_pose,
     pose_target,
     rpy_matrix,
     start_poses,
@@ -235,12 +236,11 @@ class RunContext:
         frame: str,
         T_world_tcp: pin.SE3 | None = None,
     ) -> pin.SE3:
-        """The TCP pose moved by a translation [m] and rotation [rad], in world or TCP axes."""
+        """The TCP pose moved by a translation [m] and rotation [rad], in the axes of `frame` (`tcp`, `world`,
+        or any other frame, evaluated now)."""
         T_now = self.tcp_world() if T_world_tcp is None else T_world_tcp
-        offset = pin.SE3(rpy_matrix(rotation_rpy), np.asarray(translation, dtype=float))
-        if frame == "tcp":
-            return T_now * offset
-        return pin.SE3(offset.rotation @ T_now.rotation, T_now.translation + offset.translation)
+        axes = None if frame == "tcp" else np.eye(3) if frame == "world" else self.frame_pose(frame).rotation
+        return offset_pose(T_now, translation, rotation_rpy, axes)
 
     def grasp_target(self, name: str, geometry: GraspGeometry) -> pin.SE3:
         """`T_world_tcp` that grasps object `name` from above (candidate yaws tried by the caller)."""

@@ -90,6 +90,18 @@ def pose_target(pose: Pose, T_world_frame: pin.SE3, top_down: Callable[[float], 
     return T_world_frame * pin.SE3(R, xyz)
 
 
+def offset_pose(
+    T_world_tcp: pin.SE3, translation: Sequence[float], rotation_rpy: Sequence[float], R_world_axes: np.ndarray | None
+) -> pin.SE3:
+    """The TCP pose moved by `translation` [m] and rotated by `rotation_rpy` [rad] about its own position, both
+    in the TCP's axes (`R_world_axes` None) or in the axes of a frame at `R_world_axes` (identity: the world's)."""
+    offset = pin.SE3(rpy_matrix(rotation_rpy), np.asarray(translation, dtype=float))
+    if R_world_axes is None:
+        return T_world_tcp * offset
+    R = R_world_axes @ offset.rotation @ R_world_axes.T
+    return pin.SE3(R @ T_world_tcp.rotation, T_world_tcp.translation + R_world_axes @ offset.translation)
+
+
 def chain_se3(chain: FrameChain, top_down: Callable[[float], np.ndarray]) -> pin.SE3:
     """`T_anchor_frame` of a frame chain (an object's pose in it as `pose_target` reads it, identity default)."""
 
@@ -146,8 +158,9 @@ def start_poses(
 def object_world_pose(
     obj: SceneObject, T_world_frame: pin.SE3, top_down: Callable[[float], np.ndarray]
 ) -> pin.SE3:
-    """`T_world_object` of an object whose pose is given in a frame at `T_world_frame`."""
-    return pose_target(obj.pose, T_world_frame, top_down, np.eye(3))
+    """`T_world_object` of an object whose pose is given in a frame at `T_world_frame` (without an orientation:
+    the frame's axes, so that a box on a turned tray is turned with it)."""
+    return pose_target(obj.pose, T_world_frame, top_down, T_world_frame.rotation)
 
 
 def in_world_frame(obj: SceneObject, T_world_object: pin.SE3) -> SceneObject:

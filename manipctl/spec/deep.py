@@ -47,6 +47,7 @@ from manipctl.planning.targets import (
     frame_world,
     in_world_frame,
     object_world_pose,
+    offset_pose,
     pose_target,
     rpy_matrix,
     start_poses,
@@ -319,10 +320,17 @@ class _DryRun:
     def offset_tcp(
         self, translation: Sequence[float], rotation_rpy: Sequence[float], frame: str, T_now: pin.SE3
     ) -> pin.SE3:
-        offset = pin.SE3(rpy_matrix(rotation_rpy), np.asarray(translation, dtype=float))
-        if frame == "tcp":
-            return T_now * offset
-        return pin.SE3(offset.rotation @ T_now.rotation, T_now.translation + offset.translation)
+        """RunContext.offset_tcp in the TCP's or the world's axes."""
+        return offset_pose(T_now, translation, rotation_rpy, None if frame == "tcp" else np.eye(3))
+
+    def offset_in(
+        self, translation: Sequence[float], rotation_rpy: Sequence[float], frame: str, T_now: pin.SE3
+    ) -> pin.SE3 | None:
+        """RunContext.offset_tcp in the axes of any frame; None when the frame is not statically known."""
+        if frame in ("tcp", "world"):
+            return self.offset_tcp(translation, rotation_rpy, frame, T_now)
+        T_frame = self.frame_pose(frame)
+        return None if T_frame is None else offset_pose(T_now, translation, rotation_rpy, T_frame.rotation)
 
     def along_approach(self, T_world_tcp: pin.SE3, distance: float) -> pin.SE3:
         axis = T_world_tcp.rotation @ np.asarray(self.cfg.tcp.approach_axis, dtype=float)
@@ -612,10 +620,9 @@ class _DryRun:
         targets: list[pin.SE3] = []
         for wp in body.waypoints:
             if body.relative:
-                frame = "tcp" if wp.frame == "tcp" else "world"
-                targets.append(self.offset_tcp(wp.xyz, wp.rpy or (0.0, 0.0, 0.0), frame, T_start))
-                continue
-            T = self.pose_target(wp, default=T_start.rotation)
+                T = self.offset_in(wp.xyz, wp.rpy or (0.0, 0.0, 0.0), wp.frame, T_start)
+            else:
+                T = self.pose_target(wp, default=T_start.rotation)
             if T is None:
                 self.skip(group, "waypoint in a moving frame")
                 return

@@ -98,7 +98,8 @@ def frame_chain(
         known = sorted({"world", *frames, *objects})
         hint = closest(current, [*known, *links])
         did = f" (did you mean '{hint}'?)" if hint else ""
-        raise FrameError(f"unknown frame '{current}'{did}; frames: {', '.join(known)} or a robot link", "unknown", (current,))
+        message = f"unknown frame '{current}'{did}; frames: {', '.join(known)} or a robot link"
+        raise FrameError(message, "unknown", (current,))
     links_out.reverse()
     return FrameChain(anchor, kind, tuple(links_out))
 

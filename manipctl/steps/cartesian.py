@@ -30,7 +30,7 @@ def run(step: Cartesian, ctx: RunContext, label: str) -> StepOutcome:
     T_start = ctx.tcp_world()
     if step.relative:
         waypoints = [
-            ctx.offset_tcp(wp.xyz, wp.rpy or (0.0, 0.0, 0.0), "tcp" if wp.frame == "tcp" else "world", T_start)
+            ctx.offset_tcp(wp.xyz, wp.rpy or (0.0, 0.0, 0.0), wp.frame, T_start)
             for wp in step.waypoints
         ]
     else:
