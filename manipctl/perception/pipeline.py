@@ -101,7 +101,10 @@ def detect(
             raise PerceptionError(f"unknown region '{region}'; regions: {', '.join(ctx.resolved.regions) or '(none)'}")
         r = ctx.resolved.regions[region]
         world = points @ T_world_camera[:3, :3].T + T_world_camera[:3, 3]
-        points = points[region_mask(world, np.asarray(r.center, dtype=float), np.asarray(r.size, dtype=float))]
+        # in the region's own axes (its frame may be turned)
+        T_world_region = ctx.region_pose(region)
+        local = (world - T_world_region.translation) @ T_world_region.rotation
+        points = points[region_mask(local, np.zeros(3), np.asarray(r.size, dtype=float))]
     gripper = GripperGeometry.from_width_table([list(row) for row in cfg.gripper.width.table])
     detector = AntipodalDetector(gripper=gripper, pre_grasp=pre_grasp)
     grasps = detector.detect(points, rng)

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import types
 import typing
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar, Union, get_args, get_origin
 
@@ -151,7 +152,64 @@ _TYPE_ERRORS = {
 }
 
 
-def _message(err: ErrorDetails, root: type[BaseModel], loc: Sequence[str | int]) -> str:
+def _flow(value: Any) -> str:
+    """`value` as YAML flow text, for a corrected line in a message."""
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k}: {_flow(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_flow(v) for v in value) + "]"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if value is None:
+        return "null"
+    if isinstance(value, str):
+        plain = value and not any(c in value for c in ":{}[],#&*!|>'\"%@`") and value.strip() == value
+        return value if plain else json.dumps(value)
+    return str(value)
+
+
+def _misplaced_step_keys(entry: Mapping[str, Any]) -> str | None:
+    """For a step entry with keys beside its step type that belong inside it (or are typos of its keys): the
+    message, with the corrected line."""
+    from manipctl.steps.base import MotionOptions
+    from manipctl.steps.registry import STEPS
+
+    kinds = [k for k in entry if k in STEPS]
+    if len(kinds) != 1:
+        return None
+    kind = kinds[0]
+    model = STEPS[kind].model
+    fields = [f for f in model.model_fields if f != "name"]
+    beside = [k for k in entry if k not in STEPS and k != "name"]
+    # a near-miss of a key of this step, unless it is rather a near-miss of another step type
+    renamed = {k: (k if k in fields else None if closest(k, STEPS) else closest(k, fields)) for k in beside}
+    if not beside or any(v is None for v in renamed.values()):
+        others = sorted(s for s, spec in STEPS.items() if beside and beside[0] in spec.model.model_fields)
+        if len(beside) == 1 and others:
+            return (
+                f"`{beside[0]}` is not a key of the `{kind}` step (it is a key of the {', '.join(others)} steps, "
+                "inside the step's mapping)"
+            )
+        return None
+    body = entry[kind]
+    if not isinstance(body, dict):
+        body = {} if body is None else {model.shorthand: body} if model.shorthand is not None else None
+    if body is None:
+        return None
+    fixed = {**body, **{renamed[k]: entry[k] for k in beside}}
+    rest = {k: v for k, v in entry.items() if k not in beside}
+    line = f"- {kind}: {_flow(fixed)}" if len(rest) == 1 else f"- {_flow({**rest, kind: fixed})}"
+    names = ", ".join(f"`{k}`" if renamed[k] == k else f"`{k}` (did you mean `{renamed[k]}`?)" for k in beside)
+    motion = issubclass(model, MotionOptions) and all(renamed[k] in MotionOptions.model_fields for k in beside)
+    one = len(beside) == 1
+    what = ("a planning override" if one else "planning overrides") if motion else ("a key" if one else "keys")
+    it = "it goes" if one else "they go"
+    return f"{names} {'is' if one else 'are'} {what} of the `{kind}` step, so {it} inside the step's mapping: {line}"
+
+
+def _message(
+    err: ErrorDetails, root: type[BaseModel], loc: Sequence[str | int], entry: Mapping[str, Any] | None = None
+) -> str:
     kind = err["type"]
     value = err.get("input")
     if kind == "missing":
@@ -163,6 +221,9 @@ def _message(err: ErrorDetails, root: type[BaseModel], loc: Sequence[str | int])
         if owner is not None and owner.__name__ == "StepEntry":
             from manipctl.steps.registry import STEPS
 
+            misplaced = _misplaced_step_keys(entry) if entry is not None else None
+            if misplaced is not None:
+                return misplaced
             hint = closest(key, STEPS)
             did = f" (did you mean '{hint}'?)" if hint else ""
             return f"unknown step type '{key}'{did}; step types: {', '.join(STEPS)} (see manipctl steps)"
@@ -357,7 +418,16 @@ def diagnostics_from(
         elif kind == "extra_forbidden":
             # the full loc names union branches (`World`) and tags (`box`), which model_at resolves
             owner_loc = loc if model_at(root, loc[:-1]) is not None else [p for p in loc if p not in skipped]
-            diag = loaded.diagnostic((*prefix, *item.found), _message(err, root, owner_loc), prefer_key=True)
+            node: Any = loaded.data
+            for part in (*prefix, *item.found[:-1]):
+                if isinstance(node, dict):
+                    node = node.get(part)
+                elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+                    node = node[part]
+                else:
+                    node = None
+            entry = node if isinstance(node, dict) else None
+            diag = loaded.diagnostic((*prefix, *item.found), _message(err, root, owner_loc, entry), prefer_key=True)
         else:
             found = item.found
             clean_loc = [p for p in loc if p not in skipped]
