@@ -34,7 +34,7 @@ from manipctl.planning.targets import (
     yaw_of,
 )
 from manipctl.planning.timing import time_parameterize
-from manipctl.planning.types import JointPath, PlanFailure, Trajectory
+from manipctl.planning.types import FailureReason, JointPath, PlanFailure, Trajectory
 from manipctl.resolve import MotionSettings, ResolvedTask
 from manipctl.robot.kinematics import IkFailure, IkOptions, IkSolver, IkSuccess, solver_kind
 from manipctl.robot.model import Group, RobotModel
@@ -360,7 +360,7 @@ class RunContext:
         result = plan_joint(self.world, group, request, q_base=q_now)
         elapsed = time.perf_counter() - start
         if isinstance(result, PlanFailure):
-            raise StepError(f"planning failed ({result.reason.value}): {result.message}")
+            raise StepError(f"planning failed: {result.message}")
         return result.path, elapsed, planner.name
 
     def ik_solver(self, group: Group) -> IkSolver:
@@ -391,10 +391,9 @@ class RunContext:
         )
         elapsed = time.perf_counter() - start
         if isinstance(result, CartesianFailure):
-            raise StepError(
-                f"Cartesian path only {result.fraction:.0%} feasible (min_fraction {options.min_fraction:.0%}): "
-                f"{result.message}"
-            )
+            # the planner's message says how much of the line was feasible; a start-state failure names no line
+            start = result.reason in (FailureReason.START_OUT_OF_BOUNDS, FailureReason.START_IN_COLLISION)
+            raise StepError(f"no Cartesian path: {result.message}" if start else result.message)
         return result.path, result.fraction, elapsed
 
     def execute(

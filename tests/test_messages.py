@@ -64,3 +64,24 @@ def test_keys_of_other_steps_typos_and_unknown_types_are_named_for_what_they_are
     )
     assert errors[6].startswith("13:6: steps[5].mvoe: unknown step type 'mvoe' (did you mean 'move'?)")
     assert len(errors) == 7
+
+
+def test_a_cartesian_failure_is_said_once(tmp_path: Path) -> None:
+    from manipctl.interpreter import run_task
+
+    path = tmp_path / "cartfail.yaml"
+    path.write_text(
+        """name: cartfail
+robot: panda
+world: tabletop
+steps:
+  - move: ready
+  - move_relative: {translation: [0.0, 0.0, 1.5], min_fraction: 1.0}
+""",
+        encoding="utf-8",
+    )
+    report, _ = run_task(path)
+    assert report.status == "failed"
+    message = report.steps[-1].message
+    assert message.startswith("Cartesian path feasible for ") and "% only (min_fraction 100.0 %): IK finds" in message
+    assert message.count("feasible") == 1 and message.count("min_fraction") == 1, message

@@ -435,7 +435,7 @@ def time_parameterize_report(
         if sd is None:
             return TimingFailure(
                 FailureReason.NO_SOLUTION,
-                f"toppra found no feasible time parameterization ({len(waypoints)} waypoints, "
+                f"toppra found no feasible profile ({len(waypoints)} waypoints, "
                 f"{len(grid)} grid points)",
             )
         profile = _Profile.from_velocities(grid, sd)
