@@ -20,6 +20,7 @@ from manipctl.grasping.types import GraspCandidate
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, KinematicsLocalIk, cartesian_path
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.joint import JointPlanRequest, plan_joint
+from manipctl.planning.repair import TIMED_PLAN_ATTEMPTS, RepairedTrajectory, sample_checker, time_collision_free
 from manipctl.planning.targets import (
     frame_world,
     in_box,
@@ -33,7 +34,7 @@ from manipctl.planning.targets import (
     top_down_rotation,
     yaw_of,
 )
-from manipctl.planning.timing import time_parameterize
+from manipctl.planning.timing import TimingFailure, time_parameterize
 from manipctl.planning.types import FailureReason, JointPath, PlanFailure, Trajectory
 from manipctl.resolve import MotionSettings, ResolvedTask
 from manipctl.robot.kinematics import IkFailure, IkOptions, IkSolver, IkSuccess, solver_kind
@@ -396,6 +397,28 @@ class RunContext:
             raise StepError(f"no Cartesian path: {result.message}" if start else result.message)
         return result.path, result.fraction, elapsed
 
+    def plan_timed(
+        self, q_goal: np.ndarray, group: Group, settings: MotionSettings
+    ) -> tuple[JointPath, Trajectory, float, str]:
+        """`plan_to`, then the timed trajectory checked collision-free (repaired where its corner blends leave
+        the path, `manipctl.planning.repair`); a path that still collides is planned again, a few times.
+
+        Returns (path, trajectory, planning time [s], planner)."""
+        total = 0.0
+        failures: list[str] = []
+        for _ in range(TIMED_PLAN_ATTEMPTS):
+            path, planning_s, planner = self.plan_to(q_goal, group, settings)
+            t0 = time.perf_counter()
+            timed = time_collision_free(path, group, settings.velocity_scaling, settings.acceleration_scaling,
+                                        sample_checker(self.world, group, self.q()))
+            total += planning_s + time.perf_counter() - t0
+            if isinstance(timed, RepairedTrajectory):
+                return path, timed.trajectory, total, planner
+            if timed.reason != FailureReason.INVALID_PATH:
+                raise StepError(f"time parameterization failed: {timed.message}")
+            failures.append(timed.message)
+        raise StepError(f"planning failed: {len(failures)} plans, each {failures[-1]}")
+
     def execute(
         self,
         label: str,
@@ -405,11 +428,18 @@ class RunContext:
         planning_s: float,
         planner: str,
         fraction: float = 1.0,
+        *,
+        trajectory: Trajectory | None = None,
     ) -> MotionResult:
-        """Time-parameterize `path`, log it, run it in the simulation and record unplanned contacts."""
-        t0 = time.perf_counter()
-        traj = time_parameterize(path, group, settings.velocity_scaling, settings.acceleration_scaling)
-        planning_s += time.perf_counter() - t0
+        """Time-parameterize `path` (unless `trajectory` is its timing already), log it, run it in the
+        simulation and record unplanned contacts."""
+        traj: Trajectory | TimingFailure
+        if trajectory is None:
+            t0 = time.perf_counter()
+            traj = time_parameterize(path, group, settings.velocity_scaling, settings.acceleration_scaling)
+            planning_s += time.perf_counter() - t0
+        else:
+            traj = trajectory
         if not isinstance(traj, Trajectory):
             raise StepError(f"time parameterization failed: {traj.message}")
         if self.events.on_trajectory is not None:
@@ -447,8 +477,8 @@ class RunContext:
             T_goal = self.tcp_world(q_goal)
             path, fraction, planning_s = self.cartesian_to([T_goal], group, CartesianOptions(min_fraction=1.0))
             return self.execute(label, path, group, settings, planning_s, "LIN", fraction)
-        path, planning_s, planner = self.plan_to(q_goal, group, settings)
-        return self.execute(label, path, group, settings, planning_s, planner)
+        path, traj, planning_s, planner = self.plan_timed(q_goal, group, settings)
+        return self.execute(label, path, group, settings, planning_s, planner, trajectory=traj)
 
     def move_pose(
         self,
@@ -471,8 +501,8 @@ class RunContext:
         ik_s = time.perf_counter() - t0
         if isinstance(ik, IkFailure):
             raise StepError(f"IK has no solution: {ik.message}")
-        path, planning_s, planner = self.plan_to(ik.q, group, settings)
-        return self.execute(label, path, group, settings, planning_s + ik_s, planner)
+        path, traj, planning_s, planner = self.plan_timed(ik.q, group, settings)
+        return self.execute(label, path, group, settings, planning_s + ik_s, planner, trajectory=traj)
 
     def move_line(
         self,

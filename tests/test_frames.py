@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +42,7 @@ def _world(
     name: str,
     frames: dict[str, FrameSpec],
     objects: dict[str, SceneObject] | None = None,
-    anchor=_world_only,
+    anchor: Callable[[str, AnchorKind], pin.SE3] = _world_only,
     anchors: tuple[str, ...] = (),
 ) -> pin.SE3:
     T = frame_world(name, frames, objects or {}, {"base", "hand", "tcp"}, anchor, _top_down, anchors=anchors)

@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
@@ -791,7 +791,7 @@ def plan_command(robot_ref: str, world_ref: str, start: str, goal: str, planner:
     """
     from manipctl.errors import UserError
     from manipctl.planning.collision import world_from_reference
-    from manipctl.planning.timing import TimingFailure, time_parameterize
+    from manipctl.planning.repair import TIMED_PLAN_ATTEMPTS, RepairedTrajectory, sample_checker, time_collision_free
     from manipctl.robot.description import RobotNotFound, load_description
     from manipctl.robot.model import RobotModel
     from manipctl.spec.planning import PlanningConfig, PlanRequestParams
@@ -826,25 +826,26 @@ def plan_command(robot_ref: str, world_ref: str, start: str, goal: str, planner:
         longest_valid_segment_fraction=lvsf or 0.005, seed=seed,
         start_state_max_bounds_error=pipeline.start_state_max_bounds_error if pipeline else 0.05,
     )
-    result = plan_joint(world, group, request, q_base=q_start)
-    if isinstance(result, PlanFailure):
-        raise PlanningFailed(result)
-    timed = time_parameterize(result.path, group, params.max_velocity_scaling_factor,
-                              params.max_acceleration_scaling_factor)
-    if isinstance(timed, TimingFailure):
-        raise PlanningFailed(PlanFailure(timed.reason, timed.message, result.planning_time))
-    # the timed path blends corners (within 1e-3 rad): check what will actually be executed
-    full = np.repeat(q_start[None, :], len(timed.q), axis=0)
-    full[:, group.q_indices] = timed.q
-    check = world.check_path(full, DEFAULT_MAX_STEP)
-    if not check.valid:
-        message = check.report.describe() if check.report else "collision"
-        raise PlanningFailed(PlanFailure(FailureReason.INVALID_PATH, f"timed trajectory collides: {message}",
-                                         result.planning_time))
+    # the timed path blends corners (within 1e-3 rad): what will actually be executed is checked, repaired where
+    # a blend leaves the checked path into an obstacle, and planned again (another seed) if it still collides
+    check = sample_checker(world, group, q_start)
+    attempt = 0
+    while True:
+        result = plan_joint(world, group, replace(request, seed=seed + attempt), q_base=q_start)
+        if isinstance(result, PlanFailure):
+            raise PlanningFailed(result)
+        repaired = time_collision_free(result.path, group, params.max_velocity_scaling_factor,
+                                       params.max_acceleration_scaling_factor, check)
+        if isinstance(repaired, RepairedTrajectory):
+            break
+        if repaired.reason != FailureReason.INVALID_PATH or attempt + 1 == TIMED_PLAN_ATTEMPTS:
+            raise PlanningFailed(PlanFailure(repaired.reason, repaired.message, result.planning_time))
+        attempt += 1
+    timed = repaired.trajectory
     out = timed.to_json()
     out["planner"] = planner_type
     out["planning_time"] = result.planning_time
-    out["seed"] = seed
+    out["seed"] = seed + attempt
     return out
 
 
