@@ -305,3 +305,33 @@ success:
     R = pin.Quaternion(*np.roll(ctx.sim.object_pose("block").quat_xyzw, 1)).toRotationMatrix()
     assert abs(abs(float(R[0, 1])) - 1.0) < 1e-3
     assert ctx.world.object_pose("block").translation[1] == pytest.approx(0.4, abs=1e-9)
+
+
+def test_a_world_files_frames_are_checked_alone_and_with_the_tasks_robot(tmp_path: Path) -> None:
+    worlds = tmp_path / "worlds"
+    worlds.mkdir()
+    (worlds / "w.yaml").write_text(
+        """name: w
+frames:
+  a: {parent: b, transform: {xyz: [0, 0, 0]}}
+  b: {parent: a, transform: {xyz: [0, 0, 0]}}
+  c: {parent: panda_hand, transform: {xyz: [0, 0, 0]}}
+objects:
+  box: {shape: box, size: [0.1, 0.1, 0.1], pose: {xyz: [0.5, 0, 0.05], frame: c}, static: true}
+""",
+        encoding="utf-8",
+    )
+    alone = CliRunner().invoke(app, ["validate", str(worlds / "w.yaml")])
+    assert alone.exit_code == 2
+    # alone, `panda_hand` may be a link of the robot that will use the world: only the cycle is an error
+    assert "w.yaml:3:15: frames.a.parent: frames form a cycle: a -> b -> a" in alone.output
+    assert "2 error(s)" in alone.output
+    (tmp_path / "task.yaml").write_text(
+        "name: t\nrobot: panda\nworld: worlds/w.yaml\nsteps:\n  - move: ready\n", encoding="utf-8"
+    )
+    task = CliRunner().invoke(app, ["validate", str(tmp_path / "task.yaml")])
+    assert task.exit_code == 2
+    assert (
+        "task.yaml:3:8: world: world 'worlds/w.yaml': objects.box.pose.frame: object 'box' starts in frame 'c', "
+        "which moves with robot link 'panda_hand'"
+    ) in task.output

@@ -11,7 +11,7 @@ from pydantic import ValidationError
 
 from manipctl.robot.description import RobotDescription, RobotNotFound, load_description
 from manipctl.robot.resources import available_worlds, project_root, worlds_dir
-from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath
+from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath, format_path
 from manipctl.spec.frames import FrameChain, FrameError, frame_chain
 from manipctl.spec.loader import LoadedYaml, load_file
 from manipctl.spec.planning import PILZ_PLANNERS, PLANNER_PARAMETERS, PlanningConfig, merge_planning, planner_type
@@ -119,8 +119,12 @@ class _Checker:
     def __init__(self, loaded: LoadedYaml) -> None:
         self.loaded = loaded
         self.errors: list[Diagnostic] = []
+        self.redirect: tuple[FieldPath, str] | None = None
+        """While checking another file's content (a world file a task names): where to report, and a prefix."""
 
     def error(self, path: FieldPath, message: str, *, key: bool = False) -> None:
+        if self.redirect is not None:
+            path, message = self.redirect[0], f"{self.redirect[1]}{format_path(path)}: {message}"
         self.errors.append(self.loaded.diagnostic(path, message, prefer_key=key))
 
     # --- robots ---------------------------------------------------------------------------------------
@@ -322,6 +326,11 @@ class _Checker:
         )
         if world is not None and not isinstance(task.world, str | MoveItScene):
             self.world_objects(world, ("world",), base_dir, scope)
+        elif world is not None and isinstance(task.world, str):
+            # the world file's frames with this task's robot: reported at `world:`
+            self.redirect = (("world",), f"world '{task.world}': ")
+            self.frames(scope, (), world.frames, world.objects, world.regions, world.cameras)
+            self.redirect = None
         self.frames(scope, (), task.frames, task.objects, task.regions, task.cameras)
         planning: PlanningConfig | None = None
         merged = merge_planning(desc.config.planning, data.get("planning") or {})
