@@ -42,7 +42,7 @@ from manipctl.robot.model import Group, RobotModel
 from manipctl.sim.scene import RigidPose, build_scene
 from manipctl.sim.session import ExecutionFailure, ExecutionResult, Session
 from manipctl.spec.conditions import Condition
-from manipctl.spec.frames import AnchorKind
+from manipctl.spec.frames import AnchorKind, FrameError
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import SceneObject
 from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions, StepError, StepOutcome
@@ -202,8 +202,12 @@ class RunContext:
         Frames on robot links and on objects follow them: they are evaluated here, at the time of use.
         """
         objects = self.objects()
-        T = frame_world(frame, self.resolved.frames, objects, self._links, self._anchor_now, self.top_down,
-                        anchors=objects)
+        try:
+            T = frame_world(frame, self.resolved.frames, objects, self._links, self._anchor_now, self.top_down,
+                            anchors=objects)
+        except FrameError as exc:
+            # validate resolves every frame of the file; an object removed by a step can still leave one dangling
+            raise StepError(f"frame '{frame}': {exc}") from None
         assert T is not None
         return T
 
