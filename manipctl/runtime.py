@@ -404,8 +404,9 @@ class RunContext:
     def plan_timed(
         self, q_goal: np.ndarray, group: Group, settings: MotionSettings
     ) -> tuple[JointPath, Trajectory, float, str]:
-        """`plan_to`, then the timed trajectory checked collision-free (repaired where its corner blends leave
-        the path, `manipctl.planning.repair`); a path that still collides is planned again, a few times.
+        """`plan_to`, then the timed trajectory checked collision-free where its corner blends leave the path
+        (the planner checked the rest) and repaired there (`manipctl.planning.repair`); a path that still
+        collides is planned again, a few times.
 
         Returns (path, trajectory, planning time [s], planner)."""
         total = 0.0
@@ -414,7 +415,7 @@ class RunContext:
             path, planning_s, planner = self.plan_to(q_goal, group, settings)
             t0 = time.perf_counter()
             timed = time_collision_free(path, group, settings.velocity_scaling, settings.acceleration_scaling,
-                                        sample_checker(self.world, group, self.q()))
+                                        sample_checker(self.world, group, self.q(), checked=path.waypoints))
             total += planning_s + time.perf_counter() - t0
             if isinstance(timed, RepairedTrajectory):
                 return path, timed.trajectory, total, planner

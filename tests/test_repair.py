@@ -103,3 +103,26 @@ def test_a_free_trajectory_is_the_plain_timing(group: Group) -> None:
     assert not isinstance(result, TimingFailure) and not isinstance(plain, TimingFailure)
     assert result.repairs == 0
     np.testing.assert_array_equal(result.trajectory.q, plain.q)
+
+
+def test_the_runs_checker_skips_what_the_planner_checked(group: Group) -> None:
+    """With `checked`, only states off the planned polyline (on the blends) are checked again."""
+    from manipctl.planning.collision import CollisionWorld
+    from manipctl.planning.repair import sample_checker
+    from manipctl.spec.poses import Pose
+    from manipctl.spec.scene import SphereObject
+
+    robot = RobotModel(load_description("panda"))
+    path, q1 = _corner_path(group)
+    base = robot.neutral()
+    mid = base.copy()
+    mid[group.q_indices] = 0.5 * (path.waypoints[0] + q1)
+    hand = robot.fk(mid, "panda_hand").translation
+    world = CollisionWorld(robot)
+    world.add_object("ball", SphereObject(shape="sphere", radius=0.03, pose=Pose(xyz=tuple(float(v) for v in hand))))
+    timed = time_parameterize(path, group, 1.0, 1.0)
+    assert not isinstance(timed, TimingFailure)
+    found = sample_checker(world, group, base)(timed.q)
+    assert found is not None and "ball" in found.message
+    # the ball sits on a straight leg, which the planner would have checked: not checked again
+    assert sample_checker(world, group, base, checked=path.waypoints)(timed.q) is None

@@ -21,6 +21,7 @@ from manipctl.planning.timing import (
     BlendedPolyline,
     TimingFailure,
     drop_duplicates,
+    polyline_distance,
     time_parameterize,
 )
 from manipctl.planning.types import FailureReason, JointPath, Trajectory
@@ -32,6 +33,8 @@ TIMED_PLAN_ATTEMPTS = 3
 """Plans tried for one joint-space query whose timed trajectory still collides after repair."""
 CHECK_STEP = 0.01
 """Resolution [rad] at which the timed samples are checked (as the planner's response check)."""
+_ON_PATH = 1e-9
+"""States closer than this [rad] to a checked path are on it."""
 
 SampleCheck = Callable[[np.ndarray], "SampleCollisions | None"]
 """Checks timed samples (shape (n, dof), the group's joints): the collisions found, or None."""
@@ -55,14 +58,32 @@ class RepairedTrajectory:
     """Corners pinned in all."""
 
 
-def sample_checker(world: CollisionWorld, group: Group, q_base: np.ndarray, step: float = CHECK_STEP) -> SampleCheck:
-    """A SampleCheck on `world`, the joints outside the group held at `q_base`, states at most `step` apart."""
+def sample_checker(
+    world: CollisionWorld,
+    group: Group,
+    q_base: np.ndarray,
+    step: float = CHECK_STEP,
+    *,
+    checked: np.ndarray | None = None,
+) -> SampleCheck:
+    """A SampleCheck on `world`, the joints outside the group held at `q_base`, states at most `step` apart.
+
+    `checked`: the waypoints (group joints) of a path already checked at `step`; only the states that leave it
+    (the corner blends) are checked again."""
     base = np.asarray(q_base, dtype=float)
+    polyline = None if checked is None else drop_duplicates(np.asarray(checked, dtype=float))
 
     def check(q: np.ndarray) -> SampleCollisions | None:
-        full = np.repeat(base[None, :], len(q), axis=0)
-        full[:, group.q_indices] = q
-        states, segment_of = interpolate_path(full, step)
+        states_q, segment_of = interpolate_path(np.asarray(q, dtype=float), step)
+        keep = np.arange(len(states_q))
+        if polyline is not None and len(polyline) >= 2:
+            segments = np.tile(np.arange(len(polyline) - 1), (len(states_q), 1))
+            keep = np.flatnonzero(polyline_distance(states_q, polyline, segments) > _ON_PATH)
+            if len(keep) == 0:
+                return None
+        states = np.repeat(base[None, :], len(keep), axis=0)
+        states[:, group.q_indices] = states_q[keep]
+        segment_of = segment_of[keep]
         bad = world.in_collision_batch(states)
         if not bad.any():
             return None

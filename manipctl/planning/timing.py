@@ -220,7 +220,7 @@ def straight_segment_time(q_start: np.ndarray, q_goal: np.ndarray, max_velocity:
     return 1.0 / v + v / a
 
 
-def _polyline_distance(points: np.ndarray, waypoints: np.ndarray, segments: np.ndarray) -> np.ndarray:
+def polyline_distance(points: np.ndarray, waypoints: np.ndarray, segments: np.ndarray) -> np.ndarray:
     """Distance of each point to the nearest of its candidate polyline segments (shape (n, 2) indices)."""
     best = np.full(len(points), np.inf)
     for col in range(segments.shape[1]):
@@ -463,7 +463,7 @@ def time_parameterize_report(
     # exact end points: toppra's s(T) equals the path length up to rounding
     q[0], q[-1] = waypoints[0], waypoints[-1]
     qd[0] = qd[-1] = 0.0
-    deviation = float(np.max(_polyline_distance(q, waypoints, geometric.segments[geometric.piece_index(s)])))
+    deviation = float(np.max(polyline_distance(q, waypoints, geometric.segments[geometric.piece_index(s)])))
     traj = Trajectory(names, times, q, qd, qdd)
     return TimingReport(traj, v_ratio, a_ratio, deviation, len(grid), refinements, time_scale)
 
@@ -502,6 +502,7 @@ __all__ = [
     "TimingReport",
     "TimingResult",
     "drop_duplicates",
+    "polyline_distance",
     "straight_segment_time",
     "time_parameterize",
     "time_parameterize_report",
