@@ -116,10 +116,10 @@ def test_the_runs_checker_skips_what_the_planner_checked(group: Group) -> None:
     path, q1 = _corner_path(group)
     base = robot.neutral()
     mid = base.copy()
-    mid[group.q_indices] = 0.5 * (path.waypoints[0] + q1)
+    mid[group.q_indices] = 0.75 * path.waypoints[0] + 0.25 * q1
     hand = robot.fk(mid, "panda_hand").translation
     world = CollisionWorld(robot)
-    world.add_object("ball", SphereObject(shape="sphere", radius=0.03, pose=Pose(xyz=tuple(float(v) for v in hand))))
+    world.add_object("ball", SphereObject(shape="sphere", radius=0.01, pose=Pose(xyz=tuple(float(v) for v in hand))))
     timed = time_parameterize(path, group, 1.0, 1.0)
     assert not isinstance(timed, TimingFailure)
     found = sample_checker(world, group, base)(timed.q)
