@@ -85,3 +85,16 @@ steps:
     message = report.steps[-1].message
     assert message.startswith("Cartesian path feasible for ") and "% only (min_fraction 100.0 %): IK finds" in message
     assert message.count("feasible") == 1 and message.count("min_fraction") == 1, message
+
+
+def test_a_key_beside_a_step_whose_own_value_is_wrong_still_says_where_it_goes(tmp_path: Path) -> None:
+    path = tmp_path / "b.yaml"
+    path.write_text("name: b\nrobot: panda\nworld: tabletop\nsteps:\n  - {descend: 0.05, eef_step: 0.01}\n",
+                    encoding="utf-8")
+    result = CliRunner().invoke(app, ["validate", str(path)])
+    assert result.exit_code == 2
+    assert "b.yaml:5:15: steps[0].descend: expected a mapping, got a number" in result.output
+    assert (
+        "b.yaml:5:21: steps[0].eef_step: `eef_step` is a key of the `descend` step, so it goes inside the step's "
+        "mapping\n"
+    ) in result.output

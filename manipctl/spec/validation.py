@@ -191,20 +191,23 @@ def _misplaced_step_keys(entry: Mapping[str, Any]) -> str | None:
                 "inside the step's mapping)"
             )
         return None
-    body = entry[kind]
-    if not isinstance(body, dict):
-        body = {} if body is None else {model.shorthand: body} if model.shorthand is not None else None
-    if body is None:
-        return None
-    fixed = {**body, **{renamed[k]: entry[k] for k in beside}}
-    rest = {k: v for k, v in entry.items() if k not in beside}
-    line = f"- {kind}: {_flow(fixed)}" if len(rest) == 1 else f"- {_flow({**rest, kind: fixed})}"
     names = ", ".join(f"`{k}`" if renamed[k] == k else f"`{k}` (did you mean `{renamed[k]}`?)" for k in beside)
     motion = issubclass(model, MotionOptions) and all(renamed[k] in MotionOptions.model_fields for k in beside)
     one = len(beside) == 1
     what = ("a planning override" if one else "planning overrides") if motion else ("a key" if one else "keys")
     it = "it goes" if one else "they go"
-    return f"{names} {'is' if one else 'are'} {what} of the `{kind}` step, so {it} inside the step's mapping: {line}"
+    message = f"{names} {'is' if one else 'are'} {what} of the `{kind}` step, so {it} inside the step's mapping"
+    body = entry[kind]
+    if body is None:
+        body = {}
+    elif not isinstance(body, dict | list) and model.shorthand is not None:
+        body = {model.shorthand: body}
+    if not isinstance(body, dict):
+        return message  # the step's own value is wrong too; its error says how
+    fixed = {**body, **{renamed[k]: entry[k] for k in beside}}
+    rest = {k: v for k, v in entry.items() if k not in beside}
+    line = f"- {kind}: {_flow(fixed)}" if len(rest) == 1 else f"- {_flow({**rest, kind: fixed})}"
+    return f"{message}: {line}"
 
 
 def _message(
