@@ -22,13 +22,13 @@ from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.joint import JointPlanRequest, plan_joint
 from manipctl.planning.repair import TIMED_PLAN_ATTEMPTS, RepairedTrajectory, sample_checker, time_collision_free
 from manipctl.planning.targets import (
+    base_pose,
     frame_world,
     in_box,
     in_world_frame,
     object_world_pose,
     offset_pose,
     pose_target,
-    rpy_matrix,
     start_poses,
     top_down_grasps,
     top_down_rotation,
@@ -122,8 +122,7 @@ class RunContext:
         self.events = events or RunEvents()
         self.robot = RobotModel(resolved.robot)
         cfg = resolved.robot.config
-        base = resolved.world.robot_base
-        self.T_world_base = pin.SE3(rpy_matrix(base.rpy), np.asarray(base.xyz, dtype=float))
+        self.T_world_base = base_pose(resolved.world.robot_base, resolved.frames)
         self.world = CollisionWorld(self.robot, padding=cfg.collision_padding, T_world_base=self.T_world_base)
         base_dir = resolved.path.resolve().parent
         self._links = frozenset({*resolved.robot.links, "tcp"})

@@ -335,3 +335,37 @@ objects:
         "task.yaml:3:8: world: world 'worlds/w.yaml': objects.box.pose.frame: object 'box' starts in frame 'c', "
         "which moves with robot link 'panda_hand'"
     ) in task.output
+
+
+def test_the_robot_base_stands_in_a_frame_and_objects_on_its_base_link_follow(tmp_path: Path) -> None:
+    from manipctl.resolve import resolve_task
+    from manipctl.runtime import RunContext, se3
+
+    task = """name: base
+robot: panda
+world:
+  robot_base: {xyz: [0.1, 0.0, 0.0], frame: mount}
+  frames:
+    mount: {transform: {xyz: [0.0, 0.2, 0.0], rpy: [0.0, 0.0, 0.5]}}
+objects:
+  cube: {shape: box, size: [0.04, 0.04, 0.04], pose: {xyz: [0.5, 0.0, 0.02], frame: panda_link0}, mass: 0.05}
+steps:
+  - move: ready
+"""
+    path = tmp_path / "base.yaml"
+    path.write_text(task, encoding="utf-8")
+    ctx = RunContext(resolve_task(path), np.random.default_rng(0))
+    R = pin.rpy.rpyToMatrix(0.0, 0.0, 0.5)
+    expected_base = pin.SE3(R, np.array([0.0, 0.2, 0.0]) + R @ np.array([0.1, 0.0, 0.0]))
+    assert ctx.T_world_base.isApprox(expected_base, 1e-12)
+    np.testing.assert_allclose(ctx.scene.T_world_base, expected_base.homogeneous, atol=1e-9)
+    expected_cube = expected_base * pin.SE3(np.eye(3), np.array([0.5, 0.0, 0.02]))
+    assert se3(ctx.sim.object_pose("cube")).isApprox(expected_cube, 1e-6)
+    assert ctx.world.object_pose("cube").isApprox(expected_cube, 1e-9)
+    # on a robot link instead: refused at its line
+    path.write_text(task.replace("frame: mount}", "frame: panda_hand}"), encoding="utf-8")
+    result = CliRunner().invoke(app, ["validate", str(path)])
+    assert result.exit_code == 2
+    assert "base.yaml:4:45: world.robot_base.frame: the robot base is given in frames on the world only" in (
+        result.output
+    )

@@ -632,16 +632,33 @@ def world_from_reference(robot: RobotModel, ref: str, padding: float | None = No
         world = CollisionWorld(robot, pad)
         world.add_objects(planning_scene_from(loaded).objects)
         return world
+    from manipctl.planning.targets import base_pose, in_world_frame, start_poses, top_down_rotation
+    from manipctl.spec.frames import FrameError
+
     spec = validate_model(World, loaded)
-    base = spec.robot_base
-    T_world_base = se3_from_transform(base.xyz, None, base.rpy)
+    try:
+        T_world_base = base_pose(spec.robot_base, spec.frames)
+    except FrameError as exc:
+        raise UserError(f"{path}: robot_base: {exc}") from None
     world = CollisionWorld(robot, pad, T_world_base=T_world_base)
     if spec.floor:
         floor = BoxObject(shape="box", size=(10.0, 10.0, 0.1), pose=Pose(xyz=(0.0, 0.0, -0.05)), static=True)
         world.add_object(FLOOR_NAME, floor)
     if spec.moveit_scene is not None:
         world.add_objects(read_planning_scene(path.parent / spec.moveit_scene).objects)
-    world.add_objects(spec.objects, base_dir=path.parent)
+    # objects in frames stand where their frames put them with the robot at its neutral configuration
+    q0 = robot.neutral()
+    try:
+        starts = start_poses(
+            spec.objects,
+            spec.frames,
+            {*robot.description.links, "tcp"},
+            lambda link: T_world_base * robot.fk(q0, None if link == "tcp" else link),
+            lambda yaw: top_down_rotation(robot.description.config, T_world_base.rotation, yaw),
+        )
+    except FrameError as exc:
+        raise UserError(f"{path}: {exc} (manipctl validate {path} says where)") from None
+    world.add_objects({n: in_world_frame(o, starts[n]) for n, o in spec.objects.items()}, base_dir=path.parent)
     return world
 
 

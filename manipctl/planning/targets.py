@@ -16,7 +16,7 @@ from manipctl.robot.model import se3_from_transform
 from manipctl.spec.frames import AnchorKind, FrameChain, frame_chain
 from manipctl.spec.poses import Pose, Transform
 from manipctl.spec.robot import RobotConfig
-from manipctl.spec.scene import BoxObject, CylinderObject, FrameSpec, SceneObject, SphereObject
+from manipctl.spec.scene import BoxObject, CylinderObject, FrameSpec, RobotPlacement, SceneObject, SphereObject
 from manipctl.steps.base import GraspGeometry
 
 
@@ -111,6 +111,14 @@ def chain_se3(chain: FrameChain, top_down: Callable[[float], np.ndarray]) -> pin
         return np.asarray(se3_from_transform(link.xyz, link.quat_xyzw, link.rpy).homogeneous)
 
     return pin.SE3(chain.matrix(matrix_of))
+
+
+def base_pose(placement: RobotPlacement, frames: Mapping[str, FrameSpec]) -> pin.SE3:
+    """`T_world_base` of a robot placement: its xyz / rpy in its frame, a chain of frames on the world (plain
+    `validate` refuses anything else: robot links and objects depend on where the base is)."""
+    chain = frame_chain(placement.frame, frames, {}, ())
+    T_world_frame = chain_se3(chain, lambda yaw: np.eye(3))
+    return T_world_frame * pin.SE3(rpy_matrix(placement.rpy), np.asarray(placement.xyz, dtype=float))
 
 
 def frame_world(

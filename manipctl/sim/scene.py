@@ -402,6 +402,13 @@ class _Frames:
         return np.asarray(T @ self.local(pose))
 
 
+def _frame_transform(link: Transform | Pose) -> np.ndarray:
+    """The matrix of a link of a chain of frames only (no objects on it)."""
+    if not isinstance(link, Transform):
+        raise SceneError("robot_base: its frame may not hang from an object")
+    return transform_matrix(link)
+
+
 # --- layer 1: the robot ---------------------------------------------------------------------------------------
 def _set_frame(element: mujoco.MjsBody | mujoco.MjsGeom | mujoco.MjsSite | mujoco.MjsCamera, T: np.ndarray) -> None:
     element.pos = np.array(T[:3, 3], dtype=float)
@@ -727,7 +734,12 @@ def build_scene(
     if world.moveit_scene is not None:
         raise SceneError("world.moveit_scene must be imported before building the scene (resolve the task first)")
     base = world.robot_base
-    T_world_base = homogeneous(rpy_matrix(*base.rpy), base.xyz)
+    try:
+        # a chain of frames on the world (validate refuses links and objects: they depend on the base)
+        T_world_frame = frame_chain(base.frame, all_frames, {}, ()).matrix(_frame_transform)
+    except FrameError as exc:
+        raise SceneError(f"robot_base: {exc}") from None
+    T_world_base = T_world_frame @ homogeneous(rpy_matrix(*base.rpy), base.xyz)
     spec = robot_spec(robot, T_world_base)
     robot_body_names = tuple(b.name for b in spec.bodies if b.name != "world")
     top_down = T_world_base[:3, :3] @ (transform_matrix(robot.config.tcp.top_down)[:3, :3]

@@ -44,12 +44,12 @@ import pinocchio as pin
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, CartesianResult, cartesian_path
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.targets import (
+    base_pose,
     frame_world,
     in_world_frame,
     object_world_pose,
     offset_pose,
     pose_target,
-    rpy_matrix,
     start_poses,
     top_down_grasps,
     top_down_rotation,
@@ -184,8 +184,7 @@ class _DryRun:
         self.robot = session.model(resolved.robot)
         cfg = resolved.robot.config
         self.cfg = cfg
-        base = resolved.world.robot_base
-        self.T_world_base = pin.SE3(rpy_matrix(base.rpy), np.asarray(base.xyz, dtype=float))
+        self.T_world_base = base_pose(resolved.world.robot_base, resolved.frames)
         self.world = CollisionWorld(self.robot, padding=cfg.collision_padding, T_world_base=self.T_world_base)
         # as in a run: the seed of every IK query and plan is drawn from one Generator seeded by the task
         self.rng = np.random.default_rng(resolved.task.seed)

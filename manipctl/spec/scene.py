@@ -125,8 +125,12 @@ class MoveItScene(Model):
 class RobotPlacement(Model):
     """Where the robot's base stands in the world."""
 
-    xyz: Vec3 = Field(default=(0.0, 0.0, 0.0), description="Base position [m].")
-    rpy: Vec3 = Field(default=(0.0, 0.0, 0.0), description="Base orientation [rad].")
+    xyz: Vec3 = Field(default=(0.0, 0.0, 0.0), description="Base position [m], in `frame`.")
+    rpy: Vec3 = Field(default=(0.0, 0.0, 0.0), description="Base orientation [rad], in `frame`.")
+    frame: Name = Field(
+        default="world",
+        description="Frame the base is given in: `world` or a chain of frames on it (not links or objects).",
+    )
 
 
 class World(Model):

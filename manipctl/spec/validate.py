@@ -17,7 +17,16 @@ from manipctl.spec.loader import LoadedYaml, load_file
 from manipctl.spec.planning import PILZ_PLANNERS, PLANNER_PARAMETERS, PlanningConfig, merge_planning, planner_type
 from manipctl.spec.poses import Pose
 from manipctl.spec.robot import RobotConfig
-from manipctl.spec.scene import Camera, FrameSpec, MeshObject, MoveItScene, Region, SceneObject, World
+from manipctl.spec.scene import (
+    Camera,
+    FrameSpec,
+    MeshObject,
+    MoveItScene,
+    Region,
+    RobotPlacement,
+    SceneObject,
+    World,
+)
 from manipctl.spec.suggest import closest
 from manipctl.spec.task import Task
 from manipctl.spec.validation import validate_model
@@ -247,7 +256,7 @@ class _Checker:
     ) -> None:
         """Meshes and MoveIt scenes found, frames resolved (without a robot, unknown names may be its links)."""
         scope = scope or _FrameScope(world.frames, world.objects, None, "")
-        self.frames(scope, prefix, world.frames, world.objects, world.regions, world.cameras)
+        self.frames(scope, prefix, world.frames, world.objects, world.regions, world.cameras, world.robot_base)
         for name, obj in world.objects.items():
             if isinstance(obj, MeshObject) and not (base_dir / obj.file).exists():
                 self.error((*prefix, "objects", name, "file"), f"mesh file not found: {base_dir / obj.file}")
@@ -282,8 +291,21 @@ class _Checker:
         objects: Mapping[str, SceneObject],
         regions: Mapping[str, Region],
         cameras: Mapping[str, Camera],
+        base: RobotPlacement | None = None,
     ) -> None:
-        """Every frame of a task or world resolves: parents known, no cycles; objects start in fixed frames."""
+        """Every frame of a task or world resolves: parents known, no cycles; objects start in fixed frames; the
+        robot base stands in a chain of frames on the world."""
+        if base is not None and base.frame != "world":
+            try:
+                frame_chain(base.frame, scope.frames, {}, ())
+            except FrameError as exc:
+                if exc.kind == "unknown":
+                    self.error(
+                        (*prefix, "robot_base", "frame"),
+                        f"the robot base is given in frames on the world only (robot links and objects depend on "
+                        f"where the base is): '{exc.names[0]}' is not a frame; frames: "
+                        f"{', '.join(sorted({'world', *scope.frames}))}",
+                    )
         for name, spec in frames.items():
             self.frame_ref(scope, spec.parent, (*prefix, "frames", name, "parent"), inside=(name,))
         for name, obj in objects.items():
@@ -329,7 +351,7 @@ class _Checker:
         elif world is not None and isinstance(task.world, str):
             # the world file's frames with this task's robot: reported at `world:`
             self.redirect = (("world",), f"world '{task.world}': ")
-            self.frames(scope, (), world.frames, world.objects, world.regions, world.cameras)
+            self.frames(scope, (), world.frames, world.objects, world.regions, world.cameras, world.robot_base)
             self.redirect = None
         self.frames(scope, (), task.frames, task.objects, task.regions, task.cameras)
         planning: PlanningConfig | None = None
