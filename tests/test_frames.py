@@ -369,3 +369,22 @@ steps:
     assert "base.yaml:4:45: world.robot_base.frame: the robot base is given in frames on the world only" in (
         result.output
     )
+
+
+def test_a_frame_on_a_removed_object_fails_the_step_not_the_program(tmp_path: Path) -> None:
+    from manipctl.resolve import resolve_task
+    from manipctl.runtime import RunContext
+    from manipctl.steps.base import StepError
+
+    path = tmp_path / "task.yaml"
+    path.write_text(_TASK.replace("TRAY_PARENT", "world").replace("PLACE_FRAME", "zone"), encoding="utf-8")
+    text = path.read_text(encoding="utf-8").replace(
+        "frames:\n", "frames:\n  on_cube: {parent: cube, transform: {xyz: [0.0, 0.0, 0.1]}}\n"
+    )
+    path.write_text(text, encoding="utf-8")
+    ctx = RunContext(resolve_task(path), np.random.default_rng(0))
+    # a frame on a free object follows it
+    np.testing.assert_allclose(ctx.frame_pose("on_cube").translation, [0.21, 0.0, 0.1125], atol=1e-6)
+    ctx.remove_object("cube")
+    with pytest.raises(StepError, match="frame 'on_cube': unknown frame 'cube'"):
+        ctx.frame_pose("on_cube")
