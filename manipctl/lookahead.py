@@ -50,10 +50,13 @@ LOOKAHEAD_STREAM = 0x10CA
 PASSIVE = ("gripper", "wait", "check")
 """Steps inside a sequence that do not move the arm."""
 
-PlaceTargets = Callable[[Place], PlaceTarget]
-"""The place pose function of a `place` step (the run's and the dry run's `place_target`)."""
+PlaceTargets = Callable[[Place], PlaceTarget | None]
+"""The place pose function of a `place` step (the run's and the dry run's `place_target`, its point in the
+world through the step's frame; None: the frame is not known here)."""
 PoseTarget = Callable[[Approach], pin.SE3 | None]
 """`T_world_tcp` of an `approach` to a pose (None: not known here)."""
+PointWorld = Callable[[Sequence[float], str], np.ndarray | None]
+"""A point [m] given in a frame, in the world (`RunContext.point_world`; None: the frame is not known here)."""
 
 
 @dataclass(frozen=True)
@@ -90,12 +93,17 @@ def sequence_stages(
     start: int,
     place_target: PlaceTargets,
     pose_target: PoseTarget,
+    point_world: PointWorld,
     *,
     pick: Candidates | None = None,
     lift: float = 0.0,
 ) -> StepStages:
     """The stages of the sequence that starts at step `start` (with `pick`: the candidates of that pick step,
-    then its grasp and lift)."""
+    then its grasp and lift).
+
+    Points and poses written in frames reach the stages in the world, through the caller's frame resolution
+    (`pose_target`, `point_world`, `place_target`); a step whose frame is not known there ends the sequence
+    before it (the run plans again when it gets there)."""
     arm = resolved.robot.config.arm_group
     stages: list[Stage] = []
     index: list[int] = []
@@ -128,7 +136,10 @@ def sequence_stages(
                 stage = Line(label, group, "grasp", _line(body), object=body.object,
                              shape=resolved.objects[body.object], geometry=body)
             elif body.to is not None:
-                stage = Line(label, group, "to", _line(body), to=body.to)
+                to = point_world(body.to, body.frame)
+                if to is None:
+                    break
+                stage = Line(label, group, "to", _line(body), to=(float(to[0]), float(to[1]), float(to[2])))
             else:
                 assert body.distance is not None
                 stage = Line(label, group, "down", _line(body), distance=body.distance)
@@ -140,8 +151,10 @@ def sequence_stages(
             stage = Line(label, body.group or arm, body.direction, _line(body), distance=body.distance)
         elif isinstance(body, Place):
             group = body.group or arm
-            stage = PlaceDown(label, group, place_target(body), body.approach, _line(body),
-                              lin=_lin(resolved, body, group))
+            target = place_target(body)
+            if target is None:
+                break
+            stage = PlaceDown(label, group, target, body.approach, _line(body), lin=_lin(resolved, body, group))
         elif isinstance(body, Release):
             stage = Let(label, body.object)
         elif entry.kind in PASSIVE:

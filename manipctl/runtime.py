@@ -20,6 +20,7 @@ from manipctl.grasping.types import GraspCandidate, PickCandidates
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.joint import JointPlanRequest, plan_joint
+from manipctl.planning.repair import TIMED_PLAN_ATTEMPTS, RepairedTrajectory, sample_checker, time_collision_free
 from manipctl.planning.sequence import (
     Candidates,
     Kinematics,
@@ -30,9 +31,19 @@ from manipctl.planning.sequence import (
     SequencePlan,
     StageChoice,
 )
-from manipctl.planning.targets import place_pose, pose_target, quat_matrix, rpy_matrix
-from manipctl.planning.timing import time_parameterize
-from manipctl.planning.types import JointPath, PlanFailure, Trajectory
+from manipctl.planning.targets import (
+    base_pose,
+    frame_world,
+    in_box,
+    in_world_frame,
+    object_world_pose,
+    offset_pose,
+    place_pose,
+    pose_target,
+    start_poses,
+)
+from manipctl.planning.timing import TimingFailure, time_parameterize
+from manipctl.planning.types import FailureReason, JointPath, PlanFailure, Trajectory
 from manipctl.resolve import MotionSettings, ResolvedTask
 from manipctl.robot.kinematics import IkFailure, IkOptions, IkSolver, IkSuccess
 from manipctl.robot.model import Group, RobotModel
@@ -40,6 +51,7 @@ from manipctl.robot.se3 import rigid, se3
 from manipctl.sim.scene import RigidPose, build_scene
 from manipctl.sim.session import ExecutionFailure, ExecutionResult, Session
 from manipctl.spec.conditions import Condition
+from manipctl.spec.frames import AnchorKind, FrameError
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import SceneObject
 from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions, StepError, StepOutcome
@@ -138,11 +150,28 @@ class RunContext:
         self.events = events or RunEvents()
         self.robot = RobotModel(resolved.robot)
         cfg = resolved.robot.config
-        base = resolved.world.robot_base
-        self.T_world_base = pin.SE3(rpy_matrix(base.rpy), np.asarray(base.xyz, dtype=float))
+        self.T_world_base = base_pose(resolved.world.robot_base, resolved.frames)
         self.world = CollisionWorld(self.robot, padding=cfg.collision_padding, T_world_base=self.T_world_base)
         base_dir = resolved.path.resolve().parent
-        self.world.add_objects(resolved.collision_objects(), base_dir=base_dir)
+        self._links = frozenset({*resolved.robot.links, "tcp"})
+        self._extra_objects: dict[str, SceneObject] = {}
+        self._removed_objects: set[str] = set()
+        q0 = self.robot.neutral()
+        if cfg.gripper is not None and cfg.gripper.open_state in resolved.robot.named_states:
+            q0 = self.robot.named_configuration(cfg.gripper.open_state, q0)
+        # object poses in frames are resolved once, where everything stands at the start (as the scene is built)
+        collision_objects = resolved.collision_objects()
+        self._start_poses = start_poses(
+            collision_objects,
+            resolved.frames,
+            self._links,
+            lambda link: self.T_world_base * self.robot.fk(q0, None if link == "tcp" else link),
+            self.top_down,
+        )
+        self.world.add_objects(
+            {name: in_world_frame(obj, self._start_poses[name]) for name, obj in collision_objects.items()},
+            base_dir=base_dir,
+        )
         self.scene = build_scene(
             resolved.robot,
             resolved.world,
@@ -153,17 +182,12 @@ class RunContext:
             task_dir=base_dir,
         )
         self.sim = Session(self.scene)
-        q0 = self.robot.neutral()
-        if cfg.gripper is not None and cfg.gripper.open_state in resolved.robot.named_states:
-            q0 = self.robot.named_configuration(cfg.gripper.open_state, q0)
         self.sim.reset(q0)
         self.state = RunState(initial_poses=self.sim.object_poses())
         self._ik: dict[str, IkSolver] = {}
         self.kin = Kinematics(
             self.robot, self.world, cfg, self.T_world_base, resolved.kinematics, self.ik_solver
         )
-        self._extra_objects: dict[str, SceneObject] = {}
-        self._removed_objects: set[str] = set()
         self._attempt = 0
 
     # --- state ----------------------------------------------------------------------------------------
@@ -197,20 +221,44 @@ class RunContext:
         """The TCP orientation of `orientation: top_down` in the world, rotated by `yaw` about world z."""
         return self.kin.top_down(yaw)
 
+    def objects(self) -> dict[str, SceneObject]:
+        """The objects of the world now: the task's and the world's, plus those added, minus those removed."""
+        objects = {**self.resolved.objects, **self._extra_objects}
+        return {n: o for n, o in objects.items() if n not in self._removed_objects}
+
     def frame_pose(self, frame: str) -> pin.SE3:
-        """`T_world_frame` for `world`, a robot link, a task/world frame or an object."""
-        if frame == "world":
+        """`T_world_frame` now, for `world`, a robot link, a task/world frame or an object.
+
+        Frames on robot links and on objects follow them: they are evaluated here, at the time of use.
+        """
+        objects = self.objects()
+        try:
+            T = frame_world(frame, self.resolved.frames, objects, self._links, self._anchor_now, self.top_down,
+                            anchors=objects)
+        except FrameError as exc:
+            # validate resolves every frame of the file; an object removed by a step can still leave one dangling
+            raise StepError(f"frame '{frame}': {exc}") from None
+        assert T is not None
+        return T
+
+    def _anchor_now(self, name: str, kind: AnchorKind) -> pin.SE3:
+        if kind == "world":
             return pin.SE3.Identity()
-        if frame in self.resolved.frames:
-            spec = self.resolved.frames[frame]
-            t = spec.transform
-            R = quat_matrix(t.quat_xyzw) if t.quat_xyzw is not None else rpy_matrix(t.rpy or (0.0, 0.0, 0.0))
-            return self.frame_pose(spec.parent) * pin.SE3(R, np.asarray(t.xyz, dtype=float))
-        if frame in self.resolved.objects:
-            return se3(self.object_pose(frame))
-        if frame == "tcp":
+        if kind == "object":
+            return se3(self.object_pose(name))
+        if name == "tcp":
             return self.tcp_world()
-        return self.T_world_base * self.robot.fk(self.q(), frame)
+        return self.T_world_base * self.robot.fk(self.q(), name)
+
+    def point_world(self, xyz: Sequence[float], frame: str) -> np.ndarray:
+        """A point [m] given in `frame`, in the world now."""
+        return np.asarray(self.frame_pose(frame).act(np.asarray(xyz, dtype=float)), dtype=float)
+
+    def region_pose(self, name: str) -> pin.SE3:
+        """`T_world_region` now: the region's center, with the axes of its frame (the box's axes)."""
+        region = self.resolved.regions[name]
+        T_frame = self.frame_pose(region.frame)
+        return pin.SE3(T_frame.rotation, T_frame.act(np.asarray(region.center, dtype=float)))
 
     def pose_target(self, pose: Pose, default: np.ndarray | None = None) -> pin.SE3:
         """`T_world_tcp` for a pose of the file format (orientation: the given one, else `default`, else top-down)."""
@@ -223,9 +271,12 @@ class RunContext:
         frame: str,
         T_world_tcp: pin.SE3 | None = None,
     ) -> pin.SE3:
-        """The TCP pose moved by a translation [m] and rotation [rad], in world or TCP axes."""
+        """The TCP pose moved by a translation [m] and rotation [rad], in the axes of `frame` (`tcp`, `world`,
+        or any other frame, evaluated now)."""
         T_now = self.tcp_world() if T_world_tcp is None else T_world_tcp
-        return self.kin.offset_tcp(T_now, translation, rotation_rpy, frame)
+        if frame in ("tcp", "world"):
+            return self.kin.offset_tcp(T_now, translation, rotation_rpy, "tcp" if frame == "tcp" else "world")
+        return offset_pose(T_now, translation, rotation_rpy, self.frame_pose(frame).rotation)
 
     def grasp_target(self, name: str, geometry: GraspGeometry) -> pin.SE3:
         """`T_world_tcp` that grasps object `name` from above (candidate yaws tried by the caller)."""
@@ -246,12 +297,12 @@ class RunContext:
         """The TCP pose moved `distance` [m] along its approach axis (negative: back, away from the object)."""
         return self.kin.along_approach(T_world_tcp, distance)
 
-    def with_position(self, T_world_tcp: pin.SE3, xyz: Sequence[float]) -> pin.SE3:
+    def with_position(self, T_world_tcp: pin.SE3, xyz: Sequence[float] | np.ndarray) -> pin.SE3:
         return pin.SE3(T_world_tcp.rotation, np.asarray(xyz, dtype=float))
 
     def place_target(
         self,
-        at: Sequence[float],
+        at: Sequence[float] | np.ndarray,
         geometry: GraspGeometry,
         name: str | None,
         *,
@@ -273,12 +324,13 @@ class RunContext:
             self.resolved.robot.config, self.T_world_base.rotation, at, geometry, T_now.rotation, T_tcp_object
         )
 
-    def place_at(self, step: Place) -> Sequence[float]:
-        """Where a `place` step puts the object: its `at`, or its region's center."""
+    def place_at(self, step: Place) -> np.ndarray:
+        """Where a `place` step puts the object in the world now (as `steps.place` computes it): its `at` in its
+        frame, or its region's center."""
         if step.at is not None:
-            return step.at
+            return self.point_world(step.at, step.frame)
         assert step.region is not None
-        return self.resolved.regions[step.region].center
+        return np.asarray(self.region_pose(step.region).translation, dtype=float)
 
     def place_function(self, step: Place) -> PlaceTarget:
         """The place pose of `step` as a function of a look-ahead's state."""
@@ -302,10 +354,26 @@ class RunContext:
         steps = self.resolved.task.steps if i >= 0 else []
         i = max(i, 0)
 
+        # a frame that does not resolve now (an object removed since) ends the sequence: its step fails by name
         def approach_pose(step: Approach) -> pin.SE3 | None:
-            return self.pose_target(step.pose) if step.pose is not None else None
+            try:
+                return self.pose_target(step.pose) if step.pose is not None else None
+            except StepError:
+                return None
 
-        stages = sequence_stages(self.resolved, steps, i, self.place_function, approach_pose, pick=pick, lift=lift)
+        def point(xyz: Sequence[float], frame: str) -> np.ndarray | None:
+            try:
+                return self.point_world(xyz, frame)
+            except StepError:
+                return None
+
+        def place(step: Place) -> PlaceTarget | None:
+            try:
+                return self.place_function(step)
+            except StepError:
+                return None
+
+        stages = sequence_stages(self.resolved, steps, i, place, approach_pose, point, pick=pick, lift=lift)
         self.sync_world()
         n = self.state.lookaheads.get(i, 0)
         self.state.lookaheads[i] = n + 1
@@ -400,7 +468,7 @@ class RunContext:
         result = plan_joint(self.world, group, request, q_base=q_now)
         elapsed = time.perf_counter() - start
         if isinstance(result, PlanFailure):
-            raise StepError(f"planning failed ({result.reason.value}): {result.message}")
+            raise StepError(f"planning failed: {result.message}")
         return result.path, elapsed, planner.name
 
     def ik_solver(self, group: Group) -> IkSolver:
@@ -420,11 +488,33 @@ class RunContext:
         result = self.kin.line(self.q(), waypoints, group, settings, avoid_collisions=avoid_collisions)
         elapsed = time.perf_counter() - start
         if isinstance(result, CartesianFailure):
-            raise StepError(
-                f"Cartesian path only {result.fraction:.0%} feasible (min_fraction {options.min_fraction:.0%}): "
-                f"{result.message}"
-            )
+            # the planner's message says how much of the line was feasible; a start-state failure names no line
+            at_start = result.reason in (FailureReason.START_OUT_OF_BOUNDS, FailureReason.START_IN_COLLISION)
+            raise StepError(f"no Cartesian path: {result.message}" if at_start else result.message)
         return result.path, result.fraction, elapsed
+
+    def plan_timed(
+        self, q_goal: np.ndarray, group: Group, settings: MotionSettings
+    ) -> tuple[JointPath, Trajectory, float, str]:
+        """`plan_to`, then the timed trajectory checked collision-free where its corner blends leave the path
+        (the planner checked the rest) and repaired there (`manipctl.planning.repair`); a path that still
+        collides is planned again, a few times.
+
+        Returns (path, trajectory, planning time [s], planner)."""
+        total = 0.0
+        failures: list[str] = []
+        for _ in range(TIMED_PLAN_ATTEMPTS):
+            path, planning_s, planner = self.plan_to(q_goal, group, settings)
+            t0 = time.perf_counter()
+            timed = time_collision_free(path, group, settings.velocity_scaling, settings.acceleration_scaling,
+                                        sample_checker(self.world, group, self.q(), checked=path.waypoints))
+            total += planning_s + time.perf_counter() - t0
+            if isinstance(timed, RepairedTrajectory):
+                return path, timed.trajectory, total, planner
+            if timed.reason != FailureReason.INVALID_PATH:
+                raise StepError(f"time parameterization failed: {timed.message}")
+            failures.append(timed.message)
+        raise StepError(f"planning failed: {len(failures)} plans, each {failures[-1]}")
 
     def execute(
         self,
@@ -435,11 +525,18 @@ class RunContext:
         planning_s: float,
         planner: str,
         fraction: float = 1.0,
+        *,
+        trajectory: Trajectory | None = None,
     ) -> MotionResult:
-        """Time-parameterize `path`, log it, run it in the simulation and record unplanned contacts."""
-        t0 = time.perf_counter()
-        traj = time_parameterize(path, group, settings.velocity_scaling, settings.acceleration_scaling)
-        planning_s += time.perf_counter() - t0
+        """Time-parameterize `path` (unless `trajectory` is its timing already), log it, run it in the
+        simulation and record unplanned contacts."""
+        traj: Trajectory | TimingFailure
+        if trajectory is None:
+            t0 = time.perf_counter()
+            traj = time_parameterize(path, group, settings.velocity_scaling, settings.acceleration_scaling)
+            planning_s += time.perf_counter() - t0
+        else:
+            traj = trajectory
         if not isinstance(traj, Trajectory):
             raise StepError(f"time parameterization failed: {traj.message}")
         if self.events.on_trajectory is not None:
@@ -477,8 +574,8 @@ class RunContext:
             T_goal = self.tcp_world(q_goal)
             path, fraction, planning_s = self.cartesian_to([T_goal], group, CartesianOptions(min_fraction=1.0))
             return self.execute(label, path, group, settings, planning_s, "LIN", fraction)
-        path, planning_s, planner = self.plan_to(q_goal, group, settings)
-        return self.execute(label, path, group, settings, planning_s, planner)
+        path, traj, planning_s, planner = self.plan_timed(q_goal, group, settings)
+        return self.execute(label, path, group, settings, planning_s, planner, trajectory=traj)
 
     def move_pose(
         self,
@@ -501,8 +598,8 @@ class RunContext:
         ik_s = time.perf_counter() - t0
         if isinstance(ik, IkFailure):
             raise StepError(f"IK has no solution: {ik.message}")
-        path, planning_s, planner = self.plan_to(ik.q, group, settings)
-        return self.execute(label, path, group, settings, planning_s + ik_s, planner)
+        path, traj, planning_s, planner = self.plan_timed(ik.q, group, settings)
+        return self.execute(label, path, group, settings, planning_s + ik_s, planner, trajectory=traj)
 
     def move_line(
         self,
@@ -551,8 +648,13 @@ class RunContext:
             self.state.held = None
 
     def add_object(self, name: str, obj: SceneObject) -> None:
-        """Add an object to the collision world and rebuild the simulation around the current state."""
+        """Add an object to the collision world and rebuild the simulation around the current state.
+
+        Its pose frame is evaluated now (a frame on a link or a free object where that is at this step).
+        """
+        obj = in_world_frame(obj, object_world_pose(obj, self.frame_pose(obj.pose.frame), self.top_down))
         self.world.add_object(name, obj, base_dir=self.resolved.path.resolve().parent)
+        self._removed_objects.discard(name)
         self._extra_objects[name] = obj
         self._rebuild_sim()
 
@@ -600,7 +702,9 @@ class RunContext:
         poses = self.sim.object_poses()
         if name in poses:
             return poses[name]
-        return rigid(self.pose_target(self.resolved.objects[name].pose, default=np.eye(3)))
+        if name in self._extra_objects:
+            return rigid(object_world_pose(self._extra_objects[name], pin.SE3.Identity(), self.top_down))
+        return rigid(self._start_poses[name])
 
     # --- conditions ------------------------------------------------------------------------------------
     def evaluate(self, cond: Condition) -> tuple[bool, str]:
@@ -620,9 +724,7 @@ class RunContext:
         if p == "in_region":
             assert cond.in_region is not None
             region = self.resolved.regions[cond.in_region]
-            lo = np.asarray(region.center) - 0.5 * np.asarray(region.size)
-            hi = np.asarray(region.center) + 0.5 * np.asarray(region.size)
-            inside = bool(np.all(xyz >= lo) and np.all(xyz <= hi))
+            inside = in_box(xyz, self.region_pose(cond.in_region), region.size)
             return inside, f"{cond.object} at {_fmt(xyz)}"
         if p == "lifted":
             assert cond.lifted is not None and start is not None
@@ -635,7 +737,7 @@ class RunContext:
             return held == cond.held, detail
         if p == "near":
             assert cond.near is not None
-            d = float(np.linalg.norm(xyz - np.asarray(cond.near)))
+            d = float(np.linalg.norm(xyz - self.point_world(cond.near, cond.frame)))
             return d <= cond.tolerance, f"{d:.4f} m away"
         if p == "unmoved":
             assert start is not None

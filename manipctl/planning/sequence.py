@@ -34,7 +34,14 @@ from manipctl.planning.cartesian import (
     cartesian_path,
 )
 from manipctl.planning.collision import CollisionWorld
-from manipctl.planning.targets import GraspParams, GraspShape, rpy_matrix, top_down_grasps, top_down_rotation, yaw_of
+from manipctl.planning.targets import (
+    GraspParams,
+    GraspShape,
+    offset_pose,
+    top_down_grasps,
+    top_down_rotation,
+    yaw_of,
+)
 from manipctl.planning.types import FailureReason
 from manipctl.robot.kinematics import IkFailure, IkOptions, IkSolver, IkSuccess, solver_kind
 from manipctl.robot.model import Group, RobotModel
@@ -110,13 +117,11 @@ class Kinematics:
 
     @staticmethod
     def offset_tcp(
-        T_now: pin.SE3, translation: Sequence[float], rotation_rpy: Sequence[float], frame: str
+        T_now: pin.SE3, translation: Sequence[float], rotation_rpy: Sequence[float], frame: Literal["tcp", "world"]
     ) -> pin.SE3:
-        """The TCP pose moved by a translation [m] and rotation [rad], in world or TCP axes."""
-        offset = pin.SE3(rpy_matrix(rotation_rpy), np.asarray(translation, dtype=float))
-        if frame == "tcp":
-            return T_now * offset
-        return pin.SE3(offset.rotation @ T_now.rotation, T_now.translation + offset.translation)
+        """The TCP pose moved by a translation [m] and rotation [rad], in world or TCP axes (`offset_pose`; the
+        run's other frames pass their axes to it themselves)."""
+        return offset_pose(T_now, translation, rotation_rpy, None if frame == "tcp" else np.eye(3))
 
     def grasp_candidates(
         self, obj: SceneObject, T_world_object: pin.SE3, geometry: GraspShape, R_world_tcp_now: FloatArray

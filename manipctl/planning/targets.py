@@ -7,7 +7,7 @@ same poses. Pure functions of their inputs; no simulation.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -17,9 +17,11 @@ import pinocchio as pin
 from manipctl import geometry
 from manipctl.geometry import quat_matrix as quat_matrix  # re-exported: runtime, spec.deep (phase 2: from geometry)
 from manipctl.geometry import rot_z
-from manipctl.spec.poses import Pose
+from manipctl.robot.se3 import se3_from_transform
+from manipctl.spec.frames import AnchorKind, FrameChain, frame_chain
+from manipctl.spec.poses import Pose, Transform
 from manipctl.spec.robot import RobotConfig
-from manipctl.spec.scene import BoxObject, CylinderObject, SceneObject, SphereObject
+from manipctl.spec.scene import BoxObject, CylinderObject, FrameSpec, RobotPlacement, SceneObject, SphereObject
 
 
 class GraspShape(Protocol):
@@ -104,6 +106,101 @@ def pose_target(pose: Pose, T_world_frame: pin.SE3, top_down: Callable[[float], 
     return T_world_frame * pin.SE3(R, xyz)
 
 
+def offset_pose(
+    T_world_tcp: pin.SE3, translation: Sequence[float], rotation_rpy: Sequence[float], R_world_axes: np.ndarray | None
+) -> pin.SE3:
+    """The TCP pose moved by `translation` [m] and rotated by `rotation_rpy` [rad] about its own position, both
+    in the TCP's axes (`R_world_axes` None) or in the axes of a frame at `R_world_axes` (identity: the world's)."""
+    offset = pin.SE3(rpy_matrix(rotation_rpy), np.asarray(translation, dtype=float))
+    if R_world_axes is None:
+        return T_world_tcp * offset
+    R = R_world_axes @ offset.rotation @ R_world_axes.T
+    return pin.SE3(R @ T_world_tcp.rotation, T_world_tcp.translation + R_world_axes @ offset.translation)
+
+
+def chain_se3(chain: FrameChain, top_down: Callable[[float], np.ndarray]) -> pin.SE3:
+    """`T_anchor_frame` of a frame chain (an object's pose in it as `pose_target` reads it, identity default)."""
+
+    def matrix_of(link: Transform | Pose) -> np.ndarray:
+        if isinstance(link, Pose):
+            return np.asarray(pose_target(link, pin.SE3.Identity(), top_down, np.eye(3)).homogeneous)
+        return np.asarray(se3_from_transform(link.xyz, link.quat_xyzw, link.rpy).homogeneous)
+
+    return pin.SE3(chain.matrix(matrix_of))
+
+
+def base_pose(placement: RobotPlacement, frames: Mapping[str, FrameSpec]) -> pin.SE3:
+    """`T_world_base` of a robot placement: its xyz / rpy in its frame, a chain of frames on the world (plain
+    `validate` refuses anything else: robot links and objects depend on where the base is)."""
+    chain = frame_chain(placement.frame, frames, {}, ())
+    T_world_frame = chain_se3(chain, lambda yaw: np.eye(3))
+    return T_world_frame * pin.SE3(rpy_matrix(placement.rpy), np.asarray(placement.xyz, dtype=float))
+
+
+def frame_world(
+    name: str,
+    frames: Mapping[str, FrameSpec],
+    objects: Mapping[str, SceneObject],
+    links: Collection[str],
+    anchor_pose: Callable[[str, AnchorKind], pin.SE3 | None],
+    top_down: Callable[[float], np.ndarray],
+    *,
+    anchors: Collection[str] = (),
+) -> pin.SE3 | None:
+    """`T_world_frame` of a named frame: its chain (`manipctl.spec.frames`) times the pose of its anchor now.
+
+    `anchor_pose(name, kind)` gives `T_world_anchor` of `world`, a robot link or an object of `anchors` (the free
+    objects, evaluated where they are now), or None when it is not known (the dry run's moving links). Raises
+    FrameError for unknown frames and cycles (plain `validate` reports those at their line).
+    """
+    chain = frame_chain(name, frames, objects, links, anchors=anchors)
+    T_world_anchor = anchor_pose(chain.anchor, chain.kind)
+    return None if T_world_anchor is None else T_world_anchor * chain_se3(chain, top_down)
+
+
+def start_poses(
+    objects: Mapping[str, SceneObject],
+    frames: Mapping[str, FrameSpec],
+    links: Collection[str],
+    link_pose: Callable[[str], pin.SE3],
+    top_down: Callable[[float], np.ndarray],
+) -> dict[str, pin.SE3]:
+    """`T_world_object` of every object where it starts: its frame resolved through the other objects' start
+    poses and `link_pose(link)` (`T_world_link` at the start configuration; `tcp` for the TCP)."""
+
+    def anchor(name: str, kind: AnchorKind) -> pin.SE3:
+        return pin.SE3.Identity() if kind == "world" else link_pose(name)
+
+    out: dict[str, pin.SE3] = {}
+    for name, obj in objects.items():
+        T_frame = frame_world(obj.pose.frame, frames, objects, links, anchor, top_down)
+        assert T_frame is not None
+        out[name] = object_world_pose(obj, T_frame, top_down)
+    return out
+
+
+def object_world_pose(
+    obj: SceneObject, T_world_frame: pin.SE3, top_down: Callable[[float], np.ndarray]
+) -> pin.SE3:
+    """`T_world_object` of an object whose pose is given in a frame at `T_world_frame` (without an orientation:
+    the frame's axes, so that a box on a turned tray is turned with it)."""
+    return pose_target(obj.pose, T_world_frame, top_down, T_world_frame.rotation)
+
+
+def in_world_frame(obj: SceneObject, T_world_object: pin.SE3) -> SceneObject:
+    """A copy of `obj` with its pose given in the world frame as `T_world_object`."""
+    q = pin.Quaternion(T_world_object.rotation).normalized()
+    xyz = T_world_object.translation
+    pose = Pose(xyz=(float(xyz[0]), float(xyz[1]), float(xyz[2])), quat_xyzw=(q.x, q.y, q.z, q.w))
+    return obj.model_copy(update={"pose": pose})
+
+
+def in_box(point_world: np.ndarray, T_world_box: pin.SE3, size: Sequence[float]) -> bool:
+    """Whether a point lies in a box of full extents `size` [m] centered at `T_world_box`, along its axes."""
+    local = T_world_box.actInv(np.asarray(point_world, dtype=float))
+    return bool(np.all(np.abs(local) <= 0.5 * np.asarray(size, dtype=float) + 1e-12))
+
+
 def top_down_grasps(
     robot: RobotConfig,
     R_world_base: np.ndarray,
@@ -140,7 +237,7 @@ def top_down_grasps(
 def place_pose(
     robot: RobotConfig,
     R_world_base: np.ndarray,
-    at: Sequence[float],
+    at: Sequence[float] | np.ndarray,
     geometry: GraspShape,
     R_world_tcp_now: np.ndarray,
     T_tcp_object: pin.SE3 | None,

@@ -58,14 +58,26 @@ from manipctl.planning.sequence import (
     SequencePlan,
     StageChoice,
 )
-from manipctl.planning.targets import place_pose, pose_target, quat_matrix, rpy_matrix, yaw_of
+from manipctl.planning.targets import (
+    base_pose,
+    frame_world,
+    in_world_frame,
+    object_world_pose,
+    offset_pose,
+    place_pose,
+    pose_target,
+    start_poses,
+    yaw_of,
+)
 from manipctl.resolve import ResolvedTask, resolve_task
 from manipctl.robot.description import RobotDescription
 from manipctl.robot.kinematics import IkFailure, IkSolver, IkSuccess
 from manipctl.robot.model import Group, RobotModel
 from manipctl.spec.diagnostics import Diagnostic, FieldPath, format_path
+from manipctl.spec.frames import AnchorKind
 from manipctl.spec.loader import LoadedYaml, load_file
 from manipctl.spec.poses import Pose
+from manipctl.spec.scene import SceneObject
 from manipctl.steps.add_object import AddObject
 from manipctl.steps.allow_collision import AllowCollision
 from manipctl.steps.approach import Approach
@@ -184,8 +196,7 @@ class _DryRun:
         self.robot = session.model(resolved.robot)
         cfg = resolved.robot.config
         self.cfg = cfg
-        base = resolved.world.robot_base
-        self.T_world_base = pin.SE3(rpy_matrix(base.rpy), np.asarray(base.xyz, dtype=float))
+        self.T_world_base = base_pose(resolved.world.robot_base, resolved.frames)
         self.world = CollisionWorld(self.robot, padding=cfg.collision_padding, T_world_base=self.T_world_base)
         self.kin = Kinematics(
             self.robot, self.world, cfg, self.T_world_base, resolved.kinematics,
@@ -211,6 +222,9 @@ class _DryRun:
         """Objects whose pose now comes from the simulation: no longer in the dry run's world."""
         self.held: str | None = None
         self.initial_poses: dict[str, pin.SE3] = {}
+        self.added: dict[str, SceneObject] = {}
+        """Objects added by `add_object` steps so far."""
+        self.links = frozenset({*resolved.robot.links, "tcp"})
         self.finger_q: np.ndarray = (
             self.robot.group(cfg.gripper.group).q_indices if cfg.gripper is not None else np.zeros(0, dtype=int)
         )
@@ -249,9 +263,18 @@ class _DryRun:
     def build_world(self) -> bool:
         base_dir = self.resolved.path.resolve().parent
         ok = True
-        for name, obj in self.resolved.collision_objects().items():
+        objects = self.resolved.collision_objects()
+        # where the objects start, their frames resolved as the run resolves them
+        starts = start_poses(
+            objects,
+            self.resolved.frames,
+            self.links,
+            lambda link: self.T_world_base * self.robot.fk(self.q, None if link == "tcp" else link),
+            self.top_down,
+        )
+        for name, obj in objects.items():
             try:
-                self.world.add_object(name, obj, base_dir=base_dir)
+                self.world.add_object(name, in_world_frame(obj, starts[name]), base_dir=base_dir)
             except ValueError as exc:
                 where: FieldPath = ("objects", name, "pose") if name in self.resolved.task.objects else ("world",)
                 self.error(where, f"object '{name}' cannot be placed in the collision world: {exc}")
@@ -288,25 +311,26 @@ class _DryRun:
     def top_down(self, yaw: float = 0.0) -> FloatArray:
         return self.kin.top_down(yaw)
 
-    def frame_pose(self, frame: str, depth: int = 0) -> pin.SE3 | None:
-        """`T_world_frame`, or None when it is not statically known (a moving link, a taken object)."""
-        if frame == "world":
+    def frame_pose(self, frame: str) -> pin.SE3 | None:
+        """`T_world_frame` (as RunContext.frame_pose), or None when it is not statically known (a moving link,
+        an object taken by the simulation)."""
+        objects = {**self.resolved.objects, **self.added}
+        return frame_world(frame, self.resolved.frames, objects, self.links, self.anchor_pose, self.top_down,
+                           anchors=objects)
+
+    def anchor_pose(self, name: str, kind: AnchorKind) -> pin.SE3 | None:
+        if kind == "world":
             return pin.SE3.Identity()
-        if frame in self.resolved.frames:
-            if depth > len(self.resolved.frames):
-                return None  # a cycle of frames: the run's scene refuses it
-            spec = self.resolved.frames[frame]
-            t = spec.transform
-            R = quat_matrix(t.quat_xyzw) if t.quat_xyzw is not None else rpy_matrix(t.rpy or (0.0, 0.0, 0.0))
-            parent = self.frame_pose(spec.parent, depth + 1)
-            return None if parent is None else parent * pin.SE3(R, np.asarray(t.xyz, dtype=float))
-        if frame in self.resolved.objects:
-            return None if frame in self.lost or frame not in self.initial_poses else self.initial_poses[frame]
-        if frame == "tcp":
-            return self.tcp_world() if self.frame_known("tcp") else None
-        if not self.frame_known(frame):
+        if kind == "object":
+            return None if name in self.lost or name not in self.initial_poses else self.initial_poses[name]
+        if not self.frame_known(name):
             return None
-        return self.T_world_base * self.robot.fk(self.q, frame)
+        return self.T_world_base * self.robot.fk(self.q, None if name == "tcp" else name)
+
+    def point_world(self, xyz: Sequence[float], frame: str) -> FloatArray | None:
+        """A point given in `frame`, in the world (RunContext.point_world), None if the frame is not known."""
+        T = self.frame_pose(frame)
+        return None if T is None else np.asarray(T.act(np.asarray(xyz, dtype=float)), dtype=float)
 
     def pose_target(self, pose: Pose, default: FloatArray | None = None) -> pin.SE3 | None:
         """`T_world_tcp` of a file-format pose (RunContext.pose_target), None if its frame is not known."""
@@ -314,9 +338,23 @@ class _DryRun:
         return None if T_frame is None else pose_target(pose, T_frame, self.top_down, default)
 
     def offset_tcp(
-        self, translation: Sequence[float], rotation_rpy: Sequence[float], frame: str, T_now: pin.SE3
+        self,
+        translation: Sequence[float],
+        rotation_rpy: Sequence[float],
+        frame: Literal["tcp", "world"],
+        T_now: pin.SE3,
     ) -> pin.SE3:
+        """RunContext.offset_tcp in the TCP's or the world's axes."""
         return self.kin.offset_tcp(T_now, translation, rotation_rpy, frame)
+
+    def offset_in(
+        self, translation: Sequence[float], rotation_rpy: Sequence[float], frame: str, T_now: pin.SE3
+    ) -> pin.SE3 | None:
+        """RunContext.offset_tcp in the axes of any frame; None when the frame is not statically known."""
+        if frame in ("tcp", "world"):
+            return self.offset_tcp(translation, rotation_rpy, "tcp" if frame == "tcp" else "world", T_now)
+        T_frame = self.frame_pose(frame)
+        return None if T_frame is None else offset_pose(T_now, translation, rotation_rpy, T_frame.rotation)
 
     def along_approach(self, T_world_tcp: pin.SE3, distance: float) -> pin.SE3:
         return self.kin.along_approach(T_world_tcp, distance)
@@ -360,15 +398,19 @@ class _DryRun:
         return self.kin.line(self.q, targets, group, settings, avoid_collisions=avoid_collisions)
 
     # --- look-ahead (RunContext.look_ahead) --------------------------------------------------------------
-    def place_function(self, step: Place) -> PlaceTarget:
-        """RunContext.place_function: the place pose of `step` for a look-ahead's state."""
+    def place_function(self, step: Place) -> PlaceTarget | None:
+        """RunContext.place_function: the place pose of `step` for a look-ahead's state (None: its point is in a
+        frame that moves before the dry run gets there)."""
         if step.at is not None:
-            at: Sequence[float] = step.at
+            at = self.point_world(step.at, step.frame)
         else:
             assert step.region is not None
-            at = self.resolved.regions[step.region].center
-        cfg, R_base = self.cfg, self.T_world_base.rotation
-        return lambda T_tcp, held, T_tcp_obj: place_pose(cfg, R_base, at, step, T_tcp.rotation, T_tcp_obj)
+            region = self.resolved.regions[step.region]
+            at = self.point_world(region.center, region.frame)
+        if at is None:
+            return None
+        point, cfg, R_base = at, self.cfg, self.T_world_base.rotation
+        return lambda T_tcp, held, T_tcp_obj: place_pose(cfg, R_base, point, step, T_tcp.rotation, T_tcp_obj)
 
     def look_ahead(self, index: int) -> SequencePlan | str:
         """The run's look-ahead of the sequence starting at step `index`, on the dry run's state."""
@@ -376,7 +418,9 @@ class _DryRun:
         def approach_pose(step: Approach) -> pin.SE3 | None:
             return self.pose_target(step.pose) if step.pose is not None else None
 
-        stages = sequence_stages(self.resolved, self.resolved.task.steps, index, self.place_function, approach_pose)
+        stages = sequence_stages(
+            self.resolved, self.resolved.task.steps, index, self.place_function, approach_pose, self.point_world
+        )
         start = KinState(q=self.q.copy(), held=self.held)
         result = plan_steps(self.kin, stages, start, lookahead_seed(self.resolved.task.seed, index, 0))
         self.planned = {}
@@ -595,10 +639,9 @@ class _DryRun:
         targets: list[pin.SE3] = []
         for wp in body.waypoints:
             if body.relative:
-                frame = "tcp" if wp.frame == "tcp" else "world"
-                targets.append(self.offset_tcp(wp.xyz, wp.rpy or (0.0, 0.0, 0.0), frame, T_start))
-                continue
-            T = self.pose_target(wp, default=T_start.rotation)
+                T = self.offset_in(wp.xyz, wp.rpy or (0.0, 0.0, 0.0), wp.frame, T_start)
+            else:
+                T = self.pose_target(wp, default=T_start.rotation)
             if T is None:
                 self.skip(group, "waypoint in a moving frame")
                 return
@@ -740,7 +783,11 @@ class _DryRun:
             return
         T_now = self.tcp_world()
         if body.to is not None:
-            T_goal = pin.SE3(T_now.rotation, np.asarray(body.to, dtype=float))
+            to = self.point_world(body.to, body.frame)
+            if to is None:
+                self.skip(group, "point in a moving frame")
+                return
+            T_goal = pin.SE3(T_now.rotation, to)
             key = "to"
         else:
             assert body.distance is not None
@@ -776,10 +823,15 @@ class _DryRun:
             return
         key = "at" if body.at is not None else "region"
         if body.at is not None:
-            target = np.asarray(body.at, dtype=float)
+            point = self.point_world(body.at, body.frame)
         else:
             assert body.region is not None
-            target = np.asarray(self.resolved.regions[body.region].center, dtype=float)
+            region = self.resolved.regions[body.region]
+            point = self.point_world(region.center, region.frame)
+        if point is None:
+            self.skip(group, "place point in a moving frame")
+            return
+        target = point
         yaw = body.yaw
         if yaw is None:
             if not self.arm_known(group):
@@ -855,8 +907,16 @@ class _DryRun:
                 self.error(where, str(exc).strip("'\""))
 
     def add_object(self, at: FieldPath, body: AddObject) -> None:
+        T_frame = self.frame_pose(body.object.pose.frame)
+        if T_frame is None:
+            # a frame on a moving link or object: the run places it where that is; the dry run cannot follow
+            self.record("add_object in a moving frame", None)
+            self.lost.add(body.name)
+            return
+        self.added[body.name] = body.object
+        obj = in_world_frame(body.object, object_world_pose(body.object, T_frame, self.top_down))
         try:
-            self.world.add_object(body.name, body.object, base_dir=self.resolved.path.resolve().parent)
+            self.world.add_object(body.name, obj, base_dir=self.resolved.path.resolve().parent)
         except ValueError as exc:
             self.error((*at, "object", "pose"), f"object '{body.name}' cannot be placed in the collision world: {exc}")
             return

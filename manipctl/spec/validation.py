@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import types
 import typing
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar, Union, get_args, get_origin
 
@@ -151,7 +152,81 @@ _TYPE_ERRORS = {
 }
 
 
-def _message(err: ErrorDetails, root: type[BaseModel], loc: Sequence[str | int]) -> str:
+def _flow(value: Any) -> str:
+    """`value` as YAML flow text, for a corrected line in a message."""
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k}: {_flow(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_flow(v) for v in value) + "]"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if value is None:
+        return "null"
+    if isinstance(value, str):
+        plain = value and not any(c in value for c in ":{}[],#&*!|>'\"%@`") and value.strip() == value
+        return value if plain else json.dumps(value)
+    return str(value)
+
+
+def _step_models(entry_model: type[BaseModel]) -> dict[str, type[BaseModel]]:
+    """The step models of a step entry model, by step type (its fields other than `name`, in the registry's
+    order)."""
+    out: dict[str, type[BaseModel]] = {}
+    for key, info in entry_model.model_fields.items():
+        if key != "name" and isinstance(info.annotation, type) and issubclass(info.annotation, BaseModel):
+            out[key] = info.annotation
+    return out
+
+
+def _misplaced_step_keys(entry: Mapping[str, Any], models: Mapping[str, type[BaseModel]]) -> str | None:
+    """For a step entry with keys beside its step type that belong inside it (or are typos of its keys): the
+    message, with the corrected line. `models`: the step models by step type."""
+    kinds = [k for k in entry if k in models]
+    if len(kinds) != 1:
+        return None
+    kind = kinds[0]
+    model = models[kind]
+    fields = [f for f in model.model_fields if f != "name"]
+    beside = [k for k in entry if k not in models and k != "name"]
+    # a near-miss of a key of this step, unless it is rather a near-miss of another step type
+    renamed = {k: (k if k in fields else None if closest(k, models) else closest(k, fields)) for k in beside}
+    if not beside or any(v is None for v in renamed.values()):
+        others = sorted(s for s, spec in models.items() if beside and beside[0] in spec.model_fields)
+        if len(beside) == 1 and others:
+            return (
+                f"`{beside[0]}` is not a key of the `{kind}` step (it is a key of the {', '.join(others)} steps, "
+                "inside the step's mapping)"
+            )
+        return None
+    names = ", ".join(f"`{k}`" if renamed[k] == k else f"`{k}` (did you mean `{renamed[k]}`?)" for k in beside)
+    # the planning overrides: the fields of the step's `MotionOptions` base (found by name: spec imports no step
+    # module, planning reads this one)
+    options = next((c for c in model.__mro__ if c.__name__ == "MotionOptions"), None)
+    motion = (
+        options is not None
+        and issubclass(options, BaseModel)
+        and all(renamed[k] in options.model_fields for k in beside)
+    )
+    one = len(beside) == 1
+    what = ("a planning override" if one else "planning overrides") if motion else ("a key" if one else "keys")
+    it = "it goes" if one else "they go"
+    message = f"{names} {'is' if one else 'are'} {what} of the `{kind}` step, so {it} inside the step's mapping"
+    body = entry[kind]
+    if body is None:
+        body = {}
+    elif not isinstance(body, dict | list) and (shorthand := getattr(model, "shorthand", None)) is not None:
+        body = {shorthand: body}
+    if not isinstance(body, dict):
+        return message  # the step's own value is wrong too; its error says how
+    fixed = {**body, **{renamed[k]: entry[k] for k in beside}}
+    rest = {k: v for k, v in entry.items() if k not in beside}
+    line = f"- {kind}: {_flow(fixed)}" if len(rest) == 1 else f"- {_flow({**rest, kind: fixed})}"
+    return f"{message}: {line}"
+
+
+def _message(
+    err: ErrorDetails, root: type[BaseModel], loc: Sequence[str | int], entry: Mapping[str, Any] | None = None
+) -> str:
     kind = err["type"]
     value = err.get("input")
     if kind == "missing":
@@ -163,6 +238,9 @@ def _message(err: ErrorDetails, root: type[BaseModel], loc: Sequence[str | int])
         if owner is not None and owner.__name__ == "StepEntry":
             # a step entry's keys are its name and the step types, in the registry's order
             types = [k for k in owner.model_fields if k != "name"]
+            misplaced = _misplaced_step_keys(entry, _step_models(owner)) if entry is not None else None
+            if misplaced is not None:
+                return misplaced
             hint = closest(key, types)
             did = f" (did you mean '{hint}'?)" if hint else ""
             return f"unknown step type '{key}'{did}; step types: {', '.join(types)} (see manipctl steps)"
@@ -357,7 +435,16 @@ def diagnostics_from(
         elif kind == "extra_forbidden":
             # the full loc names union branches (`World`) and tags (`box`), which model_at resolves
             owner_loc = loc if model_at(root, loc[:-1]) is not None else [p for p in loc if p not in skipped]
-            diag = loaded.diagnostic((*prefix, *item.found), _message(err, root, owner_loc), prefer_key=True)
+            node: Any = loaded.data
+            for part in (*prefix, *item.found[:-1]):
+                if isinstance(node, dict):
+                    node = node.get(part)
+                elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+                    node = node[part]
+                else:
+                    node = None
+            entry = node if isinstance(node, dict) else None
+            diag = loaded.diagnostic((*prefix, *item.found), _message(err, root, owner_loc, entry), prefer_key=True)
         else:
             found = item.found
             clean_loc = [p for p in loc if p not in skipped]

@@ -16,7 +16,8 @@ if TYPE_CHECKING:
 class Place(MotionOptions, CartesianOptions, GraspGeometry):
     """Move above a place position (joint-space plan), then descend in a straight line to it."""
 
-    at: Vec3 | None = Field(default=None, description="TCP position at the place pose (world) [m].")
+    at: Vec3 | None = Field(default=None, description="TCP position at the place pose (in `frame`) [m].")
+    frame: Name = Field(default="world", description="Frame of `at`: `world`, a task frame, an object or a link.")
     region: Name | None = Field(default=None, description="Place at the center of this region instead.")
     object: Name | None = Field(default=None, description="The held object (default: whatever is held).")
     approach: PosFloat = Field(default=0.05, description="Height above the place pose to come from [m].")
@@ -38,7 +39,11 @@ def run(step: Place, ctx: RunContext, label: str) -> StepOutcome:
 
     The IK goal above the place is the look-ahead's, unless the place pose moved since it planned."""
     group = ctx.group(step.group)
-    target = ctx.place_at(step)
+    if step.at is not None:
+        target = ctx.point_world(step.at, step.frame)
+    else:
+        assert step.region is not None
+        target = ctx.region_pose(step.region).translation
     T_place = ctx.place_target(target, step, step.object)
     choice = ctx.planned()
     if choice is None or choice.target is None or _moved(choice.target.translation, T_place.translation):
