@@ -30,6 +30,7 @@ from manipctl.planning.sequence import (
     SequenceFailure,
     SequencePlan,
     StageChoice,
+    ik_failure,
 )
 from manipctl.planning.targets import (
     base_pose,
@@ -597,7 +598,7 @@ class RunContext:
         ik = self.solve_ik(T_world_target, group, seed=seed, position_only=position_only)
         ik_s = time.perf_counter() - t0
         if isinstance(ik, IkFailure):
-            raise StepError(f"IK has no solution: {ik.message}")
+            raise StepError(ik_failure("IK has no solution", ik.message))
         path, traj, planning_s, planner = self.plan_timed(ik.q, group, settings)
         return self.execute(label, path, group, settings, planning_s + ik_s, planner, trajectory=traj)
 

@@ -100,12 +100,14 @@ def test_without_a_feasible_yaw_the_look_ahead_says_why_for_each(tmp_path: Path)
     assert ctx.state.plan == {}
     for yaw in ("0.000", "1.571"):
         assert f"yaw {yaw}" in failed.message, failed.message
-    assert "descend#3: in collision (" in failed.message
+    # the failing stage is named once, before the yaws and their collisions
+    assert failed.message.startswith("descend#3: yaw 0.000: in collision ("), failed.message
+    assert failed.message.count("descend#3") == 1
     # validate --deep reports it at the approach, the step that would have chosen
     report = dry_run(resolve_task(path))
     first = report.findings[0]
     assert first.path == ("steps", 2, "approach", "object")
-    assert first.message.startswith("no feasible plan: yaw 0.000"), first.message
+    assert first.message.startswith("no feasible plan: descend#3: yaw 0.000"), first.message
 
 
 @pytest.mark.slow
@@ -154,9 +156,10 @@ def test_pick_skips_a_candidate_that_cannot_be_placed(monkeypatch: pytest.Monkey
     pick = report.steps[1]
     rank = re.search(r"picked 'can' with #(\d+) ", pick.message)
     assert rank is not None and int(rank[1]) > 1, pick.message
-    chosen = re.search(r"look-ahead: (#\d+ top angle=[\d.]+) chosen; #1 top angle=", pick.message)
+    chosen = re.search(r"look-ahead: (#\d+ top angle=[\d.]+) chosen; place#2: descent to the place pose: #1 top angle=",
+                       pick.message)
     assert chosen is not None, pick.message
-    assert "place#2: descent to the place pose: in collision (" in pick.message
+    assert pick.message.count("descent to the place pose") == 1 and "in collision (" in pick.message
     assert len(spent) == 1 and pick.planning_s >= spent[0]
 
 
@@ -253,8 +256,33 @@ def test_pick_look_ahead_puts_a_placeable_candidate_first() -> None:
     order, ranks, chosen = execute._look_ahead(step, ctx, "pick#1", group, ranked, origin)
     assert ranks[0] > 1 and sorted(ranks) == list(range(1, len(ranked) + 1))
     assert order[0] is ranked[ranks[0] - 1]
-    assert chosen.startswith(f"#{ranks[0]} ") and "; #1 " in chosen
-    assert "place#2: descent to the place pose: in collision (" in chosen
+    assert chosen.startswith(f"#{ranks[0]} ") and " chosen; " in chosen and "#1 " in chosen
+    # the stage and phase of the rejections are said once, however many collisions differ in depth
+    assert chosen.count("place#2: descent to the place pose: ") == 1 and "in collision (" in chosen, chosen
     # the place step has its planned IK goal above the place; the world is back as it was
     assert ctx.state.plan[2].q_goal is not None
     assert ctx.world.attached_objects() == {} and ctx.world.save().acm == acm
+
+
+def test_rejections_say_their_shared_stage_once_and_ik_its_no_solution_once() -> None:
+    from manipctl.planning.sequence import ik_failure, summarize
+
+    text = summarize({
+        "#1": "place#2: descent to the place pose: in collision (a - b (3.5 mm deep)) at 65 % of the line",
+        "#2": "place#2: descent to the place pose: in collision (a - b (3.5 mm deep)) at 65 % of the line",
+        "#3": "place#2: descent to the place pose: in collision (a - b (1.5 mm deep)) at 95 % of the line",
+    })
+    assert text == (
+        "place#2: descent to the place pose: #1, #2: in collision (a - b (3.5 mm deep)) at 65 % of the line; "
+        "#3: in collision (a - b (1.5 mm deep)) at 95 % of the line"
+    )
+    # different stages keep their own names
+    assert summarize({"yaw 0.000": "descend#3: x", "yaw 1.571": "place#5: y"}) == (
+        "yaw 0.000: descend#3: x; yaw 1.571: place#5: y"
+    )
+    assert ik_failure("no IK solution", "no solution within 40 iterations (2 restarts); error 3 mm") == (
+        "no IK solution within 40 iterations (2 restarts); error 3 mm"
+    )
+    assert ik_failure("IK has no solution", "target 1.3 m from the shoulder") == (
+        "IK has no solution: target 1.3 m from the shoulder"
+    )

@@ -199,7 +199,7 @@ class Kinematics:
                 if report.in_collision:
                     detail = "; e.g. " + ", ".join(p.describe() for p in report.pairs[:3])
             return f"no collision-free IK solution: {result.message}{detail}"
-        return f"no IK solution: {result.message}"
+        return ik_failure("no IK solution", result.message)
 
     def line(
         self,
@@ -382,11 +382,35 @@ def summarize(rejected: dict[str, str]) -> str:
     by_reason: dict[str, list[str]] = {}
     for key, why in rejected.items():
         by_reason.setdefault(why, []).append(key)
+    # the stage and phase that every reason names (`place#2: descent to the place pose: `) are said once
+    shared = _shared_context(list(by_reason)) if len(by_reason) > 1 else ""
     parts = []
     for why, keys in by_reason.items():
         named = [k for k in keys if k and not k.startswith(_MORE_SOLUTIONS)]
-        parts.append(f"{', '.join(named)}: {why}" if named else why)
-    return "; ".join(parts)
+        rest = why[len(shared):]
+        parts.append(f"{', '.join(named)}: {rest}" if named else rest)
+    return shared + "; ".join(parts)
+
+
+def _shared_context(reasons: Sequence[str]) -> str:
+    """The longest run of leading `label: ` segments common to all `reasons` (empty when none is)."""
+    common = ""
+    first = reasons[0]
+    end = first.find(": ")
+    while end >= 0:
+        head = first[: end + 2]
+        if not all(r.startswith(head) and len(r) > len(head) for r in reasons):
+            break
+        common = head
+        end = first.find(": ", end + 2)
+    return common
+
+
+def ik_failure(lead: str, message: str) -> str:
+    """`lead` (`no IK solution`) and the solver's message, the solver's `no solution within ...` said once."""
+    if message.startswith("no solution "):
+        return lead + message[len("no solution") :]
+    return f"{lead}: {message}"
 
 
 @dataclass(frozen=True)
