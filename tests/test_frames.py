@@ -388,3 +388,47 @@ def test_a_frame_on_a_removed_object_fails_the_step_not_the_program(tmp_path: Pa
     ctx.remove_object("cube")
     with pytest.raises(StepError, match="frame 'on_cube': unknown frame 'cube'"):
         ctx.frame_pose("on_cube")
+
+
+def test_the_look_ahead_plans_framed_points_in_the_world_in_the_run_and_the_dry_run(tmp_path: Path) -> None:
+    """descend.to, place.at and a region given in frames reach the look-ahead's stages as world points, the
+    same in the run and in validate --deep (both resolve them through the one frame walk)."""
+    from manipctl.lookahead import sequence_stages
+    from manipctl.planning.sequence import Line, PlaceDown
+    from manipctl.resolve import resolve_task
+    from manipctl.runtime import RunContext
+    from manipctl.spec.deep import DeepSession, _DryRun
+
+    task = _TASK.replace("TRAY_PARENT", "world").replace("PLACE_FRAME", "zone")
+    task = task.replace(
+        "  - place: {at: [0.0, 0.0, 0.02], frame: zone}\n",
+        "  - approach: {object: cube, distance: 0.05}\n"
+        "  - descend: {to: [0.0, 0.0, 0.03], frame: tray}\n"
+        "  - grasp: {object: cube}\n"
+        "  - place: {at: [0.0, 0.0, 0.02], frame: zone}\n"
+        "  - place: {region: drop}\n",
+    )
+    path = tmp_path / "task.yaml"
+    path.write_text(task, encoding="utf-8")
+    resolved = resolve_task(path)
+    ctx = RunContext(resolved, np.random.default_rng(0))
+    dry = _DryRun(resolved, DeepSession())
+    T_tcp = pin.SE3(ctx.top_down(), np.array([0.1, 0.1, 0.2]))
+    steps = resolved.task.steps
+    run_stages = sequence_stages(resolved, steps, 1, ctx.place_function, lambda s: None, ctx.point_world).stages
+    dry_stages = sequence_stages(resolved, steps, 1, dry.place_function, lambda s: None, dry.point_world).stages
+    assert [type(s).__name__ for s in run_stages] == ["PreGrasp", "Line", "Hold", "PlaceDown", "PlaceDown"]
+    for stages in (run_stages, dry_stages):
+        line = stages[1]
+        assert isinstance(line, Line) and line.to is not None
+        # the tray is 0.21 m along world x, so its origin plus 3 cm up
+        np.testing.assert_allclose(line.to, [0.21, 0.0, 0.03], atol=1e-12)
+        # place at the zone's origin (world (0, 0.2)) and at the drop region's center in the zone
+        for stage, z in ((stages[3], 0.02), (stages[4], 0.01)):
+            assert isinstance(stage, PlaceDown)
+            T_place = stage.target(T_tcp, None, None)
+            np.testing.assert_allclose(T_place.translation[:2], [0.0, 0.2], atol=1e-9)
+            assert T_place.translation[2] == pytest.approx(z + steps[4].body.height, abs=1e-9)  # type: ignore[union-attr]
+    for a, b in zip(run_stages[3:], dry_stages[3:], strict=True):
+        assert isinstance(a, PlaceDown) and isinstance(b, PlaceDown)
+        assert a.target(T_tcp, None, None).isApprox(b.target(T_tcp, None, None), 1e-12)
