@@ -81,9 +81,11 @@ def validate(
     def body() -> int:
         report = validate_paths(paths or [], deep=deep)
         if fmt == "json":
-            print_json([d.as_dict() for d in report.diagnostics])
-        elif report.diagnostics:
-            typer.echo(render(report.diagnostics, "github" if fmt == "github" else "text"), err=fmt == "text")
+            print_json([d.as_dict() for d in [*report.diagnostics, *report.warnings]])
+        else:
+            shown = [*report.diagnostics, *report.warnings]
+            if shown:
+                typer.echo(render(shown, "github" if fmt == "github" else "text"), err=fmt == "text")
         if fmt == "text":
             n = len(report.files)
             if report.diagnostics:
@@ -252,22 +254,46 @@ def plan(
         str | None, typer.Option("--planner", help="Planner config name, OMPL type (RRTConnect, ...) or PTP.")
     ] = None,
     seed: Annotated[int, typer.Option("--seed", help="Seed: same seed, same trajectory.")] = 0,
+    fmt: Annotated[str, typer.Option("--format", help="json (the trajectory) or text (a summary).")] = "json",
 ) -> None:
-    """Plan a collision-free, time-parameterized joint trajectory of the arm; print it as JSON.
+    """Plan a collision-free, time-parameterized joint trajectory of the arm; print it as JSON (or a summary).
+
+    A JSON start or goal may be a ROS / MoveIt joint state: mimic joints (the Panda's panda_finger_joint2) are
+    accepted when they agree with the joints they follow.
 
     Example: manipctl plan --robot panda --world tabletop --start home --goal ready --seed 1
     """
     from manipctl.planning.joint import PlanningFailed, plan_command
 
+    if fmt not in ("text", "json"):
+        raise fail(f"unknown format '{fmt}': use json or text")
+
     def body() -> int:
         try:
-            print_json(plan_command(robot, world, start, goal, planner, seed))
+            result = plan_command(robot, world, start, goal, planner, seed)
         except PlanningFailed as exc:
             typer.secho(f"error: {exc}", fg=typer.colors.RED, err=True)
             return int(ExitCode.TASK_FAILED)
+        if fmt == "json":
+            print_json(result)
+        else:
+            typer.echo(_plan_summary(result))
         return 0
 
     raise typer.Exit(guarded(body))
+
+
+def _plan_summary(result: dict[str, Any]) -> str:
+    """`manipctl plan --format text`: planner, duration, waypoints, start and goal."""
+    names = result["joint_names"]
+    points = result["points"]
+    lines = [
+        f"planner {result['planner']}, seed {result['seed']}, planning {result['planning_time']:.3f} s",
+        f"trajectory {points[-1]['t']:.3f} s, {len(points)} points, joints {', '.join(names)}",
+        "start: [" + ", ".join(f"{v:.4f}" for v in points[0]["q"]) + "]",
+        "goal:  [" + ", ".join(f"{v:.4f}" for v in points[-1]["q"]) + "]",
+    ]
+    return "\n".join(lines)
 
 
 def _param_value(text: str) -> float | int | bool | str:

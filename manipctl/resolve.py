@@ -15,7 +15,6 @@ from manipctl.spec.planning import (
     PlannerConfig,
     PlanningConfig,
     PlanRequestParams,
-    merge_planning,
     planner_type,
 )
 from manipctl.spec.poses import Pose
@@ -75,18 +74,26 @@ class ResolvedTask:
         return self.planning.kinematics.get(group, KinematicsConfig())
 
     def planner(self, name: str | None, group: str) -> PlannerChoice:
-        """Resolve a planner name: a planner config, a Pilz id, an OMPL type or its short name."""
+        """Resolve a planner name: a planner config, a Pilz id, an OMPL type or its short name.
+
+        No name: `planner_id`, else the group's `default_planner_config`, else the planning-wide one, else
+        RRTConnect (MoveIt's OMPL interface does the same; it never takes the first of a group's list).
+        """
         if name is None:
             settings = self.planning.groups.get(group)
             name = self.request_params.planner_id
             if name is None and settings is not None:
-                configs = settings.planner_configs
-                name = settings.default_planner_config or (configs[0] if configs else None)
+                name = settings.default_planner_config
+            if name is None:
+                name = self.planning.default_planner_config
             if name is None:
                 name = "geometric::RRTConnect"
-        if name in self.planning.planner_configs:
-            cfg: PlannerConfig = self.planning.planner_configs[name]
-            return PlannerChoice(name, cfg.type, dict(cfg.params))
+        configs = self.planning.all_planner_configs
+        if name in configs:
+            cfg: PlannerConfig = configs[name]
+            if cfg.unavailable is not None:
+                raise ValueError(f"planner config '{name}' cannot run here (validation should have caught this)")
+            return PlannerChoice(name, cfg.type, cfg.settable_params())
         if name in PILZ_PLANNERS:
             return PlannerChoice(name, name, {})
         full = planner_type(name)
@@ -163,7 +170,7 @@ def resolve_task(path: Path) -> ResolvedTask:
     base_dir = path.resolve().parent
     robot = load_description(task.robot, relative_to=base_dir)
     world = _load_world(task, loaded, base_dir)
-    planning = PlanningConfig.model_validate(merge_planning(robot.config.planning, loaded.data.get("planning") or {}))
+    planning = PlanningConfig.model_validate(robot.task_planning(loaded.data.get("planning")))
     return ResolvedTask(
         path=path,
         task=task,

@@ -241,10 +241,10 @@ def _planner(model: Any, name: str) -> tuple[str, dict[str, float | int | bool |
     from manipctl.planning.joint import resolve_planner_type
     from manipctl.spec.planning import PlanningConfig
 
-    config = PlanningConfig.model_validate(model.description.config.planning)
-    if name in config.planner_configs:
-        cfg = config.planner_configs[name]
-        return cfg.type, dict(cfg.params)
+    config = PlanningConfig.model_validate(model.description.planning)
+    if name in config.all_planner_configs:
+        cfg = config.all_planner_configs[name]
+        return cfg.type, cfg.settable_params()
     return resolve_planner_type(name), {}
 
 

@@ -767,6 +767,12 @@ def parse_joint_state(text: str, robot: RobotModel, group: Group, base: Array) -
             if not isinstance(n, str) or isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise UserError(f"bad joint state entry {n!r}: {v!r}")
             values[n] = float(v)
+        from manipctl.robot.description import fold_mimic_joints
+
+        try:  # a ROS / MoveIt joint state lists mimic joints too (the Panda's panda_finger_joint2)
+            values, _ = fold_mimic_joints(robot.description.joints, values)
+        except ValueError as exc:
+            raise UserError(f"joint state: {exc}") from None
         missing = [j for j in group.joint_names if j not in values]
         if missing:
             raise UserError(f"joint state lacks {', '.join(missing)} (group {group.name})")
@@ -806,17 +812,26 @@ def plan_command(robot_ref: str, world_ref: str, start: str, goal: str, planner:
     base = robot.neutral()
     q_start = parse_joint_state(start, robot, group, base)
     q_goal = parse_joint_state(goal, robot, group, q_start)
-    config = PlanningConfig.model_validate(description.config.planning)
+    config = PlanningConfig.model_validate(description.planning)
     params = config.plan_request_params or PlanRequestParams()
     settings = config.groups.get(group.name)
-    name = planner or params.planner_id or (settings.default_planner_config if settings else None) or "RRTConnect"
-    if name in config.planner_configs:
-        planner_type, planner_params = config.planner_configs[name].type, dict(config.planner_configs[name].params)
+    name = (planner or params.planner_id or (settings.default_planner_config if settings else None)
+            or config.default_planner_config or "RRTConnect")
+    configs = config.all_planner_configs
+    if name in configs and configs[name].unavailable is not None:
+        raise UserError(f"planner config '{name}' cannot run in this build: {configs[name].unavailable}; "
+                        f"planners: {', '.join(config.available_planners())}")
+    if name in configs:
+        planner_type, planner_params = configs[name].type, configs[name].settable_params()
     else:
         try:
             planner_type, planner_params = resolve_planner_type(name), {}
         except ValueError as exc:
-            known = ", ".join([*config.planner_configs, *(t.removeprefix("geometric::") for t in OMPL_CLASSES), PTP])
+            from manipctl.spec.planning import unavailable_type
+
+            known = ", ".join(config.available_planners())
+            if unavailable_type(name) is not None:
+                raise UserError(f"planner type '{name}' is not in this build's OMPL; planners: {known}") from None
             raise UserError(f"{exc.args[0].split(';')[0]}; planners: {known}") from None
     lvsf = (settings.longest_valid_segment_fraction if settings else None) or config.longest_valid_segment_fraction
     pipeline = config.ompl

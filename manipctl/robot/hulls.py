@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from manipctl.cache import cache_dir, cache_key, write_atomic
-from manipctl.robot.resources import resolve_uri
+from manipctl.robot.resources import PACKAGE_PREFIX, resolve_uri
 
 _BINARY_STL_HEADER = 84
 _BINARY_STL_RECORD = 50
@@ -115,26 +115,33 @@ def hull_file(mesh: Path, root: Path | None = None) -> Path:
     return target
 
 
-def collision_hull_urdf(urdf_path: Path, root: Path | None = None) -> str:
+def collision_hull_urdf(
+    urdf_path: Path, root: Path | None = None, package_roots: tuple[Path, ...] | None = None
+) -> str:
     """The URDF's text with every collision mesh replaced by its cached hull (absolute paths).
 
-    Meshes that cannot be replaced keep their original reference, resolved to an absolute path.
+    Meshes that cannot be replaced keep their original reference, resolved to an absolute path (`package://`
+    URIs through `package_roots`, default `resources.package_roots()`); so do visual meshes.
     """
     stat = urdf_path.stat()
     return _hull_urdf(urdf_path.resolve(), stat.st_mtime_ns, stat.st_size,
-                      (root if root is not None else cache_dir()).resolve())
+                      (root if root is not None else cache_dir()).resolve(), package_roots)
 
 
 @lru_cache(maxsize=16)
-def _hull_urdf(urdf_path: Path, mtime_ns: int, size: int, root: Path) -> str:
+def _hull_urdf(urdf_path: Path, mtime_ns: int, size: int, root: Path, package_roots: tuple[Path, ...] | None) -> str:
     # one URDF is read by pinocchio and by every MuJoCo scene build of a run: hash its meshes once
     del mtime_ns, size  # part of the memo key only
     tree = ET.parse(urdf_path)
+    for mesh in tree.getroot().iterfind("link/visual/geometry/mesh"):
+        name = mesh.get("filename")
+        if name and name.startswith(PACKAGE_PREFIX):
+            mesh.set("filename", str(resolve_uri(name, urdf_path.parent, package_roots)))
     for mesh in tree.getroot().iterfind("link/collision/geometry/mesh"):
         name = mesh.get("filename")
         if not name:
             continue
-        original = resolve_uri(name, urdf_path.parent)
+        original = resolve_uri(name, urdf_path.parent, package_roots)
         try:
             mesh.set("filename", str(hull_file(original, root)))
         except (OSError, ValueError):

@@ -924,7 +924,7 @@ def load_pose_targets(path: Path) -> list[pin.SE3]:
 
 def kinematics_config(robot: RobotModel, group: str) -> KinematicsConfig:
     """The robot's kinematics.yaml entry for `group` (robot.yaml `planning.kinematics`), or the defaults."""
-    raw = robot.description.config.planning.get("kinematics", {})
+    raw = robot.description.planning.get("kinematics", {})
     entry = raw.get(group) if isinstance(raw, dict) else None
     return KinematicsConfig.model_validate(entry) if isinstance(entry, dict) else KinematicsConfig()
 

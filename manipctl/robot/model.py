@@ -13,6 +13,7 @@ from functools import cached_property
 import numpy as np
 import pinocchio as pin
 
+from manipctl.errors import UserError
 from manipctl.robot.description import RobotDescription
 from manipctl.robot.hulls import collision_hull_urdf
 from manipctl.robot.resources import share_dirs
@@ -74,12 +75,15 @@ class RobotModel:
         self.description = description
         cfg = description.config
         urdf = str(description.urdf_path)
-        self.model: pin.Model = pin.buildModelFromUrdf(urdf, mimic=True)
-        # collision meshes as their convex hulls (what the collision world checks anyway), see robot/hulls.py
-        self.collision_model: pin.GeometryModel = pin.buildGeomFromUrdfString(
-            self.model, collision_hull_urdf(description.urdf_path), pin.COLLISION,
-            package_dirs=[str(s) for s in share_dirs()],
-        )
+        try:
+            self.model: pin.Model = pin.buildModelFromUrdf(urdf, mimic=True)
+            # collision meshes as their convex hulls (what the collision world checks anyway), see robot/hulls.py
+            self.collision_model: pin.GeometryModel = pin.buildGeomFromUrdfString(
+                self.model, collision_hull_urdf(description.urdf_path, package_roots=description.package_roots),
+                pin.COLLISION, package_dirs=[str(s) for s in share_dirs()],
+            )
+        except (ValueError, RuntimeError, OSError) as exc:  # pinocchio's URDF and mesh loaders
+            raise UserError(f"{description.urdf_path}: pinocchio cannot load the robot: {exc}") from None
         self.joint_names: tuple[str, ...] = tuple(
             self.model.names[i] for i in range(1, self.model.njoints) if self.model.joints[i].nq > 0
         )
@@ -148,8 +152,8 @@ class RobotModel:
         return j
 
     def group(self, name: str | None = None) -> Group:
-        """The planning group `name` (default: the robot's arm group)."""
-        gname = name or self.description.config.arm_group
+        """The planning group `name`, its own or its MoveIt name (default: the robot's arm group)."""
+        gname = self.description.group_name(name or self.description.config.arm_group)
         return self._groups[gname] if gname in self._groups else self._make_group(gname)
 
     @cached_property

@@ -452,14 +452,14 @@ def robot_spec(robot: RobotDescription, T_world_base: np.ndarray | None = None) 
     sim = cfg.simulation
     try:
         # the same URDF with collision meshes as their hulls: MuJoCo collides with hulls anyway (robot/hulls.py)
-        spec = mujoco.MjSpec.from_string(collision_hull_urdf(robot.urdf_path))
+        spec = mujoco.MjSpec.from_string(collision_hull_urdf(robot.urdf_path, package_roots=robot.package_roots))
     except Exception as exc:
         raise SceneError(f"MuJoCo cannot read {robot.urdf_path}: {exc}") from exc
     # fixed links (hand, TCP frames) must stay bodies: they carry sites, cameras and contact names
     spec.compiler.fusestatic = False
     for mesh in spec.meshes:
         if mesh.file.startswith(PACKAGE_PREFIX):
-            mesh.file = str(resolve_uri(mesh.file, robot.urdf_path.parent))
+            mesh.file = str(resolve_uri(mesh.file, robot.urdf_path.parent, robot.package_roots))
     spec.option.timestep = sim.timestep
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if sim.cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
     spec.option.impratio = sim.impratio

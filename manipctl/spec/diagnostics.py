@@ -32,19 +32,24 @@ class Diagnostic:
     path: str
     message: str
     source_line: str = ""
+    severity: Literal["error", "warning"] = "error"
 
     def as_dict(self) -> dict[str, object]:
-        return {
+        out: dict[str, object] = {
             "file": self.file,
             "line": self.line,
             "column": self.column,
             "path": self.path,
             "message": self.message,
         }
+        if self.severity != "error":
+            out["severity"] = self.severity  # an entry without one is an error
+        return out
 
     def format_text(self) -> str:
         where = f"{self.file}:{self.line}:{self.column}"
-        head = f"{where}: {self.path}: {self.message}" if self.path else f"{where}: {self.message}"
+        message = f"warning: {self.message}" if self.severity == "warning" else self.message
+        head = f"{where}: {self.path}: {message}" if self.path else f"{where}: {message}"
         if not self.source_line:
             return head
         shown, col = _window(self.source_line, self.column)
@@ -59,7 +64,7 @@ class Diagnostic:
         message = message.replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
         file = self.file.replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
         file = file.replace(":", "%3A").replace(",", "%2C")
-        return f"::error file={file},line={self.line},col={self.column}::{message}"
+        return f"::{self.severity} file={file},line={self.line},col={self.column}::{message}"
 
 
 MAX_SHOWN = 160

@@ -69,13 +69,26 @@ class Gripper(Model):
 class JointLimit(Model):
     """A joint_limits.yaml entry."""
 
+    has_position_limits: bool | None = Field(default=None, description="Accepted; the URDF's limits apply.")
+    min_position: Float | None = Field(default=None, description="Accepted; the URDF's limits apply [rad or m].")
+    max_position: Float | None = Field(default=None, description="Accepted; the URDF's limits apply [rad or m].")
     has_velocity_limits: bool | None = None
     max_velocity: PosFloat | None = Field(default=None, description="[rad/s] or [m/s].")
     has_acceleration_limits: bool | None = None
     max_acceleration: PosFloat | None = Field(default=None, description="[rad/s^2] or [m/s^2].")
     has_jerk_limits: bool | None = None
     max_jerk: PosFloat | None = Field(default=None, description="[rad/s^3] or [m/s^3].")
+    has_effort_limits: bool | None = None
     max_effort: PosFloat | None = Field(default=None, description="[N m] or [N].")
+
+
+class CartesianLimits(Model):
+    """pilz_cartesian_limits.yaml: the Pilz planner's Cartesian limits (accepted; LIN is timed in joint space)."""
+
+    max_trans_vel: PosFloat | None = Field(default=None, description="[m/s].")
+    max_trans_acc: PosFloat | None = Field(default=None, description="[m/s^2].")
+    max_trans_dec: Float | None = Field(default=None, description="[m/s^2], negative.")
+    max_rot_vel: PosFloat | None = Field(default=None, description="[rad/s].")
 
 
 class NamedState(Model):
@@ -160,7 +173,29 @@ class RobotConfig(Model):
         default_factory=dict, description="Named states beyond the SRDF's group_states."
     )
     home: Name = Field(default="home", description="Named state used as the IK seed and the start state.")
+    group_aliases: dict[Name, Name] = Field(
+        default_factory=dict,
+        description="MoveIt's names of the groups (`panda_arm: arm`): every per-group key (step `group`, "
+        "`kinematics`, the per-group blocks of ompl_planning.yaml, named states) accepts them.",
+    )
+    package_paths: list[Str] = Field(
+        default_factory=list,
+        description="Where `package://NAME/...` URIs are looked up first: directories that are a package, hold "
+        "packages, or hold `share/NAME` (relative to robot.yaml).",
+    )
+    initial_positions: dict[Name, Float] = Field(
+        default_factory=dict,
+        description="initial_positions.yaml: joint values; the named state `initial_positions` of the smallest "
+        "group holding them all.",
+    )
     joint_limits: dict[Name, JointLimit] = Field(default_factory=dict, description="joint_limits.yaml entries.")
+    default_velocity_scaling_factor: Annotated[Float, Field(gt=0, le=1)] | None = Field(
+        default=None, description="joint_limits.yaml's default velocity scaling (when no request gives one)."
+    )
+    default_acceleration_scaling_factor: Annotated[Float, Field(gt=0, le=1)] | None = Field(
+        default=None, description="joint_limits.yaml's default acceleration scaling (when no request gives one)."
+    )
+    cartesian_limits: CartesianLimits | None = Field(default=None, description="pilz_cartesian_limits.yaml.")
     planning: dict[str, Any] = Field(
         default_factory=dict, description="Default planning config (same keys as a task's `planning`)."
     )
@@ -175,6 +210,7 @@ class RobotConfig(Model):
 
 __all__ = [
     "Actuator",
+    "CartesianLimits",
     "CollisionOverride",
     "Gripper",
     "JointLimit",

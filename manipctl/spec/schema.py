@@ -18,9 +18,12 @@ from manipctl.spec.planning import (
     PLANNING_PLUGINS,
     REQUEST_ADAPTERS,
     RESPONSE_ADAPTERS,
+    UNAVAILABLE_PLUGINS,
+    UNSETTABLE_PARAMETERS,
     KinematicsConfig,
     PipelineConfig,
     PlannerConfig,
+    PlanningConfig,
 )
 from manipctl.spec.poses import Pose, Transform
 from manipctl.spec.robot import RobotConfig
@@ -132,7 +135,9 @@ def _planner_params_rule() -> Rule:
                     },
                 },
             }
-            for kind, params in PLANNER_PARAMETERS.items()
+            for kind, params in (
+                (kind, (*params, *UNSETTABLE_PARAMETERS.get(kind, {}))) for kind, params in PLANNER_PARAMETERS.items()
+            )
         ]
     }
 
@@ -196,8 +201,13 @@ VALIDATOR_RULES: dict[type[BaseModel], list[Rule]] = {
 
 PROPERTY_RULES: dict[type[BaseModel], dict[str, PropertyFix]] = {
     PipelineConfig: {
-        "planning_plugin": _enum(PLANNING_PLUGINS),
-        "planning_plugins": _enum(PLANNING_PLUGINS),
+        "planning_plugin": _enum((*PLANNING_PLUGINS, *UNAVAILABLE_PLUGINS)),
+        "planning_plugins": _enum((*PLANNING_PLUGINS, *UNAVAILABLE_PLUGINS)),
+        "request_adapters": _replace(_name_list(REQUEST_ADAPTERS)),
+        "response_adapters": _replace(_name_list(RESPONSE_ADAPTERS)),
+    },
+    PlanningConfig: {
+        "planning_plugins": _enum((*PLANNING_PLUGINS, *UNAVAILABLE_PLUGINS)),
         "request_adapters": _replace(_name_list(REQUEST_ADAPTERS)),
         "response_adapters": _replace(_name_list(RESPONSE_ADAPTERS)),
     },
@@ -208,6 +218,7 @@ PROPERTY_RULES: dict[type[BaseModel], dict[str, PropertyFix]] = {
 NOT_EXPRESSIBLE: dict[str, str] = {
     "Camera": "far > near compares two values",
     "Quat": "a unit norm needs arithmetic",
+    "KinematicsConfig": "epsilon equal to tolerance compares two values",
 }
 """Checks JSON Schema cannot state; only `manipctl validate` makes them."""
 

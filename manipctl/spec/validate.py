@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -13,7 +13,17 @@ from manipctl.robot.description import RobotDescription, RobotNotFound, load_des
 from manipctl.robot.resources import available_worlds, project_root, worlds_dir
 from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath
 from manipctl.spec.loader import LoadedYaml, load_file
-from manipctl.spec.planning import PILZ_PLANNERS, PLANNER_PARAMETERS, PlanningConfig, merge_planning, planner_type
+from manipctl.spec.planning import (
+    PILZ_PLANNERS,
+    PIPELINES,
+    PLANNER_PARAMETERS,
+    UNAVAILABLE_PIPELINES,
+    UNAVAILABLE_PLANNERS,
+    PlanningConfig,
+    pipeline_name,
+    planner_type,
+    unavailable_type,
+)
 from manipctl.spec.poses import Pose
 from manipctl.spec.robot import RobotConfig
 from manipctl.spec.scene import MeshObject, MoveItScene, World
@@ -47,6 +57,8 @@ class Report:
     files: list[Path] = field(default_factory=list)
     diagnostics: list[Diagnostic] = field(default_factory=list)
     failed_files: int = 0
+    warnings: list[Diagnostic] = field(default_factory=list)
+    """What is accepted but will not be used as MoveIt would (planners this build lacks, ignored options)."""
 
 
 _TASK_ONLY_KEYS = frozenset({"robot", "steps", "world", "seed", "planning", "success"})
@@ -103,9 +115,14 @@ class _Checker:
     def __init__(self, loaded: LoadedYaml) -> None:
         self.loaded = loaded
         self.errors: list[Diagnostic] = []
+        self.warnings: list[Diagnostic] = []
 
     def error(self, path: FieldPath, message: str, *, key: bool = False) -> None:
         self.errors.append(self.loaded.diagnostic(path, message, prefer_key=key))
+
+    def warning(self, path: FieldPath, message: str, *, key: bool = False) -> None:
+        d = self.loaded.diagnostic(path, message, prefer_key=key)
+        self.warnings.append(replace(d, severity="warning"))
 
     # --- robots ---------------------------------------------------------------------------------------
     def robot_file(self, desc: RobotDescription) -> None:
@@ -140,10 +157,21 @@ class _Checker:
                 if link not in links:
                     self.error(("gripper", "finger_links", i), _unknown("link", link, links))
         for name, state in cfg.named_states.items():
-            if state.group not in groups:
+            if desc.group_name(state.group) not in groups:
                 self.error(("named_states", name, "group"), _unknown("group", state.group, groups))
             for jn, value in state.joints.items():
                 self.joint_value(desc, ("named_states", name, "joints", jn), jn, value)
+        for alias, target in cfg.group_aliases.items():
+            if target not in groups:
+                self.error(("group_aliases", alias), _unknown("group", target, groups))
+            elif alias in groups and alias != target:
+                self.error(("group_aliases", alias), f"'{alias}' is a group of its own; it cannot name '{target}'",
+                           key=True)
+        for jn, value in cfg.initial_positions.items():
+            info = joints.get(jn)
+            if info is not None and info.mimic is not None:
+                continue  # MoveIt's initial_positions list mimic joints too; their value is implied
+            self.joint_value(desc, ("initial_positions", jn), jn, value)
         for jn in cfg.joint_limits:
             if jn not in joints:
                 self.error(("joint_limits", jn), _unknown("joint", jn, desc.movable_joints()), key=True)
@@ -185,33 +213,128 @@ class _Checker:
             except DiagnosticError as exc:
                 self.errors += exc.diagnostics
                 return None
-        groups = desc.groups
-        for g in cfg.groups:
-            if g not in groups:
-                hint = closest(g, [*PlanningConfig.model_fields, *groups])
-                did = f" (did you mean '{hint}'?)" if hint else ""
-                self.error(
-                    (*path, g),
-                    f"'{g}' is neither a planning key nor a group{did}; groups: {', '.join(groups)}",
-                    key=True,
-                )
+        own = self.own_planning(path)
+        if own is not None:
+            self.planning_warnings(own, path)
+        groups = desc.group_names()
+        blocks: list[tuple[FieldPath, dict[str, Any]]] = [(path, dict(cfg.__pydantic_extra__ or {}))]
+        if cfg.ompl is not None:
+            blocks.append(((*path, "ompl"), dict(cfg.ompl.__pydantic_extra__ or {})))
+        for at, block in blocks:
+            for g in block:
+                if g not in groups:
+                    hint = closest(g, [*PlanningConfig.model_fields, *groups])
+                    did = f" (did you mean '{hint}'?)" if hint else ""
+                    self.error(
+                        (*at, g),
+                        f"'{g}' is neither a planning key nor a group{did}; groups: {', '.join(groups)}",
+                        key=True,
+                    )
         for g in cfg.kinematics:
             if g not in groups:
                 self.error((*path, "kinematics", g), _unknown("group", g, groups), key=True)
-        for g, settings in cfg.groups.items():
-            for i, name in enumerate(settings.planner_configs):
-                if name not in cfg.planner_configs:
-                    self.error((*path, g, "planner_configs", i), _unknown("planner config", name, cfg.planner_configs))
+        configs = cfg.all_planner_configs
+        for at, block in blocks:
+            for g, settings in block.items():
+                key = self.file_key(at, g, desc.group_aliases)
+                for i, name in enumerate(settings.planner_configs):
+                    if name not in configs:
+                        self.error((*at, key, "planner_configs", i), _unknown("planner config", name, configs))
+                if settings.default_planner_config is not None:
+                    self.planner_name(cfg, (*at, key, "default_planner_config"), settings.default_planner_config)
+        if cfg.default_planner_config is not None:
+            self.planner_name(cfg, (*path, "default_planner_config"), cfg.default_planner_config)
         params = cfg.plan_request_params
         if params is not None and params.planner_id is not None:
             self.planner_name(cfg, (*path, "plan_request_params", "planner_id"), params.planner_id)
+        if params is not None:
+            chosen = pipeline_name(params.planning_pipeline)
+            if chosen not in PIPELINES:
+                why = "this build lacks it" if chosen in UNAVAILABLE_PIPELINES else "unknown pipeline"
+                self.error(
+                    (*path, "plan_request_params", "planning_pipeline"),
+                    f"pipeline '{params.planning_pipeline}' cannot be used ({why}); pipelines: {', '.join(PIPELINES)}",
+                )
         return cfg
 
+    def file_key(self, at: FieldPath, group: str, aliases: dict[str, str]) -> str:
+        """The key this file gives `group` by under `at`: its own name or a MoveIt alias of it (a task's
+        planning is checked merged over the robot's, with the aliases resolved)."""
+        data: Any = self.loaded.data
+        for part in at:
+            data = data.get(part) if isinstance(data, dict) else None
+        if isinstance(data, dict) and group not in data:
+            return next((a for a, g in aliases.items() if g == group and a in data), group)
+        return group
+
+    def own_planning(self, path: FieldPath) -> PlanningConfig | None:
+        """This file's own planning block (not merged with a robot's), when it is valid."""
+        data: Any = self.loaded.data
+        for part in path:
+            data = data.get(part) if isinstance(data, dict) else None
+        if not isinstance(data, dict):
+            return None
+        try:
+            return PlanningConfig.model_validate(data)
+        except ValidationError:
+            return None
+
+    def planning_warnings(self, cfg: PlanningConfig, path: FieldPath) -> None:
+        """One warning for the planner configs this build cannot run, one per pipeline it lacks, one per
+        TRAC-IK solve type it solves as Speed."""
+        unavailable = cfg.unavailable_planner_configs()
+        if unavailable:
+            top = [n for n in unavailable if n in cfg.planner_configs]
+            first = top[0] if top else next(iter(unavailable))
+            at = (*path, "planner_configs", first) if top else (*path, "ompl", "planner_configs", first)
+            types = sorted({cfg.all_planner_configs[n].type for n in unavailable
+                            if cfg.all_planner_configs[n].type in UNAVAILABLE_PLANNERS})
+            params = [f"{n} ({why})" for n, why in unavailable.items()
+                      if cfg.all_planner_configs[n].type not in UNAVAILABLE_PLANNERS]
+            parts = [f"types {', '.join(t.split('::', 1)[1] for t in types)}"] if types else []
+            parts += [f"parameters of {', '.join(params)}"] if params else []
+            self.warning(
+                at,
+                f"{len(unavailable)} planner config(s) cannot run in this build ({'; '.join(parts)}): accepted, "
+                "an error only where a step, a group default or planner_id selects one",
+                key=True,
+            )
+        for name, pipeline in cfg.pipelines().items():
+            if pipeline.unavailable is not None or name in UNAVAILABLE_PIPELINES:
+                self.warning(
+                    (*path, *(("planning_pipelines",) if isinstance(cfg.planning_pipelines, dict)
+                              and name in cfg.planning_pipelines else ()), name),
+                    f"pipeline '{name}' ({pipeline.unavailable or name}) is not in this build: accepted, an error "
+                    "only where planning_pipeline selects it",
+                    key=True,
+                )
+        if not isinstance(cfg.planning_pipelines, dict) and cfg.planning_pipelines is not None:
+            for i, name in enumerate(cfg.planning_pipelines.pipeline_names):
+                if name in UNAVAILABLE_PIPELINES and name not in cfg.pipelines():
+                    self.warning((*path, "planning_pipelines", "pipeline_names", i),
+                                 f"pipeline '{name}' is not in this build: it is not loaded")
+        for g, k in cfg.kinematics.items():
+            if k.solve_type != "Speed":
+                self.warning(
+                    (*path, "kinematics", g, "solve_type"),
+                    f"solve_type {k.solve_type} is solved as Speed (the first solution within the tolerance): "
+                    "this build does not rank solutions by distance or manipulability",
+                )
+
     def planner_name(self, cfg: PlanningConfig | None, path: FieldPath, name: str) -> None:
-        short = {t.split("::")[-1] for t in PLANNER_PARAMETERS}
-        configs = set(cfg.planner_configs) if cfg is not None else set()
+        configs = cfg.all_planner_configs if cfg is not None else {}
+        available = cfg.available_planners() if cfg is not None else [
+            *PILZ_PLANNERS, *(t.split("::", 1)[1] for t in PLANNER_PARAMETERS)]
+        if name in configs and configs[name].unavailable is not None:
+            self.error(path, f"planner config '{name}' cannot run in this build ({configs[name].unavailable}); "
+                             f"planners: {', '.join(available)}")
+            return
         if name in configs or name in PILZ_PLANNERS or planner_type(name) is not None:
             return
+        if unavailable_type(name) is not None:
+            self.error(path, f"planner type '{name}' is not in this build's OMPL; planners: {', '.join(available)}")
+            return
+        short = {t.split("::")[-1] for t in PLANNER_PARAMETERS}
         hint = closest(name, [*configs, *PILZ_PLANNERS, *PLANNER_PARAMETERS, *short])
         did = f" (did you mean '{hint}'?)" if hint else ""
         self.error(
@@ -246,7 +369,7 @@ class _Checker:
         if world is not None and not isinstance(task.world, str | MoveItScene):
             self.world_objects(world, ("world",), base_dir)
         planning: PlanningConfig | None = None
-        merged = merge_planning(desc.config.planning, data.get("planning") or {})
+        merged = desc.task_planning(data.get("planning"))
         try:
             planning = PlanningConfig.model_validate(merged)
         except ValidationError:
@@ -290,10 +413,10 @@ class _Checker:
             group_name = desc.config.arm_group
             if isinstance(body, MotionOptions):
                 if body.group is not None:
-                    if body.group not in desc.groups:
-                        self.error((*at, "group"), _unknown("group", body.group, desc.groups))
+                    if desc.group_name(body.group) not in desc.groups:
+                        self.error((*at, "group"), _unknown("group", body.group, desc.group_names()))
                         continue
-                    group_name = body.group
+                    group_name = desc.group_name(body.group)
                 if body.planner is not None:
                     self.planner_name(planning, (*at, "planner"), body.planner)
             if isinstance(body, AddObject):
@@ -434,19 +557,33 @@ def world_path(ref: str, base_dir: Path) -> Path | None:
     return p if p.exists() else None
 
 
-def check_file(path: Path, deep: bool = False, *, session: DeepSession | None = None) -> list[Diagnostic]:
+def check_file(
+    path: Path, deep: bool = False, *, session: DeepSession | None = None, warnings: list[Diagnostic] | None = None
+) -> list[Diagnostic]:
     """All diagnostics for one file (empty when it is valid).
 
     `deep`: a task file without schema or semantic errors then also gets the kinematic dry run of
     `manipctl.spec.deep` (robot model and collision world, no simulation); `session` shares its robot models
-    between files.
+    between files. `warnings`, when given, receives the file's warnings (they do not make it invalid).
     """
+    checker_warnings: list[Diagnostic] = []
+    try:
+        return _check_file(path, deep, session, checker_warnings)
+    finally:
+        if warnings is not None:
+            warnings += checker_warnings
+
+
+def _check_file(
+    path: Path, deep: bool, session: DeepSession | None, warnings: list[Diagnostic]
+) -> list[Diagnostic]:
     try:
         loaded = load_file(path)
     except DiagnosticError as exc:
         return list(exc.diagnostics)
     kind = file_kind(path, loaded.data, loaded.source.lines)
     checker = _Checker(loaded)
+    checker.warnings = warnings
     try:
         if kind == "robot":
             validate_model(RobotConfig, loaded)
@@ -479,7 +616,7 @@ def validate_paths(paths: Sequence[Path], deep: bool = False) -> Report:
         session = DeepSession()
     for path in collect(paths):
         report.files.append(path)
-        diags = check_file(path, deep, session=session)
+        diags = check_file(path, deep, session=session, warnings=report.warnings)
         if diags:
             report.failed_files += 1
             report.diagnostics += diags

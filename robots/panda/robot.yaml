@@ -7,6 +7,8 @@ srdf: package://example-robot-data/robots/panda_description/srdf/panda.srdf
 base_link: panda_link0
 arm_group: arm
 home: ready
+# the group names of MoveIt's panda_moveit_config, so that its files paste as they are
+group_aliases: {panda_arm: arm, panda_arm_hand: arm_and_hand}
 tcp:
   link: panda_hand_tcp
   approach_axis: [0.0, 0.0, 1.0]
