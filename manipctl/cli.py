@@ -23,6 +23,9 @@ app = typer.Typer(
 )
 bench_app = typer.Typer(help="Benchmarks (JSON with --format json).", no_args_is_help=True)
 app.add_typer(bench_app, name="bench")
+robot_app = typer.Typer(help="Write a robot.yaml: from a MoveIt config package, or from a bare URDF.",
+                        no_args_is_help=True)
+app.add_typer(robot_app, name="robot")
 
 Format = Literal["text", "json"]
 F = TypeVar("F", bound=Callable[..., Any])
@@ -306,6 +309,36 @@ def _param_value(text: str) -> float | int | bool | str:
         except ValueError:
             pass
     return text
+
+
+@robot_app.command("import")
+def robot_import(
+    config_dir: Annotated[Path, typer.Argument(help="A MoveIt config package (with .setup_assistant or config/).")],
+    package_path: Annotated[
+        list[Path] | None,
+        typer.Option("--package-path", help="A directory that is, or holds, the packages it refers to (repeatable)."),
+    ] = None,
+    output: Annotated[Path | None, typer.Option("--output", "-o", help="Where to write (default robots/NAME).")] = None,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Write a robot.yaml from a MoveIt config package: URDF, SRDF, kinematics, joint limits, pipelines.
+
+    Example: manipctl robot import ~/ws/src/fanuc_moveit_config --package-path ~/ws/src --output robots/fanuc
+    """
+    from manipctl.authoring.moveit_import import import_moveit_config
+
+    if fmt not in ("text", "json"):
+        raise fail(f"unknown format '{fmt}': use text or json")
+
+    def body() -> int:
+        written = import_moveit_config(config_dir, package_path, output)
+        if fmt == "json":
+            print_json(written.to_json())
+        else:
+            typer.echo(written.summary())
+        return 0
+
+    raise typer.Exit(guarded(body))
 
 
 @bench_app.command("mbm")

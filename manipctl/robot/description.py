@@ -375,3 +375,13 @@ def load_description(ref: str, relative_to: Path | None = None) -> RobotDescript
     if not path.exists():
         raise RobotNotFound(ref)
     return _load_description(path.resolve(), package_roots())
+
+
+def read_description(path: Path) -> RobotDescription:
+    """Load a robot.yaml from disk, bypassing the cache (for a file just written)."""
+    return _load_description.__wrapped__(path.resolve(), package_roots())
+
+
+def clear_description_cache() -> None:
+    """Forget every loaded robot (after a robot.yaml was rewritten in place)."""
+    _load_description.cache_clear()

@@ -1,0 +1,73 @@
+"""Position-servo gains for a robot that comes without them (`manipctl robot import` / `robot init`).
+
+Each joint gets a critically damped servo of the same bandwidth: kp = I w^2, kv = 2 I w, with I the joint's
+diagonal inertia at the URDF's zero configuration (MuJoCo's `dof_M0`, the bodies' inertias from the URDF or,
+where it gives none, from the collision geometry at water's density) plus the armature. The run feeds the
+planned acceleration and Coriolis terms forward and compensates gravity, so the servo only corrects the
+remaining error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+
+from manipctl.robot.description import RobotDescription
+from manipctl.robot.hulls import collision_hull_urdf
+
+BANDWIDTH = 40.0
+"""Servo bandwidth w [rad/s] (the shipped Panda's proximal joints: sqrt(4500 / ~3 kg m^2) ~ 39)."""
+ARMATURE = 0.1
+"""Reflected rotor inertia given to every joint [kg m^2] (keeps light distal joints stable at 2 ms steps)."""
+HOLD_ERROR = 0.2
+"""The force limit holds at least this position error at full gain [rad or m]."""
+
+
+@dataclass(frozen=True, slots=True)
+class ServoGains:
+    """One joint's actuator, as robot.yaml `simulation.actuators` takes it."""
+
+    kp: float
+    kv: float
+    force_limit: float
+    armature: float
+
+    def as_yaml(self) -> dict[str, float]:
+        return {"kp": self.kp, "kv": self.kv, "force_limit": self.force_limit, "armature": self.armature}
+
+
+def _round(value: float) -> float:
+    """Three significant digits: the gains are a rule of thumb, not a measurement."""
+    return float(f"{value:.3g}")
+
+
+def servo_gains(description: RobotDescription, joints: list[str]) -> dict[str, ServoGains]:
+    """Gains for the named joints of a robot (mimic joints follow their leader and get none)."""
+    text = collision_hull_urdf(description.urdf_path, package_roots=description.package_roots)
+    try:
+        spec = mujoco.MjSpec.from_string(text)
+        spec.compiler.fusestatic = False
+        for joint in spec.joints:
+            joint.armature = ARMATURE
+        model = spec.compile()
+    except Exception as exc:
+        raise ValueError(f"MuJoCo cannot read {description.urdf_path}: {exc}") from exc
+    out: dict[str, ServoGains] = {}
+    for name in joints:
+        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if jid < 0:
+            continue
+        inertia = float(model.dof_M0[model.jnt_dofadr[jid]])
+        kp = inertia * BANDWIDTH * BANDWIDTH
+        effort = description.joints[name].effort if name in description.joints else 0.0
+        out[name] = ServoGains(
+            kp=_round(kp),
+            kv=_round(2.0 * inertia * BANDWIDTH),
+            force_limit=_round(max(effort, kp * HOLD_ERROR)),
+            armature=ARMATURE,
+        )
+    return out
+
+
+__all__ = ["ARMATURE", "BANDWIDTH", "HOLD_ERROR", "ServoGains", "servo_gains"]
