@@ -341,6 +341,38 @@ def robot_import(
     raise typer.Exit(guarded(body))
 
 
+@robot_app.command("init")
+def robot_init(
+    urdf: Annotated[str, typer.Argument(help="The URDF: a path or a package:// URI.")],
+    output: Annotated[Path | None, typer.Option("--output", "-o", help="Where to write (default robots/NAME).")] = None,
+    base: Annotated[str | None, typer.Option("--base", help="Base link of the arm (default: the URDF's root).")] = None,
+    tip: Annotated[str | None, typer.Option("--tip", help="Tip link of the arm (default: from the chain).")] = None,
+    name: Annotated[str | None, typer.Option("--name", help="Robot name (default: the URDF's).")] = None,
+    samples: Annotated[int, typer.Option("--samples", min=10, help="Random configurations sampled.")] = 2000,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the self-collision sampling.")] = 0,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Set up a robot from a bare URDF (MoveIt Setup Assistant's core): arm group, disabled collision pairs,
+    TCP, gripper, home state, servos; writes robot.yaml and an SRDF, then validates them.
+
+    Example: manipctl robot init package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf
+    """
+    from manipctl.authoring.urdf_init import init_robot
+
+    if fmt not in ("text", "json"):
+        raise fail(f"unknown format '{fmt}': use text or json")
+
+    def body() -> int:
+        written = init_robot(urdf, output, base=base, tip=tip, name=name, samples=samples, seed=seed)
+        if fmt == "json":
+            print_json(written.to_json())
+        else:
+            typer.echo(written.summary())
+        return 0
+
+    raise typer.Exit(guarded(body))
+
+
 @bench_app.command("mbm")
 def bench_mbm(
     archive: Annotated[Path, typer.Option("--archive", help="MotionBenchMaker problems (.tar.bz2 or directory).")],

@@ -85,3 +85,94 @@ def test_the_imported_fanuc_plans_to_its_named_states_and_draws_lines(tmp_path: 
     steps = report["steps"]
     assert [s["status"] for s in steps] == ["succeeded"] * 5
     assert steps[2]["type"] == "cartesian"
+
+
+Z1 = "package://example-robot-data/robots/z1_description/urdf/z1.urdf"
+UR5 = "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf"
+PANDA = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"
+
+INIT_TASK = """\
+name: init_check
+robot: robot.yaml
+world: empty
+steps:
+  - move: {{joints: [{goal}]}}
+  - move_relative: {{translation: [0.0, 0.0, -0.05]}}
+  - cartesian: {{waypoints: [{{xyz: [0.0, 0.05, 0.0]}}], relative: true}}
+  - move: home
+success:
+  - {{robot_at: home}}
+"""
+
+
+def init(tmp_path: Path, urdf: str, name: str, *extra: str) -> tuple[Path, dict[str, object]]:
+    result = CliRunner().invoke(app, ["robot", "init", urdf, "--output", str(tmp_path / name), "--samples", "100",
+                                      "--format", "json", *extra])
+    assert result.exit_code == 0, result.output
+    return tmp_path / name / "robot.yaml", json.loads(result.stdout)
+
+
+def disabled_pairs(srdf: Path) -> list[tuple[str, str, str]]:
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(srdf).getroot()
+    return [(e.get("link1", ""), e.get("link2", ""), e.get("reason", "")) for e in root.iter("disable_collisions")]
+
+
+def test_init_a_bare_urdf(tmp_path: Path) -> None:
+    path, report = init(tmp_path, Z1, "z1")
+    assert (report["arm_group"], report["tcp"], report["gripper"]) == ("arm", "link06", False)
+    config = yaml.safe_load(path.read_text())
+    assert config["urdf"] == Z1
+    srdf = path.parent / config["srdf"]
+    pairs = disabled_pairs(srdf)
+    reasons = {(a, b): r for a, b, r in pairs}
+    # joined by a joint, and through link05, which has no collision geometry
+    assert reasons[("link02", "link03")] == "Adjacent" and reasons[("link04", "link06")] == "Adjacent"
+    assert {r for _, _, r in pairs} <= {"Adjacent", "Default", "Always", "Never"}
+    assert "Never" in reasons.values()
+    # the arm skips the gripper's revolute jaw; every actuated joint has a servo
+    from manipctl.robot.description import load_description
+
+    desc = load_description(str(path))
+    assert desc.groups["arm"] == ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
+    assert set(config["simulation"]["actuators"]) == {*desc.groups["arm"], "jointGripper"}
+    # same seed, same SRDF
+    again, _ = init(tmp_path, Z1, "z1_again")
+    assert disabled_pairs(again.parent / yaml.safe_load(again.read_text())["srdf"]) == pairs
+
+
+def test_init_finds_the_gripper(tmp_path: Path) -> None:
+    path, report = init(tmp_path, PANDA, "panda")
+    assert report["gripper"] is True and report["tcp"] == "panda_link8"
+    gripper = yaml.safe_load(path.read_text())["gripper"]
+    assert gripper["joints"] == ["panda_finger_joint1"]
+    assert gripper["width"]["table"] == [[0.0, 0.0], [0.04, 0.08]]
+    assert gripper["finger_links"] == ["panda_leftfinger", "panda_rightfinger"]
+    assert report["named_states"] == ["home", "open", "close"]
+
+
+def test_init_errors(tmp_path: Path) -> None:
+    runner = CliRunner()
+    result = runner.invoke(app, ["robot", "init", str(tmp_path / "none.urdf")])
+    assert result.exit_code == 2 and "no such URDF" in result.output
+    result = runner.invoke(app, ["robot", "init", Z1, "--tip", "nowhere", "--output", str(tmp_path / "x")])
+    assert result.exit_code == 2 and "tip link 'nowhere' is not below base link 'world'" in result.output
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("urdf", "goal"),
+    [(Z1, "0.0, 1.0, -1.0, 0.0, 0.0, 0.0"), (UR5, "0.0, -1.2, 1.2, -1.57, -1.57, 0.0")],
+    ids=["z1", "ur5"],
+)
+def test_an_initialised_robot_moves_and_draws_lines(tmp_path: Path, urdf: str, goal: str) -> None:
+    path, _ = init(tmp_path, urdf, "robot")
+    task = path.parent / "task.yaml"
+    task.write_text(INIT_TASK.format(goal=goal), encoding="utf-8")
+    runner = CliRunner()
+    result = runner.invoke(app, ["validate", "--deep", str(path.parent)])
+    assert result.exit_code == 0, result.output
+    result = runner.invoke(app, ["run", str(task), "--no-log", "--format", "json", "--no-progress"])
+    assert result.exit_code == 0, result.output
+    assert [s["status"] for s in json.loads(result.stdout)["steps"]] == ["succeeded"] * 4
