@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Annotated, Any, Literal, TypeVar
 
 import typer
 
 from manipctl.errors import DiagnosticError, ExitCode, UserError
-from manipctl.spec.diagnostics import render
+from manipctl.spec.diagnostics import Diagnostic, render
 
 app = typer.Typer(
     name="manipctl",
@@ -37,18 +37,36 @@ def fail(message: str, code: ExitCode = ExitCode.INVALID_INPUT) -> typer.Exit:
     return typer.Exit(int(code))
 
 
-def guarded(fn: Callable[[], int]) -> int:
-    """Run a command body, mapping user errors to exit 2 (no traceback) and interrupts to 130."""
+def error_json(code: int, kind: str, message: str, diagnostics: Sequence[Diagnostic] = ()) -> dict[str, object]:
+    """The one JSON shape of an error, for every command's `--format json`:
+    `{"error": {"exit_code", "kind", "message", "diagnostics": [{file, line, column, path, message}, ...]}}`."""
+    return {"error": {"exit_code": int(code), "kind": kind, "message": message,
+                      "diagnostics": [d.as_dict() for d in diagnostics]}}
+
+
+def guarded(fn: Callable[[], int], fmt: str = "text") -> int:
+    """Run a command body, mapping user errors to exit 2 (no traceback) and interrupts to 130.
+
+    The message goes to stderr; with `fmt` json, stdout also gets it as `error_json`."""
     try:
         return fn()
     except DiagnosticError as exc:
         typer.echo(render(exc.diagnostics, "text"), err=True)
+        if fmt == "json":
+            first = exc.diagnostics[0]
+            print_json(error_json(ExitCode.INVALID_INPUT, "invalid_input",
+                                  f"{len(exc.diagnostics)} error(s), first: {first.file}:{first.line}:{first.column}: "
+                                  f"{first.message}", exc.diagnostics))
         return int(ExitCode.INVALID_INPUT)
     except UserError as exc:
         typer.secho(f"error: {exc}", fg=typer.colors.RED, err=True)
+        if fmt == "json":
+            print_json(error_json(ExitCode.INVALID_INPUT, "invalid_input", str(exc)))
         return int(ExitCode.INVALID_INPUT)
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
+        if fmt == "json":
+            print_json(error_json(ExitCode.INTERRUPTED, "interrupted", "interrupted"))
         return int(ExitCode.INTERRUPTED)
 
 
@@ -179,7 +197,7 @@ def robots(
             typer.echo(f"  tcp: {d.config.tcp.link}")
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("timing")
@@ -205,7 +223,7 @@ def bench_timing(
             typer.echo(format_timing_bench(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("tracking")
@@ -240,7 +258,7 @@ def bench_tracking(
             typer.echo(result.format())
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @app.command()
@@ -276,6 +294,8 @@ def plan(
             result = plan_command(robot, world, start, goal, planner, seed)
         except PlanningFailed as exc:
             typer.secho(f"error: {exc}", fg=typer.colors.RED, err=True)
+            if fmt == "json":
+                print_json(error_json(ExitCode.TASK_FAILED, f"planning_failed:{exc.failure.reason.value}", str(exc)))
             return int(ExitCode.TASK_FAILED)
         if fmt == "json":
             print_json(result)
@@ -283,7 +303,7 @@ def plan(
             typer.echo(_plan_summary(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 def _plan_summary(result: dict[str, Any]) -> str:
@@ -338,7 +358,7 @@ def robot_import(
             typer.echo(written.summary())
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @robot_app.command("init")
@@ -370,7 +390,7 @@ def robot_init(
             typer.echo(written.summary())
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("mbm")
@@ -420,7 +440,7 @@ def bench_mbm(
             typer.echo(format_mbm(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @app.command()
@@ -471,7 +491,7 @@ def ik(
             typer.echo(format_pose_report(report))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("ik")
@@ -513,7 +533,7 @@ def bench_ik(
             typer.echo(format_ik_bench(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @app.command()
@@ -597,7 +617,7 @@ def run(
                 typer.echo(line)
         return int(ExitCode.OK if report.status == "succeeded" else ExitCode.TASK_FAILED)
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("validate")
@@ -628,7 +648,7 @@ def bench_validate(
             typer.echo(format_validate_bench(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @app.command()
@@ -668,6 +688,9 @@ def replay(
             typer.secho(f"warning: {line}", fg=typer.colors.YELLOW, err=True)
         if outcome.error is not None:
             typer.secho(f"error: {outcome.error}", fg=typer.colors.RED, err=True)
+            if fmt == "json" and not outcome.json:
+                kind = "invalid_input" if outcome.code == ExitCode.INVALID_INPUT else "replay_failed"
+                print_json(error_json(outcome.code, kind, outcome.error))
         if outcome.json or outcome.lines:
             if fmt == "json":
                 print_json(outcome.json)
@@ -676,7 +699,7 @@ def replay(
                     typer.echo(line)
         return outcome.code
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("record")
@@ -699,7 +722,7 @@ def bench_record(
             typer.echo(format_record_bench(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("grasp")
@@ -731,7 +754,7 @@ def bench_grasp(
             typer.echo(format_grasp_bench(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 def _print_summary_table(report: Any) -> None:
