@@ -129,20 +129,58 @@ def test_missing_pipelines_warn_while_unused_and_fail_where_selected(tmp_path: P
     assert error.message == "pipeline 'chomp' cannot be used (this build lacks it); pipelines: ompl, pilz"
 
 
-def test_trac_ik_epsilon_is_the_tolerance_and_other_solve_types_warn(tmp_path: Path) -> None:
+def test_trac_ik_epsilon_is_the_tolerance_and_solve_type_reaches_the_solver(tmp_path: Path) -> None:
+    import yaml
+
+    from manipctl.robot.kinematics import IkOptions
+
     raw = (PANDA / "trac_ik_kinematics.yaml").read_text()
-    config = PlanningConfig.model_validate({"kinematics": __import__("yaml").safe_load(raw)})
+    config = PlanningConfig.model_validate({"kinematics": yaml.safe_load(raw)})
     assert config.kinematics["panda_arm"].tolerance == 1e-5
     assert config.kinematics["panda_arm"].solve_type == "Speed"
-    path = task(tmp_path, "  kinematics:\n" + textwrap.indent(raw.replace('"Speed"', "Distance"), "    "))
-    errors, warnings = check(path)
-    assert errors == []
-    [warning] = warnings
-    assert (warning.line, warning.path) == (line_of(path, "solve_type"), "planning.kinematics.panda_arm.solve_type")
-    assert warning.message.startswith("solve_type Distance is solved as Speed")
+    for kind in ("Distance", "Manip1", "Manip2"):
+        path = task(tmp_path, "  kinematics:\n" + textwrap.indent(raw.replace('"Speed"', kind), "    "))
+        assert check(path) == ([], [])
+        config = PlanningConfig.model_validate({"kinematics": yaml.safe_load(raw.replace('"Speed"', kind))})
+        assert IkOptions.from_config(config.kinematics["panda_arm"]).solve_type == kind
     path = task(tmp_path, "  kinematics:\n    panda_arm: {epsilon: 0.001, tolerance: 0.0001}\n")
     errors, _ = check(path)
     assert "epsilon 0.001 and tolerance 0.0001 disagree" in errors[0].message
+
+
+@pytest.mark.parametrize("solver", ["trac", "dls", "compiled"])
+def test_trac_ik_solve_types_rank_the_solutions(solver: str) -> None:
+    """Speed stops at the first solution; Distance, Manip1 and Manip2 spend the budget and keep the best."""
+    import numpy as np
+    import pinocchio as pin
+
+    from manipctl.robot.kinematics import IkOptions, IkSolver
+    from manipctl.robot.model import RobotModel
+
+    robot = RobotModel(load_description("panda"))
+    group = robot.group()
+    q = robot.neutral()
+    target = q.copy()
+    target[group.q_indices] = [0.5, 0.2, -0.3, -1.8, 0.4, 1.5, 0.3]
+    T = robot.fk(target)
+
+    def solve(kind: str) -> tuple[float, float, float, int]:
+        options = IkOptions(solver=solver, timeout=None, max_iterations=3000, solve_type=kind)  # type: ignore[arg-type]
+        result = IkSolver(robot, group, None, options).solve(T, q, np.random.default_rng(1))
+        assert result.success, result
+        assert result.position_error <= 1e-5 and result.rotation_error <= 1e-5
+        J = pin.computeFrameJacobian(robot.model, robot.model.createData(), result.q, robot.tcp_frame_id,
+                                     pin.LOCAL_WORLD_ALIGNED)[:, group.v_indices]
+        s = np.linalg.svd(J, compute_uv=False)
+        distance = float(np.linalg.norm(result.q_group - q[group.q_indices]))
+        return distance, float(np.prod(s)), float(s[-1] / s[0]), result.iterations
+
+    speed = solve("Speed")
+    distance, manip1, manip2 = solve("Distance"), solve("Manip1"), solve("Manip2")
+    assert speed[3] < 100 and distance[3] == manip1[3] == manip2[3] == 3000
+    assert distance[0] < speed[0]
+    assert manip1[1] > speed[1] and manip1[1] >= distance[1]
+    assert manip2[2] > speed[2] and manip2[2] >= distance[2]
 
 
 def test_a_kinematics_group_by_its_moveit_name_reaches_the_solver(tmp_path: Path) -> None:

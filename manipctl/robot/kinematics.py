@@ -58,6 +58,10 @@ from manipctl.spec.planning import KINEMATICS_SOLVERS, KinematicsConfig
 
 FloatArray = npt.NDArray[np.float64]
 SolverKind = Literal["dls", "trac", "compiled"]
+SolveType = Literal["Speed", "Distance", "Manip1", "Manip2"]
+"""TRAC-IK's solve types: Speed returns the first solution; the others search the whole budget and return the
+solution closest to the seed (Distance), of largest manipulability sqrt(det(J J^T)) (Manip1), or of largest
+ratio of the Jacobian's smallest to largest singular value (Manip2)."""
 ValidityFn = Callable[[FloatArray], bool]
 
 DLS_DAMPING = 1e-4
@@ -138,6 +142,8 @@ class IkOptions:
     free_axis: tuple[float, float, float] | None = None
     """5-DoF mode: an axis of the frame (e.g. (0, 0, 1), the approach axis) that must point along the same axis
     of the target; the rotation about it is free (the orientation error about it is ignored)."""
+    solve_type: SolveType = "Speed"
+    """TRAC-IK's solve type (see `SolveType`): anything but Speed spends the whole time / iteration budget."""
 
     def __post_init__(self) -> None:
         if self.timeout is None and self.max_iterations is None:
@@ -167,6 +173,7 @@ class IkOptions:
             "tolerance": config.tolerance,
             "position_only": config.position_only_ik,
             "free_axis": (float(axis[0]), float(axis[1]), float(axis[2])) if axis is not None else None,
+            "solve_type": config.solve_type,
         }
         values.update(overrides)
         return cls(**values)  # type: ignore[arg-type]
@@ -309,6 +316,57 @@ class _Run:
     max_iterations: int
     state: _SearchState
     is_valid: ValidityFn | None
+
+
+class _Ranking:
+    """TRAC-IK's Distance / Manip1 / Manip2: every valid solution the search finds is scored and set aside
+    (the search is told it was rejected, so it restarts elsewhere until its budget is spent); the best one
+    is the answer."""
+
+    def __init__(self, solver: IkSolver, solve_type: SolveType, q_seed: FloatArray,
+                 is_valid: ValidityFn | None) -> None:
+        self.solver = solver
+        self.solve_type = solve_type
+        self.q_seed = np.array(q_seed, dtype=float)
+        self.is_valid = is_valid
+        self.data = solver._model.createData()
+        self.best: FloatArray | None = None
+        self.best_score = -math.inf
+        self.offers = 0
+
+    def score(self, q_full: FloatArray) -> float:
+        solver = self.solver
+        if self.solve_type == "Distance":
+            d = q_full[solver._q_sel] - self.q_seed
+            return -float(d @ d)
+        J = pin.computeFrameJacobian(solver._model, self.data, q_full, solver.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        s = np.linalg.svd(np.asarray(J)[:, solver._v_sel], compute_uv=False)
+        if self.solve_type == "Manip1":
+            return float(np.prod(s))
+        return float(s[-1] / s[0]) if s[0] > 0 else 0.0
+
+    def offer(self, q_full: FloatArray) -> bool:
+        if self.is_valid is None or self.is_valid(q_full):
+            self.offers += 1
+            value = self.score(q_full)
+            if value > self.best_score:
+                self.best_score, self.best = value, q_full.copy()
+        return False
+
+    def errors(self, q_full: FloatArray, p_target: FloatArray, R_target: FloatArray, mode: str,
+               axis: FloatArray) -> tuple[float, float]:
+        """Position [m] and rotation [rad] error of a solution, as the search measures them."""
+        solver = self.solver
+        pin.forwardKinematics(solver._model, self.data, q_full)
+        T = pin.updateFramePlacement(solver._model, self.data, solver.frame_id)
+        ep = float(np.linalg.norm(np.asarray(T.translation) - p_target))
+        R = np.asarray(T.rotation)
+        if mode == "position":
+            return ep, 0.0
+        if mode == "axis":
+            c = float(np.clip((R @ axis) @ (R_target @ axis), -1.0, 1.0))
+            return ep, math.acos(c)
+        return ep, float(np.linalg.norm(pin.log3(R.T @ R_target)))
 
 
 class IkSolver:
@@ -564,13 +622,23 @@ class IkSolver:
         state = _SearchState()
 
         seeds = self._seeds(q_start, p_target, R_target, mode, axis, rng, opts.solver)
-        run = _Run(p_target, R_target, mode, axis, opts, deadline, max_iterations, state, is_valid)
+        ranked = opts.solve_type != "Speed"
+        ranking = _Ranking(self, opts.solve_type, q_start[self._q_sel], is_valid) if ranked else None
+        run = _Run(p_target, R_target, mode, axis, opts, deadline, max_iterations, state,
+                   ranking.offer if ranking is not None else is_valid)
         if opts.solver == "compiled":
             # the seed and the database's neighbours (the kernel draws the uniform restarts itself)
             given = np.array(list(itertools.islice(seeds, 1 + SEED_DATABASE_NEIGHBOURS)))
             found = self._search_compiled(given, rng, run, q_base=q_start)
         else:
             found = self._search(seeds, run, q_base=q_start)
+        if ranking is not None and ranking.best is not None:
+            qf = ranking.best
+            ep, er = ranking.errors(qf, p_target, R_target, mode, axis)
+            return IkSuccess(
+                q=qf, q_group=qf[self._q_sel].copy(), iterations=state.iterations, restarts=state.restarts,
+                time_s=clock() - t0, position_error=ep, rotation_error=er,
+            )
         if found is not None:
             qf, ep, er = found
             return IkSuccess(

@@ -376,8 +376,9 @@ class KinematicsConfig(Model):
     )
     solve_type: Literal["Speed", "Distance", "Manip1", "Manip2"] = Field(
         default="Speed",
-        description="TRAC-IK's solve type. Speed (the first solution found) is what this build does; Distance, "
-        "Manip1 and Manip2 are accepted and solved as Speed, with a warning.",
+        description="TRAC-IK's solve type: Speed returns the first solution; Distance (closest to the seed), "
+        "Manip1 (largest sqrt(det(J J^T))) and Manip2 (largest smallest/largest singular value ratio) search the "
+        "whole timeout (in a run: its iteration budget) and return the best solution found.",
     )
 
     @model_validator(mode="before")

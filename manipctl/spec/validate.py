@@ -280,8 +280,7 @@ class _Checker:
             return None
 
     def planning_warnings(self, cfg: PlanningConfig, path: FieldPath) -> None:
-        """One warning for the planner configs this build cannot run, one per pipeline it lacks, one per
-        TRAC-IK solve type it solves as Speed."""
+        """One warning for the planner configs this build cannot run, one per pipeline it lacks."""
         unavailable = cfg.unavailable_planner_configs()
         if unavailable:
             top = [n for n in unavailable if n in cfg.planner_configs]
@@ -313,13 +312,6 @@ class _Checker:
                 if name in UNAVAILABLE_PIPELINES and name not in cfg.pipelines():
                     self.warning((*path, "planning_pipelines", "pipeline_names", i),
                                  f"pipeline '{name}' is not in this build: it is not loaded")
-        for g, k in cfg.kinematics.items():
-            if k.solve_type != "Speed":
-                self.warning(
-                    (*path, "kinematics", g, "solve_type"),
-                    f"solve_type {k.solve_type} is solved as Speed (the first solution within the tolerance): "
-                    "this build does not rank solutions by distance or manipulability",
-                )
 
     def planner_name(self, cfg: PlanningConfig | None, path: FieldPath, name: str) -> None:
         configs = cfg.all_planner_configs if cfg is not None else {}
