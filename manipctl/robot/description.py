@@ -103,12 +103,6 @@ class RobotDescription:
         """A task's planning overrides merged over the robot's, both with group aliases resolved."""
         return merge_planning(self.planning, rename_groups(dict(task_planning or {}), self.group_aliases))
 
-    def resolve(self, uri: str) -> Path:
-        """A URI of this robot's files (a `package://` URI through its package roots, or a path relative to
-        the URDF) as a path; may not exist."""
-        where = locate(uri, self.urdf_path.parent, self.package_roots)
-        return where if isinstance(where, Path) else Path(where.describe())
-
     def movable_joints(self) -> list[str]:
         return [j.name for j in self.joints.values() if j.movable and j.mimic is None]
 
