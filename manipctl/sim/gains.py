@@ -1,14 +1,16 @@
 """Position-servo gains for a robot that comes without them (`manipctl robot import` / `robot init`).
 
-Each joint gets a critically damped servo of the same bandwidth: kp = I w^2, kv = 2 I w, with I the joint's
-diagonal inertia at the URDF's zero configuration (MuJoCo's `dof_M0`, the bodies' inertias from the URDF or,
-where it gives none, from the collision geometry at water's density) plus the armature. The run feeds the
-planned acceleration and Coriolis terms forward and compensates gravity, so the servo only corrects the
-remaining error.
+Each joint gets a critically damped servo: kp = I w^2, kv = 2 sqrt(kp I), with I the joint's diagonal
+inertia at the URDF's zero configuration (MuJoCo's `dof_M0`, the bodies' inertias from the URDF or, where it
+gives none, from the collision geometry at water's density) plus the armature, and w = `BANDWIDTH`. The run
+feeds the planned acceleration and Coriolis terms forward and compensates gravity, so the servo corrects what
+is left, mostly the URDF's joint friction (`<dynamics friction>`): kp is raised until that friction moves the
+joint by at most `FRICTION_ERROR`, up to a bandwidth of `MAX_BANDWIDTH`.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -22,6 +24,10 @@ ARMATURE = 0.1
 """Reflected rotor inertia given to every joint [kg m^2] (keeps light distal joints stable at 2 ms steps)."""
 HOLD_ERROR = 0.2
 """The force limit holds at least this position error at full gain [rad or m]."""
+FRICTION_ERROR = 1e-3
+"""Largest steady error the joint friction may cause [rad or m]."""
+MAX_BANDWIDTH = 150.0
+"""The highest bandwidth the friction rule may raise a servo to [rad/s] (stable at 2 ms steps)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,16 +64,18 @@ def servo_gains(description: RobotDescription, joints: list[str]) -> dict[str, S
         jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
         if jid < 0:
             continue
-        inertia = float(model.dof_M0[model.jnt_dofadr[jid]])
-        kp = inertia * BANDWIDTH * BANDWIDTH
+        dof = model.jnt_dofadr[jid]
+        inertia = float(model.dof_M0[dof])
+        friction = float(model.dof_frictionloss[dof])
+        kp = min(max(inertia * BANDWIDTH**2, friction / FRICTION_ERROR), inertia * MAX_BANDWIDTH**2)
         effort = description.joints[name].effort if name in description.joints else 0.0
         out[name] = ServoGains(
             kp=_round(kp),
-            kv=_round(2.0 * inertia * BANDWIDTH),
+            kv=_round(2.0 * math.sqrt(kp * inertia)),
             force_limit=_round(max(effort, kp * HOLD_ERROR)),
             armature=ARMATURE,
         )
     return out
 
 
-__all__ = ["ARMATURE", "BANDWIDTH", "HOLD_ERROR", "ServoGains", "servo_gains"]
+__all__ = ["ARMATURE", "BANDWIDTH", "FRICTION_ERROR", "HOLD_ERROR", "MAX_BANDWIDTH", "ServoGains", "servo_gains"]
