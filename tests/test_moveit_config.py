@@ -301,3 +301,21 @@ def test_plan_takes_a_ros_joint_state_with_mimic_joints_and_prints_text() -> Non
                                  "--planner", "SBL"])
     assert result.exit_code == 2
     assert "planner type 'SBL' is not in this build's OMPL; planners: RRTConnect," in result.output
+
+
+def test_named_states_may_list_mimic_joints(tmp_path: Path) -> None:
+    robot = tmp_path / "r" / "robot.yaml"
+    robot.parent.mkdir()
+    text = (ROOT / "robots" / "panda" / "robot.yaml").read_text()
+    robot.write_text(text.replace("joints: {panda_finger_joint1: 0.04}",
+                                  "joints: {panda_finger_joint1: 0.04, panda_finger_joint2: 0.04}"))
+    assert check(robot) == ([], [])
+    desc = load_description(str(robot))
+    assert desc.named_states["open"].joints == {"panda_finger_joint1": 0.04}
+    robot = tmp_path / "r2" / "robot.yaml"  # a new path: robots are cached by path
+    robot.parent.mkdir()
+    robot.write_text(text.replace("joints: {panda_finger_joint1: 0.04}",
+                                  "joints: {panda_finger_joint1: 0.04, panda_finger_joint2: 0.01}"))
+    errors, _ = check(robot)
+    assert [e.path for e in errors] == ["named_states.open.joints"]
+    assert "panda_finger_joint2 = 0.01 disagrees with panda_finger_joint1 = 0.04" in errors[0].message

@@ -35,8 +35,8 @@ def copy_packages(target: Path) -> Path:
     return target
 
 
-def robot_file(tmp_path: Path, paths: str) -> Path:
-    path = tmp_path / "robot" / "robot.yaml"
+def robot_file(tmp_path: Path, paths: str, directory: str = "robot") -> Path:
+    path = tmp_path / directory / "robot.yaml"  # robots are cached by path: a new one per content
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(ROBOT.format(paths=paths), encoding="utf-8")
     return path
@@ -80,7 +80,7 @@ def test_package_paths_in_robot_yaml(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     # relative to robot.yaml
     copy_packages(tmp_path / "pkgs")
-    robot = robot_file(tmp_path, "../pkgs")
+    robot = robot_file(tmp_path, "../pkgs", "relative")
     result = CliRunner().invoke(app, ["validate", str(robot)])
     assert result.exit_code == 0, result.output
 

@@ -338,10 +338,14 @@ def _load_description(path: Path, environment_roots: tuple[Path, ...]) -> RobotD
         raise DiagnosticError(meshes)
     groups, states, disabled = parse_srdf(srdf, joints)
     aliases = config.group_aliases
-    named = dict(states)
-    for name, state in config.named_states.items():
+    named: dict[str, NamedState] = {}
+    # a state may list mimic joints (MoveIt's SRDFs do): their values are implied by the joints they follow
+    for name, state in [*states.items(), *config.named_states.items()]:
         group = state.group if state.group in groups else aliases.get(state.group, state.group)
-        named[name] = state if group == state.group else state.model_copy(update={"group": group})
+        values = {k: v for k, v in state.joints.items() if k not in joints or joints[k].mimic is None}
+        if group != state.group or values != state.joints:
+            state = state.model_copy(update={"group": group, "joints": values or state.joints})
+        named[name] = state
     if config.initial_positions and "initial_positions" not in named:
         values = {k: v for k, v in config.initial_positions.items() if k in joints and joints[k].mimic is None}
         if values:

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 from pydantic import ValidationError
 
-from manipctl.robot.description import RobotDescription, RobotNotFound, load_description
+from manipctl.robot.description import RobotDescription, RobotNotFound, fold_mimic_joints, load_description
 from manipctl.robot.resources import available_worlds, project_root, worlds_dir
 from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath
 from manipctl.spec.loader import LoadedYaml, load_file
@@ -157,6 +157,10 @@ class _Checker:
                 if link not in links:
                     self.error(("gripper", "finger_links", i), _unknown("link", link, links))
         for name, state in cfg.named_states.items():
+            try:
+                fold_mimic_joints(joints, state.joints)
+            except ValueError as exc:
+                self.error(("named_states", name, "joints"), str(exc))
             if desc.group_name(state.group) not in groups:
                 self.error(("named_states", name, "group"), _unknown("group", state.group, groups))
             for jn, value in state.joints.items():
