@@ -5,7 +5,9 @@ inertia at the URDF's zero configuration (MuJoCo's `dof_M0`, the bodies' inertia
 gives none, from the collision geometry at water's density) plus the armature, and w = `BANDWIDTH`. The run
 feeds the planned acceleration and Coriolis terms forward and compensates gravity, so the servo corrects what
 is left, mostly the URDF's joint friction (`<dynamics friction>`): kp is raised until that friction moves the
-joint by at most `FRICTION_ERROR`, up to a bandwidth of `MAX_BANDWIDTH`.
+joint by at most `FRICTION_ERROR`, up to a bandwidth of `MAX_BANDWIDTH`. The URDF's viscous joint damping
+(`<dynamics damping>`, for a simulator without a drive controller) is set to zero, as a drive's velocity loop
+cancels it: left in, it lags the joint by damping x velocity / kp (xArm7: 10 N m s, ~1 cm at the TCP).
 """
 
 from __future__ import annotations
@@ -38,9 +40,12 @@ class ServoGains:
     kv: float
     force_limit: float
     armature: float
+    damping: float | None = None
+    """The joint damping to simulate instead of the URDF's [N m s/rad]; None: the URDF's (it gives none)."""
 
     def as_yaml(self) -> dict[str, float]:
-        return {"kp": self.kp, "kv": self.kv, "force_limit": self.force_limit, "armature": self.armature}
+        out = {"kp": self.kp, "kv": self.kv, "force_limit": self.force_limit, "armature": self.armature}
+        return out if self.damping is None else {**out, "damping": self.damping}
 
 
 def _round(value: float) -> float:
@@ -74,6 +79,7 @@ def servo_gains(description: RobotDescription, joints: list[str]) -> dict[str, S
             kv=_round(2.0 * math.sqrt(kp * inertia)),
             force_limit=_round(max(effort, kp * HOLD_ERROR)),
             armature=ARMATURE,
+            damping=0.0 if float(model.dof_damping[dof]) > 0.0 else None,
         )
     return out
 
