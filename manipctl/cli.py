@@ -568,7 +568,12 @@ def run(
 
         from manipctl.interpreter import RunOptions, run_task
         from manipctl.report import StepReport
+        from manipctl.spec.validate import check_file
 
+        warnings: list[Diagnostic] = []
+        check_file(task, warnings=warnings)  # what validate would warn about (errors: the run reports them)
+        if warnings:
+            typer.echo(render(warnings, "text"), err=True)
         console = Console(stderr=True, highlight=False)
         live: list[Any] = []
 

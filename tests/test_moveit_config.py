@@ -319,3 +319,11 @@ def test_named_states_may_list_mimic_joints(tmp_path: Path) -> None:
     errors, _ = check(robot)
     assert [e.path for e in errors] == ["named_states.open.joints"]
     assert "panda_finger_joint2 = 0.01 disagrees with panda_finger_joint1 = 0.04" in errors[0].message
+
+
+def test_run_prints_the_warnings_validate_gives(tmp_path: Path) -> None:
+    path = task(tmp_path, f"  chomp:\n{pasted('chomp_planning.yaml', 4)}", "  - wait: 0.01\n")
+    result = CliRunner().invoke(app, ["run", str(path), "--no-log", "--no-progress"])
+    assert result.exit_code == 0, result.output
+    assert "planning.chomp: warning: pipeline 'chomp' (chomp_interface/CHOMPPlanner) is not in this build" in (
+        result.output)
