@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Annotated, Any, Literal, TypeVar
 
 import typer
 
 from manipctl.errors import DiagnosticError, ExitCode, UserError
-from manipctl.spec.diagnostics import render
+from manipctl.spec.diagnostics import Diagnostic, render
 
 app = typer.Typer(
     name="manipctl",
@@ -23,6 +23,9 @@ app = typer.Typer(
 )
 bench_app = typer.Typer(help="Benchmarks (JSON with --format json).", no_args_is_help=True)
 app.add_typer(bench_app, name="bench")
+robot_app = typer.Typer(help="Write a robot.yaml: from a MoveIt config package, or from a bare URDF.",
+                        no_args_is_help=True)
+app.add_typer(robot_app, name="robot")
 
 Format = Literal["text", "json"]
 F = TypeVar("F", bound=Callable[..., Any])
@@ -34,18 +37,36 @@ def fail(message: str, code: ExitCode = ExitCode.INVALID_INPUT) -> typer.Exit:
     return typer.Exit(int(code))
 
 
-def guarded(fn: Callable[[], int]) -> int:
-    """Run a command body, mapping user errors to exit 2 (no traceback) and interrupts to 130."""
+def error_json(code: int, kind: str, message: str, diagnostics: Sequence[Diagnostic] = ()) -> dict[str, object]:
+    """The one JSON shape of an error, for every command's `--format json`:
+    `{"error": {"exit_code", "kind", "message", "diagnostics": [{file, line, column, path, message}, ...]}}`."""
+    return {"error": {"exit_code": int(code), "kind": kind, "message": message,
+                      "diagnostics": [d.as_dict() for d in diagnostics]}}
+
+
+def guarded(fn: Callable[[], int], fmt: str = "text") -> int:
+    """Run a command body, mapping user errors to exit 2 (no traceback) and interrupts to 130.
+
+    The message goes to stderr; with `fmt` json, stdout also gets it as `error_json`."""
     try:
         return fn()
     except DiagnosticError as exc:
         typer.echo(render(exc.diagnostics, "text"), err=True)
+        if fmt == "json":
+            first = exc.diagnostics[0]
+            print_json(error_json(ExitCode.INVALID_INPUT, "invalid_input",
+                                  f"{len(exc.diagnostics)} error(s), first: {first.file}:{first.line}:{first.column}: "
+                                  f"{first.message}", exc.diagnostics))
         return int(ExitCode.INVALID_INPUT)
     except UserError as exc:
         typer.secho(f"error: {exc}", fg=typer.colors.RED, err=True)
+        if fmt == "json":
+            print_json(error_json(ExitCode.INVALID_INPUT, "invalid_input", str(exc)))
         return int(ExitCode.INVALID_INPUT)
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
+        if fmt == "json":
+            print_json(error_json(ExitCode.INTERRUPTED, "interrupted", "interrupted"))
         return int(ExitCode.INTERRUPTED)
 
 
@@ -81,9 +102,11 @@ def validate(
     def body() -> int:
         report = validate_paths(paths or [], deep=deep)
         if fmt == "json":
-            print_json([d.as_dict() for d in report.diagnostics])
-        elif report.diagnostics:
-            typer.echo(render(report.diagnostics, "github" if fmt == "github" else "text"), err=fmt == "text")
+            print_json([d.as_dict() for d in [*report.diagnostics, *report.warnings]])
+        else:
+            shown = [*report.diagnostics, *report.warnings]
+            if shown:
+                typer.echo(render(shown, "github" if fmt == "github" else "text"), err=fmt == "text")
         if fmt == "text":
             n = len(report.files)
             if report.diagnostics:
@@ -174,7 +197,7 @@ def robots(
             typer.echo(f"  tcp: {d.config.tcp.link}")
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("timing")
@@ -200,7 +223,7 @@ def bench_timing(
             typer.echo(format_timing_bench(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("tracking")
@@ -235,7 +258,7 @@ def bench_tracking(
             typer.echo(result.format())
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @app.command()
@@ -252,22 +275,48 @@ def plan(
         str | None, typer.Option("--planner", help="Planner config name, OMPL type (RRTConnect, ...) or PTP.")
     ] = None,
     seed: Annotated[int, typer.Option("--seed", help="Seed: same seed, same trajectory.")] = 0,
+    fmt: Annotated[str, typer.Option("--format", help="json (the trajectory) or text (a summary).")] = "json",
 ) -> None:
-    """Plan a collision-free, time-parameterized joint trajectory of the arm; print it as JSON.
+    """Plan a collision-free, time-parameterized joint trajectory of the arm; print it as JSON (or a summary).
+
+    A JSON start or goal may be a ROS / MoveIt joint state: mimic joints (the Panda's panda_finger_joint2) are
+    accepted when they agree with the joints they follow.
 
     Example: manipctl plan --robot panda --world tabletop --start home --goal ready --seed 1
     """
     from manipctl.planning.joint import PlanningFailed, plan_command
 
+    if fmt not in ("text", "json"):
+        raise fail(f"unknown format '{fmt}': use json or text")
+
     def body() -> int:
         try:
-            print_json(plan_command(robot, world, start, goal, planner, seed))
+            result = plan_command(robot, world, start, goal, planner, seed)
         except PlanningFailed as exc:
             typer.secho(f"error: {exc}", fg=typer.colors.RED, err=True)
+            if fmt == "json":
+                print_json(error_json(ExitCode.TASK_FAILED, f"planning_failed:{exc.failure.reason.value}", str(exc)))
             return int(ExitCode.TASK_FAILED)
+        if fmt == "json":
+            print_json(result)
+        else:
+            typer.echo(_plan_summary(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
+
+
+def _plan_summary(result: dict[str, Any]) -> str:
+    """`manipctl plan --format text`: planner, duration, waypoints, start and goal."""
+    names = result["joint_names"]
+    points = result["points"]
+    lines = [
+        f"planner {result['planner']}, seed {result['seed']}, planning {result['planning_time']:.3f} s",
+        f"trajectory {points[-1]['t']:.3f} s, {len(points)} points, joints {', '.join(names)}",
+        "start: [" + ", ".join(f"{v:.4f}" for v in points[0]["q"]) + "]",
+        "goal:  [" + ", ".join(f"{v:.4f}" for v in points[-1]["q"]) + "]",
+    ]
+    return "\n".join(lines)
 
 
 def _param_value(text: str) -> float | int | bool | str:
@@ -280,6 +329,68 @@ def _param_value(text: str) -> float | int | bool | str:
         except ValueError:
             pass
     return text
+
+
+@robot_app.command("import")
+def robot_import(
+    config_dir: Annotated[Path, typer.Argument(help="A MoveIt config package (with .setup_assistant or config/).")],
+    package_path: Annotated[
+        list[Path] | None,
+        typer.Option("--package-path", help="A directory that is, or holds, the packages it refers to (repeatable)."),
+    ] = None,
+    output: Annotated[Path | None, typer.Option("--output", "-o", help="Where to write (default robots/NAME).")] = None,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Write a robot.yaml from a MoveIt config package: URDF, SRDF, kinematics, joint limits, pipelines.
+
+    Example: manipctl robot import ~/ws/src/fanuc_moveit_config --package-path ~/ws/src --output robots/fanuc
+    """
+    from manipctl.authoring.moveit_import import import_moveit_config
+
+    if fmt not in ("text", "json"):
+        raise fail(f"unknown format '{fmt}': use text or json")
+
+    def body() -> int:
+        written = import_moveit_config(config_dir, package_path, output)
+        if fmt == "json":
+            print_json(written.to_json())
+        else:
+            typer.echo(written.summary())
+        return 0
+
+    raise typer.Exit(guarded(body, fmt))
+
+
+@robot_app.command("init")
+def robot_init(
+    urdf: Annotated[str, typer.Argument(help="The URDF: a path or a package:// URI.")],
+    output: Annotated[Path | None, typer.Option("--output", "-o", help="Where to write (default robots/NAME).")] = None,
+    base: Annotated[str | None, typer.Option("--base", help="Base link of the arm (default: the URDF's root).")] = None,
+    tip: Annotated[str | None, typer.Option("--tip", help="Tip link of the arm (default: from the chain).")] = None,
+    name: Annotated[str | None, typer.Option("--name", help="Robot name (default: the URDF's).")] = None,
+    samples: Annotated[int, typer.Option("--samples", min=10, help="Random configurations sampled.")] = 2000,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the self-collision sampling.")] = 0,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Set up a robot from a bare URDF (MoveIt Setup Assistant's core): arm group, disabled collision pairs,
+    TCP, gripper, home state, servos; writes robot.yaml and an SRDF, then validates them.
+
+    Example: manipctl robot init package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf
+    """
+    from manipctl.authoring.urdf_init import init_robot
+
+    if fmt not in ("text", "json"):
+        raise fail(f"unknown format '{fmt}': use text or json")
+
+    def body() -> int:
+        written = init_robot(urdf, output, base=base, tip=tip, name=name, samples=samples, seed=seed)
+        if fmt == "json":
+            print_json(written.to_json())
+        else:
+            typer.echo(written.summary())
+        return 0
+
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("mbm")
@@ -329,7 +440,7 @@ def bench_mbm(
             typer.echo(format_mbm(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @app.command()
@@ -380,7 +491,7 @@ def ik(
             typer.echo(format_pose_report(report))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("ik")
@@ -422,7 +533,7 @@ def bench_ik(
             typer.echo(format_ik_bench(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @app.command()
@@ -465,7 +576,12 @@ def run(
 
         from manipctl.interpreter import RunOptions, run_task
         from manipctl.report import StepReport
+        from manipctl.spec.validate import check_file
 
+        warnings: list[Diagnostic] = []
+        check_file(task, warnings=warnings)  # what validate would warn about (errors: the run reports them)
+        if warnings:
+            typer.echo(render(warnings, "text"), err=True)
         console = Console(stderr=True, highlight=False)
         live: list[Any] = []
 
@@ -515,7 +631,7 @@ def run(
                 typer.echo(line)
         return int(ExitCode.OK if report.status == "succeeded" else ExitCode.TASK_FAILED)
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("validate")
@@ -546,7 +662,7 @@ def bench_validate(
             typer.echo(format_validate_bench(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @app.command()
@@ -596,6 +712,9 @@ def replay(
             typer.secho(f"warning: {line}", fg=typer.colors.YELLOW, err=True)
         if outcome.error is not None:
             typer.secho(f"error: {outcome.error}", fg=typer.colors.RED, err=True)
+            if fmt == "json" and not outcome.json:
+                kind = "invalid_input" if outcome.code == ExitCode.INVALID_INPUT else "replay_failed"
+                print_json(error_json(outcome.code, kind, outcome.error))
         if outcome.json or outcome.lines:
             if fmt == "json":
                 print_json(outcome.json)
@@ -604,7 +723,7 @@ def replay(
                     typer.echo(line)
         return outcome.code
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("record")
@@ -627,7 +746,7 @@ def bench_record(
             typer.echo(format_record_bench(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("grasp")
@@ -659,7 +778,7 @@ def bench_grasp(
             typer.echo(format_grasp_bench(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("pick")
