@@ -643,6 +643,44 @@ def bench_grasp(
     raise typer.Exit(guarded(body))
 
 
+@bench_app.command("tasks")
+def bench_tasks(
+    generate: Annotated[int, typer.Option("--generate", min=1, help="How many tasks to generate and run.")] = 200,
+    seed: Annotated[int, typer.Option("--seed", help="Seed: task i is drawn from (seed, i).")] = 0,
+    robot: Annotated[
+        str | None, typer.Option("--robot", help="Generate for this robot only: panda or so101 (default: both).")
+    ] = None,
+    workers: Annotated[
+        int, typer.Option("--workers", min=1, help="Worker processes (the results do not depend on it).")
+    ] = 1,
+    keep: Annotated[
+        Path | None, typer.Option("--keep", help="Write the generated task files into this directory.")
+    ] = None,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Generate feasible tasks (both robots, shapes, regions, obstacles, narrow gaps, side grasps, task frames,
+    planner overrides, several objects) and run each: success rate per category, failures by cause, times.
+
+    Example: manipctl bench tasks --generate 200 --seed 0 --workers 2 --format json
+    """
+    from manipctl.bench.taskgen import ROBOTS
+    from manipctl.bench.tasks import format_tasks_bench, run_tasks_bench
+
+    def body() -> int:
+        if fmt not in ("text", "json"):
+            raise UserError(f"unknown format '{fmt}': use text or json")
+        if robot is not None and robot not in ROBOTS:
+            raise UserError(f"unknown robot '{robot}' for generated tasks: use {' or '.join(ROBOTS)}")
+        result = run_tasks_bench(generate, seed, robot=robot, workers=workers, keep=keep)
+        if fmt == "json":
+            print_json(result)
+        else:
+            typer.echo(format_tasks_bench(result))
+        return 0
+
+    raise typer.Exit(guarded(body))
+
+
 def _print_summary_table(report: Any) -> None:
     """The run summary as a rich table (on a terminal)."""
     from rich.console import Console
