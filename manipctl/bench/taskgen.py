@@ -95,6 +95,9 @@ class Profile:
     ends at ~7 cm: grasp height + pre-grasp + a platform's height stay below it)."""
     pre_grasp: float
     """Pre-grasp distance and lift [m]."""
+    grasp_depth: float
+    """Deepest top-down grasp below an object's top [m]: the palm stays above a tall object (the Panda's palm is
+    ~4.5 cm above the TCP). Deeper objects are grasped with `height` above their center."""
     jaw_gap: float
     """Open jaw gap [m]."""
     width: tuple[float, float]
@@ -127,6 +130,7 @@ PROFILES: dict[RobotName, Profile] = {
         side_z=(0.07, 0.11),
         max_grasp_z=0.12,
         pre_grasp=0.1,
+        grasp_depth=0.03,
         jaw_gap=0.08,
         width=(0.025, 0.06),
         height=(0.02, 0.15),
@@ -149,8 +153,9 @@ PROFILES: dict[RobotName, Profile] = {
         top=Annulus(0.16, 0.23, math.radians(70.0)),
         side=None,
         side_z=(0.0, 0.0),
-        max_grasp_z=0.02,
+        max_grasp_z=0.03,
         pre_grasp=0.04,
+        grasp_depth=0.012,
         jaw_gap=0.076,
         width=(0.018, 0.032),
         height=(0.015, 0.04),
@@ -269,6 +274,16 @@ def hand_footprint(profile: Profile, xy: Sequence[float], closing_yaw: float) ->
 def closing_yaw(profile: Profile, grasp_yaw: float) -> float:
     """World direction [rad] of the closing axis of a top-down grasp at `grasp_yaw`."""
     return grasp_yaw + _CLOSING_OFFSET[profile.robot]
+
+
+def grasp_height(profile: Profile, item: Item) -> float:
+    """The top-down grasp's TCP height above the object's center [m] (`height` of approach and descend)."""
+    return _r(max(0.0, item.height / 2 - profile.grasp_depth))
+
+
+def grasp_z(profile: Profile, item: Item) -> float:
+    """World height of the top-down grasp's TCP [m]."""
+    return item.base + item.height / 2 + grasp_height(profile, item)
 
 
 def grasp_yaws(item: Item) -> list[float]:
@@ -481,7 +496,9 @@ class _Builder:
                 continue
             height = self.uniform(0.02, height_cap)
             trial = Item(name, {}, xy, yaw, height, half, "box")
-            if free_yaws(p, target, [*self.obstacles, trial]):
+            # every object to pick keeps a free grasp yaw, not only the one this obstacle stands by
+            keep = [target, *(o for o in self.objects if o.name != target.name)]
+            if all(free_yaws(p, o, [*self.obstacles, trial]) for o in keep):
                 return self.add_obstacle(name, xy, half, yaw, height)
         return None
 
@@ -532,13 +549,18 @@ class _Builder:
     def top_pick(self, item: Item, approach_extra: dict[str, Any] | None = None) -> None:
         p = self.p
         approach: dict[str, Any] = {"object": item.name, "distance": p.pre_grasp}
+        descend: dict[str, Any] = {"object": item.name}
+        height = grasp_height(p, item)
+        if height > 0:
+            approach["height"] = height
+            descend["height"] = height
         approach.update(approach_extra or {})
         grasp: dict[str, Any] = {"object": item.name}
         if p.closed_state is not None:
             grasp["state"] = p.closed_state
         if p.grasp_effort is not None:
             grasp["max_effort"] = p.grasp_effort
-        self.steps += [{"approach": approach}, {"descend": {"object": item.name}}, {"grasp": grasp},
+        self.steps += [{"approach": approach}, {"descend": descend}, {"grasp": grasp},
                        {"retreat": {"distance": p.pre_grasp}}]
         self.grasps.append((item.name, "top"))
 
@@ -594,7 +616,7 @@ def _pick_place(b: _Builder, *, frame: bool = False, use_pick: bool = False,
     item = b.add_object("target", shape, p.top, frame=frame)
     if item is None:
         raise _Retry
-    grasp_cap = min(item.height / 2 + p.max_obstacle_height, p.max_grasp_z + p.max_obstacle_height)
+    grasp_cap = grasp_z(p, item) + p.max_obstacle_height
     for i in range(obstacles):
         if b.obstacle_near(f"block_{i}", item, grasp_cap) is None:
             raise _Retry
@@ -667,7 +689,8 @@ def _narrow_gap(b: _Builder) -> str:
     half_across = p.hand.across + p.margin + b.uniform(0.005, 0.015)
     wall_half = (b.uniform(0.08, 0.12), b.uniform(0.01, 0.02))
     # tall enough to block the hand's body at the grasp, below the pre-grasp
-    height = _r(min(item.height / 2 + b.uniform(0.06, 0.085), item.height / 2 + p.pre_grasp - 0.01))
+    z = grasp_z(p, item)
+    height = _r(min(z + b.uniform(0.06, 0.085), z + p.pre_grasp - 0.01))
     # the object itself must fit between the walls
     if width_across(item, across) / 2 + 0.01 > half_across:
         raise _Retry
@@ -827,6 +850,8 @@ def generate_task(seed: int, index: int, robot: RobotName | None = None, categor
             continue
         data = b.data(f"Generated (seed {seed}, task {index}): {what} ({chosen})")
         allowed = {o.name: free_yaws(b.p, o, b.obstacles) for o in b.objects}
+        if not all(allowed.values()) and cat != "side_grasp":
+            continue
         return GeneratedTask(index, seed, chosen, cat, tuple(sorted(b.tags)), data, tuple(b.objects),
                              tuple(b.obstacles), tuple(b.places), tuple(b.grasps), allowed)
     raise GeneratorBug(f"no {cat} scene for {chosen} fits after 50 draws (seed {seed}, task {index})")
@@ -865,7 +890,9 @@ __all__ = [
     "free_yaws",
     "generate_task",
     "generate_tasks",
+    "grasp_height",
     "grasp_yaws",
+    "grasp_z",
     "hand_footprint",
     "rectangles_overlap",
     "width_across",
