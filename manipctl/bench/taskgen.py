@@ -5,6 +5,14 @@ are generated or on how they are split between processes. Each task is a pick-an
 `tabletop` world (table top at z = 0) for the Panda or the SO-101, labelled with one category (the scenario) and
 tags (robot, shapes, sizes, place kind, planner overrides, ...), so that results group by both.
 
+Categories: `pick_place` (approach, descend, grasp, retreat, place, release), `pick_step` (the `pick` step with
+planner candidates), `obstacles` (boxes by the object and by the place), `narrow_gap`, `side_grasp` (a tall object
+grasped horizontally through `approach: {pose}` and `descend: {to}`, the vocabulary for an explicit side grasp;
+`pick` samples side grasps too but ranks top-down ones first), `task_frame` (the object's pose in a task frame,
+sometimes a frame of a frame), `planners` (Pilz PTP / LIN and OMPL planner overrides), `multi_object` (2-3 objects
+in turn) and `platform` (placed onto a raised static box). The SO-101 (5 DoF, a small top-down workspace) gets no
+narrow gaps, side grasps or `pick` steps.
+
 Feasible by construction, with conservative geometry instead of a search (the numbers were measured once with
 the project's IK, `manipctl.robot.kinematics`, against the table; `tests/test_taskgen.py` re-checks them):
 
@@ -117,6 +125,10 @@ class Profile:
     shapes: tuple[str, ...]
     """Object shapes it picks (the SO-101's jaws close off-center: a ball rolls away when they open)."""
     ompl_planners: tuple[str, ...]
+    """OMPL overrides (KPIECE left out: on the Panda it found no path to a feasible place in 1 s)."""
+    start_reach: float
+    """Obstacles keep out of a band 0.08 m wide along the base's +x axis out to this distance [m]: where the arm
+    lies in its start configuration (the SO-101's neutral pose reaches forward at table height)."""
 
 
 PROFILES: dict[RobotName, Profile] = {
@@ -143,7 +155,8 @@ PROFILES: dict[RobotName, Profile] = {
         friction=(1.0, 0.005, 0.0001),
         pilz=True,
         shapes=("box", "cylinder", "sphere"),
-        ompl_planners=("RRTstar", "PRM", "geometric::KPIECE", "geometric::RRT"),
+        start_reach=0.0,
+        ompl_planners=("RRTstar", "PRM", "geometric::RRT", "geometric::RRTConnect"),
     ),
     "so101": Profile(
         robot="so101",
@@ -168,7 +181,8 @@ PROFILES: dict[RobotName, Profile] = {
         friction=(1.2, 0.01, 0.0001),
         pilz=False,
         shapes=("box", "cylinder"),
-        ompl_planners=("geometric::RRT", "geometric::KPIECE"),
+        start_reach=0.42,
+        ompl_planners=("geometric::RRT", "geometric::RRTstar", "geometric::PRM"),
     ),
 }
 
@@ -312,6 +326,14 @@ def free_yaws(profile: Profile, item: Item, obstacles: Sequence[Item]) -> tuple[
             continue
         out.append(yaw)
     return tuple(out)
+
+
+def in_start_zone(profile: Profile, corners: np.ndarray) -> bool:
+    """Whether a footprint reaches into the band where the arm lies at the start (`Profile.start_reach`)."""
+    if profile.start_reach <= 0:
+        return False
+    half = profile.start_reach / 2
+    return rectangles_overlap(corners, footprint_corners((half, 0.0), (half, 0.04 + profile.margin), 0.0))
 
 
 def item_corners(item: Item) -> np.ndarray:
@@ -492,6 +514,8 @@ class _Builder:
             if math.hypot(*xy) < 0.12:
                 continue
             corners = footprint_corners(xy, half, yaw)
+            if in_start_zone(p, corners):
+                continue
             if not self.free(corners, gap=0.01):
                 continue
             height = self.uniform(0.02, height_cap)
@@ -628,6 +652,8 @@ def _pick_place(b: _Builder, *, frame: bool = False, use_pick: bool = False,
         spot = b.sample_xy(p.top, (half[0] + 0.02, half[1] + 0.02), 0.0, margin=0.01)
         if spot is None or any(math.dist(spot, o.xy) < 0.15 for o in b.objects):
             raise _Retry
+        if in_start_zone(p, footprint_corners(spot, half, 0.0)):
+            raise _Retry
         # the SO-101 reaches top-down up to ~7 cm: its platforms stay low
         surface = _r(b.uniform(0.02, 0.05) if p.robot == "panda" else b.uniform(0.005, 0.01))
         b.add_obstacle("platform", spot, half, 0.0, surface)
@@ -657,7 +683,7 @@ def _pick_place(b: _Builder, *, frame: bool = False, use_pick: bool = False,
             extra = {"planner": "PTP"}
             b.tags.add("planner:pilz")
         else:
-            extra = {"planner": b.choice(p.ompl_planners), "planning_time": 1.0}
+            extra = {"planner": b.choice(p.ompl_planners), "planning_time": 2.0}
             b.tags.add("planner:ompl")
     if use_pick:
         b.pick_step(item)
@@ -667,7 +693,7 @@ def _pick_place(b: _Builder, *, frame: bool = False, use_pick: bool = False,
         b.tags.add("grasp:top")
     if planners and not extra.get("planner", "").startswith(("PTP", "LIN")):
         body["planner"] = b.choice(p.ompl_planners)
-        body["planning_time"] = 1.0
+        body["planning_time"] = 2.0
     b.place(item, body)
     b.closing("PTP" if planners and p.pilz and b.chance(0.5) else None)
     return "pick and place"
@@ -894,6 +920,7 @@ __all__ = [
     "grasp_yaws",
     "grasp_z",
     "hand_footprint",
+    "in_start_zone",
     "rectangles_overlap",
     "width_across",
     "write_task",

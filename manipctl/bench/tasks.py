@@ -221,6 +221,11 @@ def run_tasks_bench(
             "wall_s": _times([r.wall_s for r in results]),
             "total_wall_s": round(wall, 2),
         },
+        "slowest": [
+            {"name": r.name, "category": r.category, "succeeded": r.succeeded, "wall_s": round(r.wall_s, 2),
+             "planning_s": round(r.planning_s, 2)}
+            for r in sorted(results, key=lambda r: -r.wall_s)[:5]
+        ],
         "failed_tasks": [r.to_json() for r in results if not r.succeeded],
     }
 
