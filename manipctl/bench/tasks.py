@@ -4,7 +4,7 @@ Each task comes from `manipctl.bench.taskgen` (task i of seed S depends on (S, i
 temporary directory as a task file, validated, and run in-process through `manipctl.interpreter.run_task` (the
 code `manipctl run` uses) without a log. A failure's cause is the failing step's type plus its message with the
 numbers, quoted names and coordinates taken out, so alike failures group together; a run that raises is an
-`error:` with the exception's type.
+`error:` with the exception's type and message class.
 """
 
 from __future__ import annotations
@@ -122,7 +122,8 @@ def run_one(task: GeneratedTask, directory: Path) -> TaskResult:
         report, _ = run_task(path)
     except Exception as exc:  # a crash is a finding too: counted with its exception type
         first = str(exc).splitlines()[0] if str(exc) else ""
-        return TaskResult(**common, succeeded=False, cause=f"error: {type(exc).__name__}",  # type: ignore[arg-type]
+        cause = f"error: {type(exc).__name__}: {normalize(first)}"
+        return TaskResult(**common, succeeded=False, cause=cause,  # type: ignore[arg-type]
                           message=f"{type(exc).__name__}: {first}", failed_step="",
                           planning_s=0.0, exec_s=0.0, wall_s=time.perf_counter() - t0)
     wall = time.perf_counter() - t0
