@@ -7,14 +7,17 @@ the pinocchio + coal model for planning is built in `manipctl.robot.model` from 
 from __future__ import annotations
 
 import math
+import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
+from xml.parsers import expat
 
 from manipctl.errors import UserError
 from manipctl.robot.resources import available_robots, resolve_uri, robots_dir
-from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, display_name
+from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, Mark, SourceText, display_name, printable
+from manipctl.spec.files import UnreadableFile, path_problem, read_regular, regular_file_problem
 from manipctl.spec.loader import LoadedYaml, load_file
 from manipctl.spec.robot import NamedState, RobotConfig
 from manipctl.spec.suggest import closest
@@ -71,58 +74,123 @@ class RobotDescription:
         return self.links
 
 
-def _float(el: ET.Element | None, attr: str, default: float) -> float:
+MAX_XML_BYTES = 16 << 20
+"""Largest URDF or SRDF read [bytes]."""
+
+
+@dataclass(frozen=True)
+class XmlDocument:
+    """A parsed URDF or SRDF, with the line and column of every element for diagnostics."""
+
+    root: ET.Element
+    source: SourceText
+    marks: dict[int, Mark]
+    """`id(element)` -> where its start tag is."""
+
+    def error(self, el: ET.Element, path: str, message: str) -> Diagnostic:
+        mark = self.marks.get(id(el), Mark(1, 1))
+        return Diagnostic(self.source.name, mark.line, mark.column, path, message, self.source.line(mark.line))
+
+
+def read_xml(path: Path) -> XmlDocument:
+    """Parse an XML file (a regular file of at most MAX_XML_BYTES), remembering where each element starts.
+
+    Raises DiagnosticError for an unreadable file or an XML syntax error, at its line.
+    """
+    name = display_name(path)
+    try:
+        raw = read_regular(path, MAX_XML_BYTES)
+    except UnreadableFile as exc:
+        raise DiagnosticError([Diagnostic(name, 1, 1, "", exc.reason)]) from None
+    source = SourceText.from_text(name, raw.decode("utf-8", errors="replace"))
+    parser = expat.ParserCreate()
+    marks: dict[int, Mark] = {}
+    stack: list[ET.Element] = []
+    roots: list[ET.Element] = []
+
+    def start(tag: str, attrs: dict[str, str]) -> None:
+        el = ET.Element(tag, attrs)
+        marks[id(el)] = Mark(parser.CurrentLineNumber, parser.CurrentColumnNumber + 1)
+        (stack[-1].append(el) if stack else roots.append(el))
+        stack.append(el)
+
+    def end(tag: str) -> None:
+        stack.pop()
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = end
+    try:
+        parser.Parse(raw, True)
+    except expat.ExpatError as exc:
+        message = f"XML error: {expat.ErrorString(exc.code)}: line {exc.lineno}, column {exc.offset + 1}"
+        line = exc.lineno or 1
+        raise DiagnosticError([Diagnostic(name, line, exc.offset + 1, "", message, source.line(line))]) from None
+    if not roots:
+        raise DiagnosticError([Diagnostic(name, 1, 1, "", "XML error: no root element")])
+    return XmlDocument(roots[0], source, marks)
+
+
+def _number(doc: XmlDocument, el: ET.Element | None, attr: str, default: float, what: str) -> float:
+    """A finite number attribute of `el` (`default` when absent); a DiagnosticError at the element otherwise."""
     if el is None or el.get(attr) is None:
         return default
+    text = el.get(attr, "")
     try:
-        return float(el.get(attr, default))
+        value = float(text)
     except ValueError:
-        return default
+        value = math.nan
+    if not math.isfinite(value):
+        raise DiagnosticError(
+            [doc.error(el, f"{what}.{attr}", f"{attr}=\"{text}\" is not a finite number: write a number such as 0.5")]
+        )
+    return value
 
 
-def _xml_error(path: Path, exc: ET.ParseError) -> DiagnosticError:
-    line, col = exc.position
-    return DiagnosticError([Diagnostic(display_name(path), line, col + 1, "", f"XML error: {exc}")])
-
-
-def collision_meshes(path: Path) -> dict[str, tuple[str, ...]]:
+def collision_meshes(doc: XmlDocument) -> dict[str, tuple[str, ...]]:
     """Collision mesh file names (basenames) of each link of a URDF."""
-    root = ET.parse(path).getroot()
     out: dict[str, tuple[str, ...]] = {}
-    for link in root.findall("link"):
+    for link in doc.root.findall("link"):
         names = [Path(m.get("filename", "")).name for m in link.findall("collision/geometry/mesh") if m.get("filename")]
         out[link.get("name", "")] = tuple(names)
     return out
 
 
-def parse_urdf(path: Path) -> tuple[dict[str, JointInfo], tuple[str, ...]]:
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise _xml_error(path, exc) from None
+def parse_urdf(doc: XmlDocument) -> tuple[dict[str, JointInfo], tuple[str, ...]]:
+    root = doc.root
     links = tuple(el.get("name", "") for el in root.findall("link"))
     joints: dict[str, JointInfo] = {}
+    errors: list[Diagnostic] = []
     for el in root.findall("joint"):
+        jname = el.get("name", "")
         jtype = el.get("type", "fixed")
         limit = el.find("limit")
         mimic = el.find("mimic")
+        what = f"joint[{jname}].limit"
+        try:
+            lower, upper = _number(doc, limit, "lower", 0.0, what), _number(doc, limit, "upper", 0.0, what)
+            velocity, effort = _number(doc, limit, "velocity", 0.0, what), _number(doc, limit, "effort", 0.0, what)
+        except DiagnosticError as exc:
+            errors += exc.diagnostics
+            continue
         if jtype == "continuous":
             lower, upper = -math.pi, math.pi
-        else:
-            lower, upper = _float(limit, "lower", 0.0), _float(limit, "upper", 0.0)
+        elif jtype in ("revolute", "prismatic") and limit is not None and lower > upper:
+            errors.append(doc.error(limit, what, f"lower {lower} is above upper {upper}: swap them"))
         parent = el.find("parent")
         child = el.find("child")
-        joints[el.get("name", "")] = JointInfo(
-            name=el.get("name", ""),
+        joints[jname] = JointInfo(
+            name=jname,
             type=jtype,
             parent=parent.get("link", "") if parent is not None else "",
             child=child.get("link", "") if child is not None else "",
             lower=lower,
             upper=upper,
-            velocity=_float(limit, "velocity", 0.0),
-            effort=_float(limit, "effort", 0.0),
+            velocity=velocity,
+            effort=effort,
             mimic=mimic.get("joint") if mimic is not None else None,
         )
+    if errors:
+        raise DiagnosticError(errors)
     return joints, links
 
 
@@ -140,12 +208,9 @@ def _chain(joints: dict[str, JointInfo], base: str, tip: str) -> list[str]:
 
 
 def parse_srdf(
-    path: Path, joints: dict[str, JointInfo]
+    doc: XmlDocument, joints: dict[str, JointInfo]
 ) -> tuple[dict[str, tuple[str, ...]], dict[str, NamedState], tuple[tuple[str, str], ...]]:
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise _xml_error(path, exc) from None
+    root = doc.root
     raw: dict[str, ET.Element] = {g.get("name", ""): g for g in root.findall("group")}
     groups: dict[str, tuple[str, ...]] = {}
 
@@ -173,11 +238,25 @@ def parse_srdf(
     for name in raw:
         expand(name)
     states: dict[str, NamedState] = {}
+    errors: list[Diagnostic] = []
     for el in root.findall("group_state"):
-        values = {j.get("name", ""): float(j.get("value", "0")) for j in el.findall("joint")}
-        values = {k: v for k, v in values.items() if k in joints}
+        values: dict[str, float] = {}
+        for j in el.findall("joint"):
+            jn = j.get("name", "")
+            what = f"group_state[{el.get('name', '')}].joint[{jn}]"
+            try:
+                value = _number(doc, j, "value", math.nan, what)
+            except DiagnosticError as exc:
+                errors += exc.diagnostics
+                continue
+            if math.isnan(value):
+                errors.append(doc.error(j, what, "joint has no value attribute: add value=\"...\""))
+            elif jn in joints:
+                values[jn] = value
         if values:
             states[el.get("name", "")] = NamedState(group=el.get("group", ""), joints=values)
+    if errors:
+        raise DiagnosticError(errors)
     disabled = tuple((el.get("link1", ""), el.get("link2", "")) for el in root.findall("disable_collisions"))
     return groups, states, disabled
 
@@ -186,7 +265,7 @@ def robot_yaml_path(ref: str, relative_to: Path | None = None) -> Path:
     """`panda` -> robots/panda/robot.yaml; a path to a robot.yaml or its directory stays a path."""
     as_path = Path(ref)
     if relative_to is not None and not as_path.is_absolute() and ("/" in ref or ref.endswith(".yaml")):
-        as_path = (relative_to / as_path).resolve()
+        as_path = Path(os.path.normpath(relative_to / as_path))  # resolved once it is known to be a file
     if as_path.suffix in (".yaml", ".yml"):
         return as_path
     if as_path.is_dir() and (as_path / "robot.yaml").exists():
@@ -195,11 +274,14 @@ def robot_yaml_path(ref: str, relative_to: Path | None = None) -> Path:
 
 
 class RobotNotFound(UserError):
-    def __init__(self, ref: str) -> None:
+    def __init__(self, ref: str, reason: str | None = None) -> None:
+        if reason is not None:
+            super().__init__(f"robot '{printable(ref)}': {reason}")
+            return
         names = available_robots()
         hint = closest(ref, names)
         did = f" (did you mean '{hint}'?)" if hint else ""
-        super().__init__(f"unknown robot '{ref}'{did}; robots: {', '.join(names) or '(none)'}")
+        super().__init__(f"unknown robot '{printable(ref)}'{did}; robots: {', '.join(names) or '(none)'}")
 
 
 @lru_cache(maxsize=16)
@@ -211,12 +293,17 @@ def _load_description(path: Path) -> RobotDescription:
     srdf = resolve_uri(config.srdf, directory)
     errors = []
     for key, p in (("urdf", urdf), ("srdf", srdf)):
-        if not p.exists():
-            errors.append(loaded.diagnostic((key,), f"file not found: {p}"))
+        problem = regular_file_problem(p)
+        if problem == "file not found":
+            errors.append(loaded.diagnostic((key,), f"file not found: {printable(str(p))}"))
+        elif problem is not None:
+            errors.append(loaded.diagnostic((key,), f"{printable(str(p))}: {problem}: name the {key.upper()} file"))
     if errors:
         raise DiagnosticError(errors)
-    joints, links = parse_urdf(urdf)
-    groups, states, disabled = parse_srdf(srdf, joints)
+    urdf_doc = read_xml(urdf)
+    srdf_doc = read_xml(srdf)
+    joints, links = parse_urdf(urdf_doc)
+    groups, states, disabled = parse_srdf(srdf_doc, joints)
     named = dict(states)
     named.update(config.named_states)
     return RobotDescription(
@@ -229,14 +316,24 @@ def _load_description(path: Path) -> RobotDescription:
         groups=groups,
         named_states=named,
         disabled_collisions=disabled,
-        collision_meshes=collision_meshes(urdf),
+        collision_meshes=collision_meshes(urdf_doc),
         source=loaded,
     )
 
 
 def load_description(ref: str, relative_to: Path | None = None) -> RobotDescription:
     """Load a robot by name (under robots/) or path. Raises RobotNotFound or DiagnosticError."""
-    path = robot_yaml_path(ref, relative_to)
-    if not path.exists():
-        raise RobotNotFound(ref)
-    return _load_description(path.resolve())
+    problem = path_problem(ref)
+    if problem is not None:
+        raise RobotNotFound(ref, problem)
+    try:
+        path = robot_yaml_path(ref, relative_to)
+        problem = regular_file_problem(path)
+        if problem == "file not found":
+            raise RobotNotFound(ref)
+        if problem is not None:
+            raise RobotNotFound(ref, f"{printable(str(path))}: {problem}")
+        resolved = path.resolve()
+    except (OSError, RuntimeError) as exc:  # a symlink loop or a name too long on the way
+        raise RobotNotFound(ref, f"cannot read: {exc}") from None
+    return _load_description(resolved)

@@ -22,6 +22,8 @@ import numpy as np
 
 from manipctl.cache import cache_dir, cache_key, write_atomic
 from manipctl.robot.resources import resolve_uri
+from manipctl.spec.files import UnreadableFile, read_regular
+from manipctl.spec.meshes import MAX_MESH_BYTES
 
 _BINARY_STL_HEADER = 84
 _BINARY_STL_RECORD = 50
@@ -103,7 +105,10 @@ def hull_file(mesh: Path, root: Path | None = None) -> Path:
     Raises OSError when the mesh or the cache cannot be read / written and ValueError when the file is not
     a mesh this module reads (STL); callers then keep the original mesh.
     """
-    raw = mesh.read_bytes()
+    try:
+        raw = read_regular(mesh, MAX_MESH_BYTES)
+    except UnreadableFile as exc:
+        raise OSError(f"{mesh}: {exc.reason}") from None
     # this module's source is part of the key: a change of how hulls are made never reads an old one
     digest = cache_key(raw, __file__)
     target = (root if root is not None else cache_dir()) / "hulls" / digest / mesh.name

@@ -127,9 +127,26 @@ class SourceText:
 def display_name(path: Path) -> str:
     """A path as the user sees it: relative to the working directory when it is below it."""
     try:
-        return str(path.resolve().relative_to(Path.cwd().resolve()))
-    except ValueError:
-        return str(path)
+        shown = str(path.resolve().relative_to(Path.cwd().resolve()))
+    except (ValueError, OSError, RuntimeError):  # not below the cwd, a NUL, a name too long, a symlink loop
+        shown = str(path)
+    return printable(shown)
+
+
+def printable(text: str) -> str:
+    """`text` with what cannot be written as UTF-8 (undecodable file-name bytes, lone surrogates) escaped."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return text.encode("utf-8", "surrogateescape" if _only_escapes(text) else "backslashreplace").decode(
+            "utf-8", "backslashreplace"
+        )
+    return text.replace("\x00", "\\x00")
+
+
+def _only_escapes(text: str) -> bool:
+    """Whether every surrogate in `text` is a surrogateescape'd byte (U+DC80..U+DCFF)."""
+    return all(not 0xD800 <= ord(c) <= 0xDFFF or 0xDC80 <= ord(c) <= 0xDCFF for c in text)
 
 
 def render(diagnostics: Iterable[Diagnostic], fmt: OutputFormat) -> str:

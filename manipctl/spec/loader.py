@@ -18,6 +18,7 @@ from typing import Any
 import yaml
 
 from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath, Mark, SourceText, display_name
+from manipctl.spec.files import UnreadableFile, read_regular
 
 MAX_BYTES = 1 << 20
 MAX_DEPTH = 64
@@ -308,19 +309,14 @@ def loads(text: str, name: str = "<string>") -> LoadedYaml:
 
 
 def load_file(path: Path) -> LoadedYaml:
-    """Read and parse `path` strictly. Raises DiagnosticError (naming the file) on any problem."""
+    """Read and parse `path` strictly. Raises DiagnosticError (naming the file) on any problem.
+
+    Only regular files are read, and at most MAX_BYTES + 1 bytes of them (see `manipctl.spec.files`).
+    """
     name = display_name(path)
     try:
-        if path.is_dir():
-            raise DiagnosticError([Diagnostic(name, 1, 1, "", "is a directory, expected a YAML file")])
-        size = path.stat().st_size
-        if size > MAX_BYTES:
-            raise DiagnosticError([Diagnostic(name, 1, 1, "", f"file is larger than {MAX_BYTES // 1024} KiB")])
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise DiagnosticError([Diagnostic(name, 1, 1, "", "file not found")]) from None
-    except PermissionError:
-        raise DiagnosticError([Diagnostic(name, 1, 1, "", "permission denied")]) from None
-    except IsADirectoryError:
-        raise DiagnosticError([Diagnostic(name, 1, 1, "", "is a directory, expected a YAML file")]) from None
+        raw = read_regular(path, MAX_BYTES)
+    except UnreadableFile as exc:
+        reason = exc.reason.replace("expected a file", "expected a YAML file")
+        raise DiagnosticError([Diagnostic(name, 1, 1, "", reason)]) from None
     return loads(_decode(raw, name), name)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -11,12 +11,15 @@ from pydantic import ValidationError
 
 from manipctl.robot.description import RobotDescription, RobotNotFound, load_description
 from manipctl.robot.resources import available_worlds, project_root, worlds_dir
-from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath
+from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath, printable
+from manipctl.spec.files import path_problem, regular_file_problem
 from manipctl.spec.loader import LoadedYaml, load_file
+from manipctl.spec.meshes import mesh_problem
+from manipctl.spec.moveit_scene import read_planning_scene
 from manipctl.spec.planning import PILZ_PLANNERS, PLANNER_PARAMETERS, PlanningConfig, merge_planning, planner_type
 from manipctl.spec.poses import Pose
 from manipctl.spec.robot import RobotConfig
-from manipctl.spec.scene import MeshObject, MoveItScene, World
+from manipctl.spec.scene import MeshObject, MoveItScene, SceneObject, World
 from manipctl.spec.suggest import closest
 from manipctl.spec.task import Task
 from manipctl.spec.validation import validate_model
@@ -82,12 +85,19 @@ def collect(paths: Sequence[Path]) -> list[Path]:
         paths = [p for p in (root / "tasks", root / "robots", root / "worlds") if p.exists()]
     out: list[Path] = []
     for p in paths:
-        if p.is_dir():
+        if path_problem(p) is None and _is_dir(p):
             out += sorted(q for q in p.rglob("*.yaml") if q.is_file())
             out += sorted(q for q in p.rglob("*.yml") if q.is_file())
         else:
             out.append(p)
     return out
+
+
+def _is_dir(path: Path) -> bool:
+    try:
+        return path.is_dir()
+    except (OSError, ValueError):
+        return False
 
 
 def _unknown(kind: str, name: str, options: Iterable[str], plural: str | None = None) -> str:
@@ -223,11 +233,37 @@ class _Checker:
 
     # --- worlds ---------------------------------------------------------------------------------------
     def world_objects(self, world: World, prefix: FieldPath, base_dir: Path) -> None:
-        for name, obj in world.objects.items():
-            if isinstance(obj, MeshObject) and not (base_dir / obj.file).exists():
-                self.error((*prefix, "objects", name, "file"), f"mesh file not found: {base_dir / obj.file}")
-        if world.moveit_scene is not None and not (base_dir / world.moveit_scene).exists():
-            self.error((*prefix, "moveit_scene"), f"file not found: {base_dir / world.moveit_scene}")
+        self.mesh_files(world.objects, (*prefix, "objects"), base_dir)
+        if world.moveit_scene is not None:
+            self.moveit_scene((*prefix, "moveit_scene"), world.moveit_scene, base_dir)
+
+    def mesh_files(self, objects: Mapping[str, SceneObject], prefix: FieldPath, base_dir: Path) -> None:
+        for name, obj in objects.items():
+            if not isinstance(obj, MeshObject):
+                continue
+            path = base_dir / obj.file
+            problem = path_problem(obj.file) or mesh_problem(path)
+            if problem == "file not found":
+                self.error((*prefix, name, "file"), f"mesh file not found: {printable(str(path))}")
+            elif problem is not None:
+                self.error((*prefix, name, "file"), f"{printable(str(path))}: {problem}")
+
+    def moveit_scene(self, path: FieldPath, ref: str, base_dir: Path) -> None:
+        """The scene file is read and checked now: run reads it the same way."""
+        scene = base_dir / ref
+        problem = path_problem(ref) or regular_file_problem(scene)
+        if problem == "file not found":
+            self.error(path, f"file not found: {printable(str(scene))}")
+            return
+        if problem is not None:
+            self.error(path, f"{printable(str(scene))}: {problem}: name a MoveIt PlanningScene YAML file")
+            return
+        try:
+            read_planning_scene(scene)
+        except DiagnosticError as exc:
+            first = exc.diagnostics[0]
+            self.error(path, f"the MoveIt scene is invalid: {first.file}:{first.line}:{first.column}: {first.message}")
+            self.errors += exc.diagnostics
 
     # --- tasks ----------------------------------------------------------------------------------------
     def task(self, task: Task, base_dir: Path) -> None:
@@ -257,9 +293,7 @@ class _Checker:
             )
         if planning is not None:
             self.planning(desc, planning, ("planning",), data.get("planning"))
-        for name, obj in task.objects.items():
-            if isinstance(obj, MeshObject) and not (base_dir / obj.file).exists():
-                self.error(("objects", name, "file"), f"mesh file not found: {base_dir / obj.file}")
+        self.mesh_files(task.objects, ("objects",), base_dir)
         world_objects = dict(world.objects) if world is not None else {}
         objects = set(world_objects) | set(task.objects)
         regions = set(task.regions) | (set(world.regions) if world is not None else set())
@@ -407,18 +441,26 @@ class _Checker:
         if isinstance(ref, World):
             return ref
         if isinstance(ref, MoveItScene):
-            if not (base_dir / ref.moveit_scene).exists():
-                self.error(("world", "moveit_scene"), f"file not found: {base_dir / ref.moveit_scene}")
+            self.moveit_scene(("world", "moveit_scene"), ref.moveit_scene, base_dir)
+            return None
+        problem = path_problem(ref)
+        if problem is not None:
+            self.error(("world",), f"world '{printable(ref)}': {problem}: name a world or a world file")
             return None
         path = world_path(ref, base_dir)
         if path is None:
-            self.error(("world",), _unknown("world", ref, available_worlds()))
+            self.error(("world",), _unknown("world", printable(ref), available_worlds()))
             return None
         try:
             loaded = load_file(path)
             return validate_model(World, loaded)
-        except DiagnosticError:
-            self.error(("world",), f"world '{ref}' is invalid: run manipctl validate {path}")
+        except DiagnosticError as exc:
+            first = exc.diagnostics[0]
+            self.error(
+                ("world",),
+                f"world '{printable(ref)}' is invalid: {first.file}:{first.line}:{first.column}: {first.message}"
+                f" (run manipctl validate {printable(str(path))})",
+            )
             return None
 
 
@@ -426,12 +468,15 @@ def world_path(ref: str, base_dir: Path) -> Path | None:
     """`tabletop` -> worlds/tabletop.yaml; a path stays a path (relative to the task file)."""
     if ref == "empty" and not (worlds_dir() / "empty.yaml").exists():
         return None
+    if path_problem(ref) is not None:
+        return None
     if ref.endswith((".yaml", ".yml")) or "/" in ref:
         p = Path(ref)
         p = p if p.is_absolute() else (base_dir / p)
-        return p if p.exists() else None
-    p = worlds_dir() / f"{ref}.yaml"
-    return p if p.exists() else None
+    else:
+        p = worlds_dir() / f"{ref}.yaml"
+    # a symlink loop, a FIFO or a device is a path that exists: load_file says what is wrong with it
+    return p if regular_file_problem(p) != "file not found" else None
 
 
 def check_file(path: Path, deep: bool = False, *, session: DeepSession | None = None) -> list[Diagnostic]:

@@ -1,0 +1,173 @@
+"""Regression tests of issue 17: file-system oddities, bad values deep inside robot files, `--log` targets,
+runaway costs, silent mis-reads and damaged logs. Every case must end in a diagnostic (exit 2) or a failed
+run (exit 1), never a traceback (exit 70) or a hang."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from manipctl.cli import app
+from manipctl.spec.files import UnreadableFile, read_regular, regular_file_problem
+
+ROOT = Path(__file__).resolve().parents[1]
+PICK = (ROOT / "tasks" / "pick_cube.yaml").read_text(encoding="utf-8")
+
+
+def validate(*args: str) -> tuple[int, list[dict[str, object]], str]:
+    """Exit code, JSON diagnostics and the text output of `manipctl validate ARGS`."""
+    result = CliRunner().invoke(app, ["validate", *args, "--format", "json"])
+    assert "Traceback" not in result.output, result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit), repr(result.exception)
+    diags = json.loads(result.stdout) if result.stdout.strip() else []
+    return result.exit_code, diags, result.output
+
+
+def task_with(tmp_path: Path, old: str, new: str, name: str = "task.yaml") -> Path:
+    assert old in PICK, old
+    path = tmp_path / name
+    path.write_text(PICK.replace(old, new), encoding="utf-8")
+    return path
+
+
+def line_of(path: Path, text: str) -> int:
+    return next(i for i, ln in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1) if text in ln)
+
+
+# --- 1. paths and file reading -------------------------------------------------------------------------------
+
+
+def test_read_regular_reads_at_most_the_limit(tmp_path: Path) -> None:
+    f = tmp_path / "f.txt"
+    f.write_bytes(b"x" * 11)
+    assert read_regular(f, 11) == b"x" * 11
+    with pytest.raises(UnreadableFile, match="larger than 10 bytes"):
+        read_regular(f, 10)
+    with pytest.raises(UnreadableFile, match="is a device"):
+        read_regular(Path("/dev/zero"), 1 << 20)  # its size reads as 0: it must not be read until memory runs out
+
+
+def test_regular_file_problem_names_each_oddity(tmp_path: Path) -> None:
+    (tmp_path / "loop").symlink_to(tmp_path / "loop")
+    os.mkfifo(tmp_path / "fifo")
+    assert regular_file_problem(tmp_path / "loop") is not None
+    assert "symbolic link loop" in str(regular_file_problem(tmp_path / "loop"))
+    assert "FIFO" in str(regular_file_problem(tmp_path / "fifo"))
+    assert "directory" in str(regular_file_problem(tmp_path))
+    assert "NUL" in str(regular_file_problem("a\x00b"))
+    assert "255 bytes" in str(regular_file_problem("x" * 300))
+    assert regular_file_problem(tmp_path / "missing") == "file not found"
+    assert regular_file_problem("") == "the path is empty"
+
+
+@pytest.mark.parametrize("kind", ["loop", "fifo", "dir", "long", "zero"])
+def test_validate_argument_oddities(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, kind: str) -> None:
+    monkeypatch.chdir(tmp_path)
+    target = {"loop": "loop.yaml", "fifo": "fifo.yaml", "dir": "d.yaml", "long": "a" * 300 + ".yaml",
+              "zero": "/dev/zero"}[kind]
+    if kind == "loop":
+        Path("loop.yaml").symlink_to("loop.yaml")
+    elif kind == "fifo":
+        os.mkfifo("fifo.yaml")  # validate must not block on it
+    elif kind == "dir":
+        Path("d.yaml").mkdir()
+        (Path("d.yaml") / "x.yaml").write_text("name: [\n", encoding="utf-8")
+    code, diags, _ = validate(target)
+    assert code == 2 and diags, diags
+    assert all(isinstance(d["line"], int) for d in diags)
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "words"),
+    [
+        ("robot: so101", "robot: loop.yaml", "symbolic link loop"),
+        ("robot: so101", "robot: " + "r" * 300 + ".yaml", "longer than 255 bytes"),
+        ("world: tabletop", "world: " + "w" * 300 + ".yaml", "longer than 255 bytes"),
+        ("world: tabletop", "world: /dev/zero", "is a device"),
+        ("world: tabletop", 'world: "a\\0b.yaml"', "NUL"),
+        ("world: tabletop", "world: fifo.yaml", "FIFO"),
+        ("world: tabletop", "world: {moveit_scene: /dev/null}", "is a device"),
+        ("world: tabletop", "world: {moveit_scene: .}", "is a directory"),
+        ("world: tabletop", "world: {moveit_scene: " + "m" * 300 + "}", "longer than 255 bytes"),
+    ],
+)
+def test_paths_in_a_task_are_errors_at_their_key(tmp_path: Path, key: str, value: str, words: str) -> None:
+    (tmp_path / "loop.yaml").symlink_to(tmp_path / "loop.yaml")
+    os.mkfifo(tmp_path / "fifo.yaml")
+    task = task_with(tmp_path, key, value)
+    code, diags, _ = validate(str(task))
+    assert code == 2
+    first_key = key.split(":")[0]
+    hits = [d for d in diags if d["line"] == line_of(task, value.split(":")[0] + ":") and words in str(d["message"])]
+    assert hits, (first_key, diags)
+
+
+def robot_dir(tmp_path: Path, *, srdf: str | None = None, urdf: str | None = None) -> Path:
+    """A copy of the SO-101's robot.yaml and SRDF, with the SRDF text or the URDF path replaced."""
+    d = tmp_path / "bot"
+    d.mkdir()
+    text = (ROOT / "robots" / "so101" / "robot.yaml").read_text(encoding="utf-8")
+    shutil.copy(ROOT / "robots" / "so101" / "so101.srdf", d / "so101.srdf")
+    if srdf is not None:
+        (d / "so101.srdf").write_text(srdf, encoding="utf-8")
+    if urdf is not None:
+        text = text.replace("urdf: package://example-robot-data/robots/so_arm_description/urdf/so101.urdf",
+                            f"urdf: {urdf}")
+    (d / "robot.yaml").write_text(text, encoding="utf-8")
+    return d / "robot.yaml"
+
+
+@pytest.mark.parametrize("urdf", [".", "/dev/zero", "u" * 300 + ".urdf", "missing.urdf"])
+def test_urdf_paths(tmp_path: Path, urdf: str) -> None:
+    robot = robot_dir(tmp_path, urdf=urdf)
+    code, diags, _ = validate(str(robot))
+    assert code == 2
+    assert [(d["path"], d["line"]) for d in diags] == [("urdf", line_of(robot, "urdf:"))]
+
+
+# --- 2. SRDF and URDF values at their own line ----------------------------------------------------------------
+
+SRDF_STATE = '<joint name="shoulder_pan" value="0"/>'
+
+
+def srdf_text() -> str:
+    text = (ROOT / "robots" / "so101" / "so101.srdf").read_text(encoding="utf-8")
+    assert SRDF_STATE in text
+    return text
+
+
+@pytest.mark.parametrize("value", ["abc", "", "nan", "1e999", "inf"])
+def test_srdf_group_state_value(tmp_path: Path, value: str) -> None:
+    text = srdf_text().replace(SRDF_STATE, f'<joint name="shoulder_pan" value="{value}"/>', 1)
+    robot = robot_dir(tmp_path, srdf=text)
+    line = next(i for i, ln in enumerate(text.splitlines(), start=1) if f'value="{value}"' in ln)
+    code, diags, _ = validate(str(robot))
+    assert code == 2
+    assert [(Path(str(d["file"])).name, d["line"]) for d in diags] == [("so101.srdf", line)]
+    assert "not a finite number" in str(diags[0]["message"])
+
+
+def test_urdf_limit_that_is_not_a_number(tmp_path: Path) -> None:
+    from manipctl.robot.resources import resolve_uri
+
+    src = resolve_uri("package://example-robot-data/robots/so_arm_description/urdf/so101.urdf", ROOT)
+    text = src.read_text(encoding="utf-8")
+    at = text.index("<limit ")
+    end = text.index(">", at)
+    tag = text[at:end]
+    lower = tag[tag.index('lower="') :].split('"')[1]
+    bad = text[:at] + tag.replace(f'lower="{lower}"', 'lower="abc"') + text[end:]
+    # meshes resolve next to the URDF: keep the copy in the same directory tree by pointing at a copy of it
+    urdf = tmp_path / "so101.urdf"
+    urdf.write_text(bad.replace('filename="../', f'filename="{src.parent.parent}/'), encoding="utf-8")
+    robot = robot_dir(tmp_path, urdf=str(urdf))
+    code, diags, _ = validate(str(robot))
+    line = bad[:at].count("\n") + 1
+    assert code == 2
+    assert [(Path(str(d["file"])).name, d["line"]) for d in diags] == [("so101.urdf", line)], diags
+    assert 'lower="abc"' in str(diags[0]["message"])
