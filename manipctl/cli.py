@@ -428,7 +428,7 @@ def bench_ik(
 @app.command()
 def run(
     task: Annotated[Path, typer.Argument(help="The task file.")],
-    seed: Annotated[int | None, typer.Option("--seed", help="Override the task's seed.")] = None,
+    seed: Annotated[int | None, typer.Option("--seed", min=0, help="Override the task's seed (>= 0).")] = None,
     log: Annotated[
         Path | None, typer.Option("--log", help="Where to write the MCAP log (default: runs/<task>-<time>.mcap).")
     ] = None,

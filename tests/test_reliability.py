@@ -171,3 +171,122 @@ def test_urdf_limit_that_is_not_a_number(tmp_path: Path) -> None:
     assert code == 2
     assert [(Path(str(d["file"])).name, d["line"]) for d in diags] == [("so101.urdf", line)], diags
     assert 'lower="abc"' in str(diags[0]["message"])
+
+
+# --- 3. values plain validate must catch (they crashed --deep or run) ------------------------------------------
+
+PLANNING = "  kinematics:\n    arm:\n      kinematics_solver: kdl_kinematics_plugin/KDLKinematicsPlugin\n"
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "path", "words"),
+    [
+        ("      kinematics_solver_timeout: 0.05", "      kinematics_solver_timeout: 1e308",
+         "planning.kinematics.arm.kinematics_solver_timeout", "at most 10 s"),
+        ("      kinematics_solver_timeout: 0.05", "      free_axis: [0, 0, 0]",
+         "planning.kinematics.arm.free_axis", "zero vector"),
+        ("planning:\n", "planning:\n  arm: {default_planner_config: Nope}\n",
+         "planning.arm.default_planner_config", "unknown planner 'Nope'"),
+        ("planning:\n", "planning:\n  planner_configs: {Far: {type: geometric::RRTConnect, range: far}}\n",
+         "planning.planner_configs.Far.range", "range must be a number"),
+        ("planning:\n", "planning:\n  planner_configs: {B: {type: geometric::RRT, goal_bias: 5}}\n",
+         "planning.planner_configs.B.goal_bias", "fraction in [0, 1]"),
+        ("planning:\n", "planning:\n  planning_pipelines: {pipeline_names: [chomp]}\n",
+         "planning.planning_pipelines.pipeline_names[0]", "'chomp' is not available"),
+        ("{planning_attempts: 10,", "{planning_pipeline: chomp, planning_attempts: 10,",
+         "planning.plan_request_params.planning_pipeline", "'chomp' is not available"),
+        ("regions:\n", "frames:\n  a: {parent: b, transform: {xyz: [0, 0, 0]}}\n"
+         "  b: {parent: a, transform: {xyz: [0, 0, 0]}}\nregions:\n", "frames.a.parent", "cycle (a -> b -> a)"),
+        ("description: SO-101 picks", 'description: "x\\ud800" #', "description", "lone surrogate"),
+    ],
+)
+def test_values_that_crashed_deep_or_run(tmp_path: Path, old: str, new: str, path: str, words: str) -> None:
+    task = task_with(tmp_path, old, new)
+    code, diags, _ = validate(str(task))
+    assert code == 2
+    hits = [d for d in diags if d["path"] == path and words in str(d["message"])]
+    assert hits, diags
+
+
+@pytest.mark.parametrize(
+    ("content", "words"),
+    [
+        (b"root:x:0:0:root:/root:/bin/bash\n", "not a valid STL"),
+        (b"", "empty"),
+        (b"solid x\nendsolid x\n", "without vertices"),
+        (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\n", "flat"),
+        (b"DIR", "is a directory"),
+    ],
+)
+def test_mesh_objects_are_checked_in_plain_validate(tmp_path: Path, content: bytes, words: str) -> None:
+    suffix = ".obj" if content.startswith(b"v ") else ".stl"
+    mesh = tmp_path / f"m{suffix}"
+    if content == b"DIR":
+        mesh.mkdir()
+    else:
+        mesh.write_bytes(content)
+    new = f"cube:\n    shape: mesh\n    file: m{suffix}\n    pose: {{xyz: [0.21, 0.0, 0.0125]}}\n    mass: 0.03\n  old:"
+    task = task_with(tmp_path, "cube:\n    shape: box", new + "\n    shape: box")
+    code, diags, _ = validate(str(task))
+    assert code == 2
+    assert any(d["path"] == "objects.cube.file" and words in str(d["message"]) for d in diags), diags
+
+
+def test_a_mesh_that_is_a_mesh_passes(tmp_path: Path) -> None:
+    from manipctl.spec.meshes import mesh_problem
+
+    obj = tmp_path / "t.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n", encoding="utf-8")
+    assert mesh_problem(obj) is None
+    assert "unsupported mesh format" in str(mesh_problem(tmp_path / "t.dae"))
+
+
+@pytest.mark.parametrize(
+    ("scene", "words"),
+    [
+        ("/etc/passwd", "expected a mapping"),
+        ("/dev/null", "is a device"),
+        ("nan", "finite number"),
+        ("two", "needs 3 dimensions"),
+        ("type99", "unknown primitive type 99"),
+    ],
+)
+def test_moveit_scene_contents_are_checked(tmp_path: Path, scene: str, words: str) -> None:
+    box = ("world:\n  collision_objects:\n    - id: box\n      header: {{frame_id: world}}\n      primitives:\n"
+           "        - type: {t}\n          dimensions: {d}\n      primitive_poses:\n"
+           "        - position: [0.5, 0, 0.1]\n          orientation: [0, 0, 0, 1]\n")
+    bodies = {"nan": box.format(t=1, d="[.nan, 0.1, 0.1]"), "two": box.format(t=1, d="[0.1, 0.1]"),
+              "type99": box.format(t=99, d="[0.1, 0.1, 0.1]")}
+    ref = scene
+    if scene in bodies:
+        (tmp_path / "scene.yaml").write_text(bodies[scene], encoding="utf-8")
+        ref = "scene.yaml"
+    task = task_with(tmp_path, "world: tabletop", f"world: {{moveit_scene: {ref}}}")
+    code, diags, _ = validate(str(task))
+    assert code == 2
+    assert any(words in str(d["message"]) for d in diags), diags
+    assert any(d["path"] == "world.moveit_scene" for d in diags), diags
+
+
+def test_camera_size_is_bounded(tmp_path: Path) -> None:
+    task = task_with(tmp_path, "regions:\n", "cameras:\n  big:\n    pose: {xyz: [0, 0, 1]}\n    width: 20000\n"
+                     "    height: 20000\nregions:\n")
+    code, diags, _ = validate(str(task))
+    assert code == 2
+    assert {d["path"] for d in diags} == {"cameras.big.width", "cameras.big.height"}
+
+
+def test_run_seed_must_not_be_negative(tmp_path: Path) -> None:
+    result = CliRunner().invoke(app, ["run", str(ROOT / "tasks" / "pick_cube.yaml"), "--seed", "-1", "--no-log"])
+    assert result.exit_code == 2
+    assert "Traceback" not in result.output
+
+
+def test_metadata_with_undecodable_file_name(tmp_path: Path) -> None:
+    from manipctl.record.writer import LogWriter
+
+    target = tmp_path / "log.mcap"
+    w = LogWriter(target)
+    w.metadata("manipctl.run", {"task_file": os.fsdecode(b"/tmp/t\xff.yaml")})
+    w.finish()
+    assert b"/tmp/t\\xff.yaml" in target.read_bytes()

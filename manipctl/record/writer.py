@@ -26,6 +26,7 @@ from typing import IO, Any, cast
 from mcap.writer import CompressionType, Writer
 
 from manipctl.record.schemas import CHANNELS, PROFILE, encode, schema_bytes
+from manipctl.spec.diagnostics import printable
 
 CHUNK_SIZE = 64 * 1024
 """Uncompressed bytes after which a chunk is closed [B] (about 0.5 s of simulated time of the Panda)."""
@@ -167,12 +168,13 @@ class LogWriter:
 
     def metadata(self, name: str, data: dict[str, str]) -> None:
         with self.guard.hold():
-            self._writer.add_metadata(name, data)
+            # file names may hold bytes that are not UTF-8 (surrogate escapes): MCAP strings must be UTF-8
+            self._writer.add_metadata(printable(name), {printable(k): printable(v) for k, v in data.items()})
 
     def attachment(self, name: str, media_type: str, data: bytes) -> None:
         """Attachments carry no wall-clock time (create and log time 0) so that logs compare byte for byte."""
         with self.guard.hold():
-            self._writer.add_attachment(0, 0, name, media_type, data)
+            self._writer.add_attachment(0, 0, printable(name), media_type, data)
 
     def flush(self) -> None:
         """Close the open chunk and hand it to the OS (a SIGKILL after this loses nothing written so far)."""

@@ -128,6 +128,17 @@ class _Builder:
         if explicit:
             raise self._error(mark, path, f"YAML tags are not supported ({tag}): remove the tag")
 
+    def _check_text(self, text: str, mark: Mark, path: FieldPath) -> None:
+        """A `\\ud800` escape gives a lone surrogate, which no file, terminal or log can hold: reject it here."""
+        if any(0xD800 <= ord(c) <= 0xDFFF for c in text):
+            at = next(i for i, c in enumerate(text) if 0xD800 <= ord(c) <= 0xDFFF)
+            raise self._error(
+                mark,
+                path,
+                f"string has a lone surrogate (U+{ord(text[at]):04X}, a \\u escape of half a character pair):"
+                " write the character itself or its \\U escape",
+            )
+
     def node(self, event: yaml.Event, path: FieldPath, depth: int, key_mark: Mark | None) -> Any:
         self._check_node_event(event, path)
         mark = _mark(event.start_mark)
@@ -138,6 +149,7 @@ class _Builder:
             mark = key_mark
         self.positions[path] = NodePosition(mark, key_mark)
         if isinstance(event, yaml.ScalarEvent):
+            self._check_text(event.value, mark, path)
             if event.style is None:
                 return resolve_plain_scalar(event.value)
             return event.value
@@ -160,6 +172,7 @@ class _Builder:
                 if not isinstance(ev, yaml.ScalarEvent):
                     raise self._error(kmark, path, "mapping keys must be plain strings")
                 key = ev.value
+                self._check_text(key, kmark, path)
                 if key == "<<" and ev.style is None:
                     raise self._error(kmark, path, "YAML merge keys (<<) are not supported: write the keys out")
                 if key in seen:

@@ -6,7 +6,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from manipctl.spec.base import Bool, Float, Model, Name, PosFloat, PosInt, PosVec3, Str, Vec3, Vec4
+from manipctl.spec.base import Bool, Float, Int, Model, Name, PosFloat, PosVec3, Str, Vec3, Vec4
 from manipctl.spec.poses import Pose, Transform
 
 Friction = Annotated[
@@ -81,13 +81,17 @@ class FrameSpec(Model):
     transform: Transform = Field(description="Pose of this frame in the parent frame.")
 
 
+MAX_CAMERA_PIXELS = 4096
+"""Largest camera image side [px]: the offscreen framebuffer (sized to cover every camera) must fit the GPU."""
+
+
 class Camera(Model):
     """A pinhole camera (depth and color), fixed in the world or mounted on a frame."""
 
     frame: Name = Field(default="world", description="Frame the camera is attached to.")
     pose: Transform = Field(description="Pose of the camera's optical frame in `frame` (z forward, x right, y down).")
-    width: PosInt = Field(default=640, description="Image width [px].")
-    height: PosInt = Field(default=480, description="Image height [px].")
+    width: Annotated[Int, Field(gt=0, le=MAX_CAMERA_PIXELS)] = Field(default=640, description="Image width [px].")
+    height: Annotated[Int, Field(gt=0, le=MAX_CAMERA_PIXELS)] = Field(default=480, description="Image height [px].")
     fovy: Annotated[Float, Field(gt=0, lt=180)] = Field(default=58.0, description="Vertical field of view [deg].")
     near: PosFloat = Field(default=0.05, description="Near clipping plane [m].")
     far: PosFloat = Field(default=3.0, description="Far clipping plane [m].")

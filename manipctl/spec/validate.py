@@ -16,7 +16,15 @@ from manipctl.spec.files import path_problem, regular_file_problem
 from manipctl.spec.loader import LoadedYaml, load_file
 from manipctl.spec.meshes import mesh_problem
 from manipctl.spec.moveit_scene import read_planning_scene
-from manipctl.spec.planning import PILZ_PLANNERS, PLANNER_PARAMETERS, PlanningConfig, merge_planning, planner_type
+from manipctl.spec.planner_params import parameter_problem
+from manipctl.spec.planning import (
+    PILZ_PLANNERS,
+    PLANNER_PARAMETERS,
+    PipelineNames,
+    PlanningConfig,
+    merge_planning,
+    planner_type,
+)
 from manipctl.spec.poses import Pose
 from manipctl.spec.robot import RobotConfig
 from manipctl.spec.scene import MeshObject, MoveItScene, SceneObject, World
@@ -91,6 +99,20 @@ def collect(paths: Sequence[Path]) -> list[Path]:
         else:
             out.append(p)
     return out
+
+
+MAX_IK_TIMEOUT = 10.0
+"""Longest IK timeout per attempt [s]; a run turns it into an iteration budget."""
+MAX_IK_ATTEMPTS = 1000
+SUPPORTED_PIPELINES = ("ompl", "pilz")
+"""The planning pipelines this build has: OMPL's planners and Pilz's PTP / LIN."""
+
+
+def _pipeline_message(name: str) -> str:
+    return (
+        f"planning pipeline '{name}' is not available in manipctl; pipelines: {', '.join(SUPPORTED_PIPELINES)}"
+        " (CHOMP, STOMP and others are not built in: use ompl)"
+    )
 
 
 def _is_dir(path: Path) -> bool:
@@ -212,10 +234,50 @@ class _Checker:
             for i, name in enumerate(settings.planner_configs):
                 if name not in cfg.planner_configs:
                     self.error((*path, g, "planner_configs", i), _unknown("planner config", name, cfg.planner_configs))
+        for g, settings in cfg.groups.items():
+            if settings.default_planner_config is not None:
+                self.planner_name(cfg, (*path, g, "default_planner_config"), settings.default_planner_config)
+        for name, pc in cfg.planner_configs.items():
+            for key, value in pc.params.items():
+                problem = parameter_problem(key, value)
+                if problem is not None:
+                    self.error((*path, "planner_configs", name, key), problem)
+        for g, kin in cfg.kinematics.items():
+            at = (*path, "kinematics", g)
+            if kin.free_axis is not None and sum(c * c for c in kin.free_axis) < 1e-12:
+                self.error(
+                    (*at, "free_axis"), "free_axis is the zero vector: give the free rotation axis, e.g. [0, 0, 1]"
+                )
+            if kin.kinematics_solver_timeout > MAX_IK_TIMEOUT:
+                self.error(
+                    (*at, "kinematics_solver_timeout"),
+                    f"timeout per IK attempt is at most {MAX_IK_TIMEOUT:g} s, got {kin.kinematics_solver_timeout:g}"
+                    " (MoveIt's default is 0.005 s)",
+                )
+            if kin.kinematics_solver_attempts > MAX_IK_ATTEMPTS:
+                self.error(
+                    (*at, "kinematics_solver_attempts"),
+                    f"at most {MAX_IK_ATTEMPTS} IK attempts, got {kin.kinematics_solver_attempts}",
+                )
+        self.pipelines(cfg, path)
         params = cfg.plan_request_params
         if params is not None and params.planner_id is not None:
             self.planner_name(cfg, (*path, "plan_request_params", "planner_id"), params.planner_id)
         return cfg
+
+    def pipelines(self, cfg: PlanningConfig, path: FieldPath) -> None:
+        """Only the pipelines this build has can be named (a `chomp` must not silently plan with OMPL)."""
+        pipes = cfg.planning_pipelines
+        defined: set[str] = set(SUPPORTED_PIPELINES)
+        if isinstance(pipes, PipelineNames):
+            for i, name in enumerate(pipes.pipeline_names):
+                if name not in SUPPORTED_PIPELINES:
+                    self.error((*path, "planning_pipelines", "pipeline_names", i), _pipeline_message(name))
+        elif isinstance(pipes, dict):
+            defined |= set(pipes)
+        params = cfg.plan_request_params
+        if params is not None and params.planning_pipeline not in defined:
+            self.error((*path, "plan_request_params", "planning_pipeline"), _pipeline_message(params.planning_pipeline))
 
     def planner_name(self, cfg: PlanningConfig | None, path: FieldPath, name: str) -> None:
         short = {t.split("::")[-1] for t in PLANNER_PARAMETERS}
@@ -304,6 +366,7 @@ class _Checker:
         for name, f in task.frames.items():
             if f.parent not in frames:
                 self.error(("frames", name, "parent"), _unknown("frame", f.parent, frames))
+        self.frame_cycles(task, world)
         for name, cam in task.cameras.items():
             if cam.frame not in frames:
                 self.error(("cameras", name, "frame"), _unknown("frame", cam.frame, frames))
@@ -381,6 +444,26 @@ class _Checker:
                 self.error(("success", i, "in_region"), _unknown("region", cond.in_region, regions))
             if cond.robot_at is not None and cond.robot_at not in desc.named_states:
                 self.error(("success", i, "robot_at"), _unknown("named state", cond.robot_at, desc.named_states))
+
+    def frame_cycles(self, task: Task, world: World | None) -> None:
+        """A frame that is its own ancestor has no pose: report each cycle once, at its first frame's parent."""
+        parents = {n: f.parent for n, f in (world.frames.items() if world is not None else ())}
+        parents.update({n: f.parent for n, f in task.frames.items()})
+        reported: set[str] = set()
+        for start in task.frames:
+            chain = [start]
+            while chain[-1] in parents and len(chain) <= len(parents):
+                nxt = parents[chain[-1]]
+                if nxt in chain:
+                    cycle = chain[chain.index(nxt) :]
+                    if not reported & set(cycle):
+                        reported |= set(cycle)
+                        shown = " -> ".join([*cycle, nxt])
+                        at = next((c for c in cycle if c in task.frames), start)
+                        self.error(("frames", at, "parent"), f"frames form a cycle ({shown}): parent one of them "
+                                   "to world or a robot link")
+                    break
+                chain.append(nxt)
 
     def gripper_state(self, desc: RobotDescription, path: FieldPath, state: str) -> None:
         gripper = desc.config.gripper

@@ -1,0 +1,66 @@
+"""What each OMPL planner parameter accepts, so that a bad value is a validation error and not a crash of the
+planner's setter (or a silent misconfiguration) when a step plans.
+
+Ranges are OMPL's: probabilities and fractions in [0, 1], distances and factors positive, counts positive
+integers. OMPL's boolean parameters are written `true`/`false`, or `0`/`1` as MoveIt's ompl_planning.yaml files
+often do; any other value (`no`, `off`, `"yes"`) is an error.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+__all__ = ["PARAMETER_KINDS", "parameter_problem"]
+
+Kind = Literal["fraction", "nonneg", "positive", "count", "bool"]
+
+_FRACTIONS = ("goal_bias", "border_fraction", "min_valid_path_fraction", "failed_expansion_score_factor",
+              "prune_threshold", "prune_threshold_as_fractional_cost_change")
+_NONNEG = ("range",)
+_POSITIVE = ("rewire_factor", "radius_multiplier")
+_COUNTS = ("max_nearest_neighbors", "num_samples", "samples_per_batch", "number_sampling_attempts",
+           "ordering_batch_size")
+_BOOLS = (
+    "intermediate_states", "delay_collision_checking", "use_k_nearest", "tree_pruning", "pruned_measure",
+    "focus_search", "new_state_rejection", "use_admissible_heuristic", "sample_rejection", "informed_sampling",
+    "ordered_sampling", "nearest_k", "cache_cc", "heuristics", "extended_fmt", "use_graph_pruning",
+    "delay_rewiring_to_first_solution", "use_just_in_time_sampling", "drop_unconnected_samples_on_prune",
+    "stop_on_each_solution_improvement", "use_strict_queue_ordering", "find_approximate_solutions",
+)
+
+PARAMETER_KINDS: dict[str, Kind] = {
+    **dict.fromkeys(_FRACTIONS, "fraction"),
+    **dict.fromkeys(_NONNEG, "nonneg"),
+    **dict.fromkeys(_POSITIVE, "positive"),
+    **dict.fromkeys(_COUNTS, "count"),
+    **dict.fromkeys(_BOOLS, "bool"),
+}
+
+_MAX_COUNT = 10_000_000
+_MAX_DISTANCE = 1e3
+"""Larger than any joint space's extent [rad or m]; beyond it a value is a typo, not a setting."""
+
+
+def parameter_problem(name: str, value: object) -> str | None:
+    """Why `value` is not a valid value of OMPL parameter `name`, or None (also for parameters not listed)."""
+    kind = PARAMETER_KINDS.get(name)
+    if kind is None:
+        return None
+    if kind == "bool":
+        if isinstance(value, bool) or (isinstance(value, int) and value in (0, 1)):
+            return None
+        return f"{name} is a boolean: write true or false (or 1 / 0), got {value!r}"
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return f"{name} must be a number, got {value!r}"
+    if kind == "count":
+        if not isinstance(value, int) or not 0 < value <= _MAX_COUNT:
+            return f"{name} must be a whole number in [1, {_MAX_COUNT}], got {value!r}"
+        return None
+    v = float(value)
+    if kind == "fraction" and not 0.0 <= v <= 1.0:
+        return f"{name} is a fraction in [0, 1], got {value!r}"
+    if kind == "nonneg" and not 0.0 <= v <= _MAX_DISTANCE:
+        return f"{name} must be in [0, {_MAX_DISTANCE:g}] (0: OMPL's default), got {value!r}"
+    if kind == "positive" and not 0.0 < v <= _MAX_DISTANCE:
+        return f"{name} must be positive (at most {_MAX_DISTANCE:g}), got {value!r}"
+    return None
