@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -11,7 +12,7 @@ from typing import Annotated, Any, Literal, TypeVar
 import typer
 
 from manipctl.errors import DiagnosticError, ExitCode, UserError
-from manipctl.spec.diagnostics import render
+from manipctl.spec.diagnostics import printable, render
 
 app = typer.Typer(
     name="manipctl",
@@ -439,6 +440,10 @@ def run(
         bool, typer.Option("--log-timing", help="Also log wall-clock planning times (logs then differ run to run).")
     ] = False,
     video: Annotated[Path | None, typer.Option("--video", help="Also render the run to this MP4.")] = None,
+    max_sim_time: Annotated[
+        float,
+        typer.Option("--max-sim-time", min=0.001, help="Simulated seconds the run may take; the step past it fails."),
+    ] = 3600.0,  # runtime.DEFAULT_MAX_SIM_TIME (not imported: it loads the simulator)
 ) -> None:
     """Plan every step with the real planners and execute it in the MuJoCo simulation; log it to MCAP.
 
@@ -479,19 +484,26 @@ def run(
             console.print(f"{mark} [bold]{label}[/] ({kind}): {report.message}", markup=True)
 
         if no_log:
-            report, _ = run_task(task, RunOptions(seed=seed), progress=None if no_progress else progress)
+            report, _ = run_task(task, RunOptions(seed=seed, max_sim_time=max_sim_time),
+                                 progress=None if no_progress else progress)
         else:
             from manipctl.record.commands import default_log_path
             from manipctl.record.recorder import RecordOptions, record_run
+            from manipctl.record.writer import log_target_problem
 
-            log_path = log or default_log_path(task)
+            log_path = log if log is not None else default_log_path(task)
+            problem = log_target_problem(log_path, protect=(task,))
+            if problem is not None:  # before the run: a refused target must not cost a whole run
+                raise UserError(f"--log {printable(str(log_path))}: {problem}")
             try:
-                report, _ = record_run(task, log_path, RunOptions(seed=seed),
+                report, _ = record_run(task, log_path, RunOptions(seed=seed, max_sim_time=max_sim_time),
                                        RecordOptions(wall_clock=log_timing, command_line=tuple(sys.argv)),
                                        progress=None if no_progress else progress)
             finally:
-                if log_path.exists():
-                    typer.echo(f"log: {log_path}", err=True)
+                part = log_path.with_name(log_path.name + ".part")
+                shown = part if os.path.exists(part) else log_path if os.path.exists(log_path) else None
+                if shown is not None:
+                    typer.echo(f"log: {printable(str(shown))}", err=True)
             if video is not None:
                 from manipctl.record.commands import ReplayRequest, replay_log
 

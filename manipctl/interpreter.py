@@ -11,7 +11,7 @@ import numpy as np
 
 from manipctl.report import CheckReport, ObjectPose, RunReport, StepReport
 from manipctl.resolve import ResolvedTask, resolve_task
-from manipctl.runtime import RunContext, RunEvents
+from manipctl.runtime import DEFAULT_MAX_SIM_TIME, RunContext, RunEvents
 from manipctl.spec.diagnostics import DiagnosticError
 from manipctl.spec.loader import load_file
 from manipctl.steps.base import StepError
@@ -31,6 +31,8 @@ _MOTIONS = ("move", "move_relative", "cartesian", "approach", "descend", "retrea
 class RunOptions:
     seed: int | None = None
     """Overrides the task's seed."""
+    max_sim_time: float = DEFAULT_MAX_SIM_TIME
+    """Simulated time the run may take [s]; the step that would exceed it fails."""
 
 
 def refuse_unexecutable(resolved: ResolvedTask) -> None:
@@ -62,7 +64,7 @@ def run_task(
     resolved = resolve_task(path)
     refuse_unexecutable(resolved)
     seed = resolved.task.seed if options.seed is None else options.seed
-    ctx = RunContext(resolved, np.random.default_rng(seed), events)
+    ctx = RunContext(resolved, np.random.default_rng(seed), events, max_sim_time=options.max_sim_time)
     if ctx.events.on_start is not None:
         ctx.events.on_start(ctx)
     reports: list[StepReport] = []

@@ -106,13 +106,20 @@ def rigid(T: pin.SE3) -> RigidPose:
     return RigidPose(xyz=np.array(T.translation, dtype=float), quat_xyzw=np.array([q.x, q.y, q.z, q.w]))
 
 
+DEFAULT_MAX_SIM_TIME = 3600.0
+"""Default limit of a run's simulated time [s] (`run --max-sim-time`): an hour, far beyond any shipped task."""
+
+
 class RunContext:
     """Everything a step handler needs: one per run, built from the resolved task."""
 
-    def __init__(self, resolved: ResolvedTask, rng: np.random.Generator, events: RunEvents | None = None) -> None:
+    def __init__(self, resolved: ResolvedTask, rng: np.random.Generator, events: RunEvents | None = None, *,
+                 max_sim_time: float = DEFAULT_MAX_SIM_TIME) -> None:
         self.resolved = resolved
         self.rng = rng
         self.events = events or RunEvents()
+        self.max_sim_time = max_sim_time
+        """Simulated time a run may take [s]; a motion or a wait that would go past it fails its step."""
         self.robot = RobotModel(resolved.robot)
         cfg = resolved.robot.config
         base = resolved.world.robot_base
@@ -375,6 +382,7 @@ class RunContext:
         planning_s += time.perf_counter() - t0
         if not isinstance(traj, Trajectory):
             raise StepError(f"time parameterization failed: {traj.message}")
+        self.check_sim_time(traj.duration, "the trajectory", "raise max_velocity_scaling_factor or --max-sim-time")
         if self.events.on_trajectory is not None:
             self.events.on_trajectory(label, traj, planner, planning_s, fraction)
         outcome = self.sim.execute(traj)
@@ -384,6 +392,14 @@ class RunContext:
         self.state.planning_s += planning_s
         self.state.exec_s += outcome.duration
         return MotionResult(traj, outcome, planning_s, planner, fraction)
+
+    def check_sim_time(self, duration: float, what: str, hint: str) -> None:
+        """Refuse to simulate `duration` [s] more when it would take the run past `max_sim_time`."""
+        if self.sim.time + duration > self.max_sim_time:
+            raise StepError(
+                f"{what} lasts {duration:.1f} s and would take the run to {self.sim.time + duration:.1f} s of "
+                f"simulated time, past the limit of {self.max_sim_time:g} s: {hint}"
+            )
 
     def note_contacts(self, label: str, outcome: ExecutionResult) -> None:
         """Keep robot-world contacts that no step allowed (the fingers may touch the held / released object)."""

@@ -290,3 +290,119 @@ def test_metadata_with_undecodable_file_name(tmp_path: Path) -> None:
     w.metadata("manipctl.run", {"task_file": os.fsdecode(b"/tmp/t\xff.yaml")})
     w.finish()
     assert b"/tmp/t\\xff.yaml" in target.read_bytes()
+
+
+# --- 4. --log targets -------------------------------------------------------------------------------------------
+
+
+def run_cli(*args: str) -> tuple[int, str]:
+    result = CliRunner().invoke(app, ["run", *args])
+    assert "Traceback" not in result.output, result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit), repr(result.exception)
+    return result.exit_code, result.output
+
+
+@pytest.mark.parametrize("target", ["/dev/null", "/dev/full", "DIR", "", "TASK", "TEXT", "LONG", "PARTDIR"])
+def test_log_targets_are_refused_before_the_run(tmp_path: Path, target: str) -> None:
+    task = tmp_path / "t.yaml"
+    task.write_text(PICK, encoding="utf-8")
+    (tmp_path / "d").mkdir()
+    (tmp_path / "notes.txt").write_text("keep me", encoding="utf-8")
+    (tmp_path / "x.mcap.part").mkdir()
+    log = {"DIR": str(tmp_path / "d"), "TASK": str(task), "TEXT": str(tmp_path / "notes.txt"),
+           "LONG": str(tmp_path / ("l" * 300)), "PARTDIR": str(tmp_path / "x.mcap")}.get(target, target)
+    code, out = run_cli(str(task), "--log", log, "--no-progress")
+    assert code == 2, out
+    assert "--log" in out and "simulated" not in out
+    assert task.read_text(encoding="utf-8") == PICK
+    assert (tmp_path / "notes.txt").read_text(encoding="utf-8") == "keep me"
+    assert Path("/dev/null").is_char_device()
+
+
+def test_log_target_problem_accepts_new_files_and_previous_logs(tmp_path: Path) -> None:
+    from manipctl.record.writer import MCAP_MAGIC, log_target_problem
+
+    assert log_target_problem(tmp_path / "new.mcap") is None
+    assert log_target_problem(tmp_path / "sub" / "dir" / "new.mcap") is None
+    old = tmp_path / "old.mcap"
+    old.write_bytes(MCAP_MAGIC + b"rest")
+    assert log_target_problem(old) is None
+    assert "NUL" in str(log_target_problem(Path("a\x00b")))
+    (tmp_path / "dangling.mcap").symlink_to(tmp_path / "nowhere")
+    assert "symbolic link" in str(log_target_problem(tmp_path / "dangling.mcap"))
+    (tmp_path / "file").write_text("x", encoding="utf-8")
+    assert "not a directory" in str(log_target_problem(tmp_path / "file" / "x.mcap")).lower()
+
+
+def test_a_full_disk_keeps_the_part_and_says_where(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import errno as errno_
+
+    from manipctl.record import writer as W
+    from manipctl.record.reader import read_log
+
+    target = tmp_path / "log.mcap"
+    w = W.LogWriter(target, chunk_size=1024)
+    written = {"n": 0}
+    real_write = os.write
+
+    def limited(fd: int, data: bytes | memoryview) -> int:
+        if written["n"] + len(data) > 20_000:
+            raise OSError(errno_.EFBIG, "File too large")
+        written["n"] += len(data)
+        return real_write(fd, data)
+
+    monkeypatch.setattr(W.os, "write", limited)
+    with pytest.raises(W.LogWriteError, match=r"File too large.*log\.mcap\.part"):
+        for i in range(10_000):
+            w.message("/log", i, {"timestamp": {"sec": 0, "nsec": i}, "level": 2, "message": "m" * 50,
+                                  "name": "x", "file": "", "line": 0})
+            if i % 10 == 0:
+                w.flush()
+    w.message("/log", 0, {"message": "ignored"})  # a broken log writes nothing more
+    assert w.finish() == target.with_name("log.mcap.part")
+    assert not target.exists()
+    monkeypatch.setattr(W.os, "write", real_write)
+    log = read_log(target.with_name("log.mcap.part"))
+    assert log.topic("/log")  # what was written before the disk filled is readable
+
+
+# --- 5. hangs and runaway cost --------------------------------------------------------------------------------------
+
+
+def test_eef_step_has_a_lower_bound(tmp_path: Path) -> None:
+    task = task_with(tmp_path, "  - name: open\n", "  - cartesian: {waypoints: [{xyz: [0.2, 0, 0.1]}], "
+                     "eef_step: 1.0e-9}\n  - name: open\n")
+    code, diags, _ = validate(str(task))
+    assert code == 2
+    assert [d["path"] for d in diags] == ["steps[1].cartesian.eef_step"], diags
+
+
+def test_cartesian_path_caps_its_interpolated_states() -> None:
+    import numpy as np
+    import pinocchio as pin
+
+    from manipctl.planning.cartesian import MAX_CARTESIAN_STEPS, CartesianFailure, cartesian_path
+    from manipctl.robot.description import load_description
+    from manipctl.robot.model import RobotModel
+
+    robot = RobotModel(load_description("panda"))
+    group = robot.group("arm")
+    q = robot.named_configuration("ready", robot.neutral())
+    T = robot.fk(q)
+    goal = pin.SE3(T.rotation, T.translation + np.array([0.0, 0.0, 20.0]))
+    result = cartesian_path(robot, group, q, [goal], eef_step=1e-4)
+    assert isinstance(result, CartesianFailure) and result.fraction == 0.0
+    assert f"more than {MAX_CARTESIAN_STEPS}" in result.message
+
+
+@pytest.mark.slow
+def test_max_sim_time_fails_the_run_clearly(tmp_path: Path) -> None:
+    task = tmp_path / "slow.yaml"
+    task.write_text("name: slow\nrobot: panda\nworld: tabletop\nsteps:\n  - move: {joints: [0.0, -0.5, 0.0, -2.0, "
+                    "0.0, 1.57, 0.785], max_velocity_scaling_factor: 0.0001}\n", encoding="utf-8")
+    code, out = run_cli(str(task), "--no-log", "--no-progress", "--format", "json", "--max-sim-time", "60")
+    assert code == 1, out
+    data = json.loads(out[out.index("{"):])
+    assert data["steps"][0]["status"] == "failed"
+    assert "past the limit of 60 s" in data["steps"][0]["message"]
+    assert "max_velocity_scaling_factor" in data["steps"][0]["message"]

@@ -420,6 +420,11 @@ class _Planner:
         self.connect(q_m, u_m, q_b, u_b, seg, out)
 
 
+MAX_CARTESIAN_STEPS = 100_000
+"""Most IK steps of one Cartesian path (MoveIt bounds the resolution the same way): beyond it a run would spin
+for minutes on a tiny eef_step."""
+
+
 def _segments(T_start: pin.SE3, waypoints: Sequence[pin.SE3], eef_step: float, rotation_step: float,
               options: CartesianIkOptions) -> list[_Segment]:
     segments: list[_Segment] = []
@@ -514,6 +519,12 @@ def cartesian_path(
                                 joint_path([q0]))
     segments = _segments(planner.tcp(q0), waypoints, eef_step, rotation_step, options)
     total = segments[-1].progress_before + segments[-1].steps if segments else 0
+    if total > MAX_CARTESIAN_STEPS:
+        length = sum(float(np.linalg.norm(s.T_b.translation - s.T_a.translation)) for s in segments)
+        return CartesianFailure(
+            FailureReason.NO_SOLUTION, 0.0,
+            f"the line needs {total} IK steps ({length:.3f} m at eef_step {eef_step:g} m), more than "
+            f"{MAX_CARTESIAN_STEPS}: raise eef_step", joint_path([q0]))
     states: list[np.ndarray] = [q0]
     progress: list[float] = [0.0]
     stop: _Stop | None = None

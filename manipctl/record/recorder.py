@@ -32,12 +32,13 @@ from manipctl.interpreter import ProgressFn, RunOptions, run_task
 from manipctl.planning.types import Trajectory
 from manipctl.record import schemas as S
 from manipctl.record.scene3d import body_frames, scene_update
-from manipctl.record.writer import LogWriter, SignalGuard, package_version
+from manipctl.record.writer import LogWriter, SignalGuard, log_target_problem, package_version
 from manipctl.report import RunReport, StepReport
 from manipctl.robot.description import robot_yaml_path
 from manipctl.runtime import RunContext, RunEvents
 from manipctl.sim.scene import RigidPose
 from manipctl.sim.session import DEFAULT_RECORD_PERIOD, Session, Snapshot
+from manipctl.spec.diagnostics import printable
 from manipctl.spec.scene import MeshObject
 from manipctl.spec.validate import world_path
 
@@ -452,6 +453,9 @@ def record_run(
     A DiagnosticError (invalid task) is raised before any log is opened. Signals (SIGTERM, SIGINT) raise as
     they would without the log, after the log says where the run was interrupted.
     """
+    problem = log_target_problem(log, protect=(task,))
+    if problem is not None:
+        raise UserError(f"--log {printable(str(log))}: {problem}")
     guard = SignalGuard()
     guard.install()
     recorder = RunRecorder(log, record, seed=options.seed if options is not None else None, guard=guard)

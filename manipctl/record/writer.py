@@ -13,10 +13,12 @@ A signal that arrives while a record is being written is held back until the rec
 
 from __future__ import annotations
 
+import errno
 import os
 import signal
+import stat
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -25,11 +27,15 @@ from typing import IO, Any, cast
 
 from mcap.writer import CompressionType, Writer
 
+from manipctl.errors import UserError
 from manipctl.record.schemas import CHANNELS, PROFILE, encode, schema_bytes
 from manipctl.spec.diagnostics import printable
+from manipctl.spec.files import path_problem
 
 CHUNK_SIZE = 64 * 1024
 """Uncompressed bytes after which a chunk is closed [B] (about 0.5 s of simulated time of the Panda)."""
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 _Handler = Callable[[int, FrameType | None], Any] | int | signal.Handlers | None
 
@@ -40,6 +46,84 @@ def package_version(name: str) -> str:
         return version(name)
     except PackageNotFoundError:
         return "unknown"
+
+
+class LogWriteError(UserError):
+    """The log could not be written (a full disk, a file size limit): what was written stays in `<log>.part`."""
+
+
+def is_mcap_file(path: Path) -> bool:
+    """Whether `path` is a regular file that starts with the MCAP magic (a previous log, finished or not)."""
+    try:
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            return False
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except (OSError, ValueError):
+        return False
+    try:
+        return os.read(fd, len(MCAP_MAGIC)) == MCAP_MAGIC
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
+
+
+def _kind(mode: int) -> str:
+    if stat.S_ISDIR(mode):
+        return "a directory"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO"
+    return "not a regular file"
+
+
+def log_target_problem(path: Path, *, protect: Sequence[Path] = ()) -> str | None:
+    """Why a log must not be written to `path` (through `<path>.part`), or None.
+
+    A log goes to a new file or replaces a previous manipctl log (a file starting with the MCAP magic); a
+    device, a directory, a FIFO, any other file (the task file itself, say) is never clobbered.
+    """
+    problem = path_problem(path)
+    if problem is not None:
+        return problem
+    if path.name in ("", ".", ".."):
+        return "names a directory, not a file: name a file such as run.mcap"
+    part = path.with_name(path.name + ".part")
+    for target in (path, part):
+        try:
+            st = os.lstat(target)
+        except FileNotFoundError:
+            continue
+        except OSError as exc:
+            return f"{printable(str(target))}: {exc.strerror}"
+        if stat.S_ISLNK(st.st_mode):
+            try:
+                st = os.stat(target)
+            except OSError:
+                return f"{printable(str(target))} is a dangling or looping symbolic link: name a new file"
+        if not stat.S_ISREG(st.st_mode):
+            return f"{printable(str(target))} is {_kind(st.st_mode)}: name a new file or a previous log"
+        for other in protect:
+            try:
+                if os.path.samefile(target, other):
+                    return f"{printable(str(target))} is the task file: name another file"
+            except OSError:
+                pass
+        if not is_mcap_file(target):
+            return f"{printable(str(target))} exists and is not a manipctl log: refusing to overwrite it"
+    parent = path.absolute().parent
+    while not os.path.lexists(parent) and parent != parent.parent:  # the writer creates missing directories
+        parent = parent.parent
+    try:
+        st = os.stat(parent)
+    except OSError as exc:
+        return f"{printable(str(parent))}: {exc.strerror}"
+    if not stat.S_ISDIR(st.st_mode):
+        return f"{printable(str(parent))} is not a directory"
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f"the directory {printable(str(parent))} is not writable"
+    return None
 
 
 class _RawFile:
@@ -151,6 +235,8 @@ class LogWriter:
         self._seq = 0
         self.finished = False
         self.bytes_written = 0
+        self.broken: str | None = None
+        """Why the log stopped being written (the first OSError), or None."""
         with self.guard.hold():
             self._writer.start(profile=PROFILE,
                                library=f"manipctl/{package_version('manipctl')} mcap-python/{package_version('mcap')}")
@@ -159,39 +245,78 @@ class LogWriter:
                 self._channels[topic] = self._writer.register_channel(topic, "json", sid)
             self._writer.flush()  # type: ignore[no-untyped-call]
 
+    def _write(self, fn: Callable[[], object]) -> None:
+        """Run one write of the MCAP writer; the first OSError (a full disk, `ulimit -f`) breaks the log for good.
+
+        A broken log writes nothing more: what reached the file stays in `<path>.part`, readable by replay.
+        """
+        if self.broken is not None:
+            return
+        try:
+            with self.guard.hold():
+                fn()
+        except OSError as exc:
+            self.broken = exc.strerror or errno.errorcode.get(exc.errno or 0, str(exc))
+            self.bytes_written = self._file.tell()
+            self._file.close(sync=False)
+            raise LogWriteError(
+                f"cannot write the log ({self.broken}): the run was stopped; the {self.bytes_written} bytes written "
+                f"so far are in {printable(str(self.part))} (manipctl replay {printable(str(self.part))})"
+            ) from None
+
     def message(self, topic: str, log_time_ns: int, payload: object) -> None:
         """Add a message (a JSON-able object) to `topic` at simulated time `log_time_ns` [ns]."""
         data = encode(payload)
-        with self.guard.hold():
-            self._writer.add_message(self._channels[topic], log_time_ns, data, log_time_ns, sequence=self._seq)
+        seq = self._seq
+        self._write(lambda: self._writer.add_message(self._channels[topic], log_time_ns, data, log_time_ns,
+                                                     sequence=seq))
         self._seq += 1
 
     def metadata(self, name: str, data: dict[str, str]) -> None:
-        with self.guard.hold():
-            # file names may hold bytes that are not UTF-8 (surrogate escapes): MCAP strings must be UTF-8
-            self._writer.add_metadata(printable(name), {printable(k): printable(v) for k, v in data.items()})
+        # file names may hold bytes that are not UTF-8 (surrogate escapes): MCAP strings must be UTF-8
+        clean = {printable(k): printable(v) for k, v in data.items()}
+        self._write(lambda: self._writer.add_metadata(printable(name), clean))
 
     def attachment(self, name: str, media_type: str, data: bytes) -> None:
         """Attachments carry no wall-clock time (create and log time 0) so that logs compare byte for byte."""
-        with self.guard.hold():
-            self._writer.add_attachment(0, 0, printable(name), media_type, data)
+        self._write(lambda: self._writer.add_attachment(0, 0, printable(name), media_type, data))
 
     def flush(self) -> None:
         """Close the open chunk and hand it to the OS (a SIGKILL after this loses nothing written so far)."""
-        with self.guard.hold():
-            self._writer.flush()  # type: ignore[no-untyped-call]
+        self._write(lambda: self._writer.flush())  # type: ignore[no-untyped-call]
 
     def finish(self) -> Path:
-        """Write the summary and footer, close, rename `<path>.part` to `<path>`; idempotent."""
+        """Write the summary and footer, close, rename `<path>.part` to `<path>`; idempotent.
+
+        A broken log stays `<path>.part` (returned). The rename replaces nothing but a previous log: if something
+        else appeared at `<path>` during the run, the log stays `<path>.part` and LogWriteError says so.
+        """
         if self.finished:
             return self.path
+        if self.broken is not None:
+            return self.part
+        self._write(lambda: self._writer.finish())  # type: ignore[no-untyped-call]
         with self.guard.hold():
-            self._writer.finish()  # type: ignore[no-untyped-call]
             self.bytes_written = self._file.tell()
             self._file.close(sync=True)
+            if os.path.lexists(self.path) and not is_mcap_file(self.path):
+                self.broken = "target replaced"
+                raise LogWriteError(
+                    f"{printable(str(self.path))} appeared during the run and is not a manipctl log: the log was "
+                    f"left at {printable(str(self.part))}"
+                )
             os.replace(self.part, self.path)
             self.finished = True
         return self.path
 
 
-__all__ = ["CHUNK_SIZE", "LogWriter", "SignalGuard", "package_version"]
+__all__ = [
+    "CHUNK_SIZE",
+    "MCAP_MAGIC",
+    "LogWriteError",
+    "LogWriter",
+    "SignalGuard",
+    "is_mcap_file",
+    "log_target_problem",
+    "package_version",
+]

@@ -71,10 +71,16 @@ class MotionOptions(StepModel):
     )
 
 
+MIN_EEF_STEP = 1e-4
+"""Finest Cartesian resolution [m] (0.1 mm): finer steps cost minutes of IK and add nothing to a 1 mm line."""
+
+
 class CartesianOptions(StepModel):
     """Settings of a straight-line (Cartesian) motion."""
 
-    eef_step: PosFloat = Field(default=0.005, description="Max TCP travel between IK samples [m].")
+    eef_step: Annotated[Float, Field(ge=MIN_EEF_STEP, le=1.0)] = Field(
+        default=0.005, description="Max TCP travel between IK samples [m], 0.0001 to 1."
+    )
     jump_threshold: Annotated[Float, Field(ge=0)] = Field(
         default=0.0, description="Joint-space jump detection (MoveIt semantics; 0 disables)."
     )
