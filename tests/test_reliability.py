@@ -406,3 +406,138 @@ def test_max_sim_time_fails_the_run_clearly(tmp_path: Path) -> None:
     assert data["steps"][0]["status"] == "failed"
     assert "past the limit of 60 s" in data["steps"][0]["message"]
     assert "max_velocity_scaling_factor" in data["steps"][0]["message"]
+
+
+# --- 7. logs ---------------------------------------------------------------------------------------------------------
+
+JOINT_GOAL = ROOT / "tasks" / "joint_goal.yaml"
+
+
+@pytest.fixture(scope="module")
+def joint_goal_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from manipctl.interpreter import RunOptions
+    from manipctl.record.recorder import record_run
+
+    path = tmp_path_factory.mktemp("logs") / "joint_goal.mcap"
+    report, _ = record_run(JOINT_GOAL, path, RunOptions())
+    assert report.status == "succeeded"
+    return path
+
+
+def record_offsets(data: bytes) -> list[tuple[int, int]]:
+    """(offset, opcode) of every top-level record of an intact MCAP file."""
+    out, pos = [], 8
+    while pos < len(data) - 8:
+        out.append((pos, data[pos]))
+        pos += 9 + int.from_bytes(data[pos + 1 : pos + 9], "little")
+    return out
+
+
+@pytest.mark.parametrize("which", ["first_chunk", "middle_chunk", "attachment"])
+def test_one_damaged_length_field_skips_only_that_record(joint_goal_log: Path, tmp_path: Path, which: str) -> None:
+    from manipctl.record import schemas as S
+    from manipctl.record.reader import read_log
+
+    data = bytearray(joint_goal_log.read_bytes())
+    records = record_offsets(bytes(data))
+    chunks = [o for o, op in records if op == 0x06]
+    offset = {"first_chunk": chunks[0], "middle_chunk": chunks[len(chunks) // 2],
+              "attachment": next(o for o, op in records if op == 0x09)}[which]
+    opcode = data[offset]
+    data[offset + 1 : offset + 9] = (2**63 - 1).to_bytes(8, "little")
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    good, log = read_log(joint_goal_log), read_log(bad)
+    assert any("damaged length field" in d.message and d.offset == offset for d in log.damage), log.damage
+    assert log.topic(S.TOPIC_RESULT), "the records after the damaged one were lost"
+    assert log.info == good.info
+    lost_attachments = set(good.attachments) - set(log.attachments)
+    assert len(lost_attachments) == (1 if opcode == 0x09 else 0)
+    lost_states = len(good.topic(S.TOPIC_JOINT_STATES)) - len(log.topic(S.TOPIC_JOINT_STATES))
+    assert (lost_states > 0) == (which == "middle_chunk")
+    result = CliRunner().invoke(app, ["replay", str(bad)])
+    assert result.exit_code == 0 and "Traceback" not in result.output
+    assert "succeeded" in result.output
+
+
+def test_a_summary_keeps_only_what_it_shows(joint_goal_log: Path) -> None:
+    from manipctl.record import schemas as S
+    from manipctl.record.reader import read_log
+    from manipctl.record.replay import summarize
+
+    full = read_log(joint_goal_log)
+    light = read_log(joint_goal_log, keep=(S.TOPIC_STEPS, S.TOPIC_RESULT))
+    assert summarize(light).to_json() == summarize(full).to_json()
+    assert len(light.topic(S.TOPIC_JOINT_STATES)) == 1 < len(full.topic(S.TOPIC_JOINT_STATES))
+
+
+def test_verify_of_a_log_without_metadata_is_exit_3_as_documented(joint_goal_log: Path, tmp_path: Path) -> None:
+    data = bytearray(joint_goal_log.read_bytes())
+    offset = next(o for o, op in record_offsets(bytes(data)) if op == 0x0C)  # the metadata record
+    data[offset] = 0x7F  # an unknown opcode: the record is skipped
+    bad = tmp_path / "nometa.mcap"
+    bad.write_bytes(bytes(data))
+    plain = CliRunner().invoke(app, ["replay", str(bad)])
+    assert plain.exit_code == 0
+    verify = CliRunner().invoke(app, ["replay", str(bad), "--verify"])
+    assert verify.exit_code == 3 and "Traceback" not in verify.output
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert "exit 3, with or without `--strict`, when the log is too damaged to re-simulate" in readme
+
+
+MID_MOTION = """\
+name: mid_motion
+robot: panda
+world: tabletop
+seed: 0
+steps:
+  - name: slow
+    move:
+      joints: [0.0, -0.5, 0.0, -2.0, 0.0, 1.57, 0.785]
+      max_velocity_scaling_factor: 0.02
+      max_acceleration_scaling_factor: 0.02
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [15, 2])
+def test_a_log_finished_after_a_signal_mid_motion_verifies(tmp_path: Path, sig: int) -> None:
+    import subprocess
+    import sys
+    import time
+
+    from manipctl.record import schemas as S
+    from manipctl.record.reader import read_log
+    from manipctl.record.replay import verify
+
+    task = tmp_path / "mid.yaml"
+    task.write_text(MID_MOTION, encoding="utf-8")
+    path = tmp_path / "run.mcap"
+    part = path.with_name("run.mcap.part")
+    env = {k: v for k, v in os.environ.items() if k != "PYTEST_CURRENT_TEST"}
+    proc = subprocess.Popen([sys.executable, "-m", "manipctl", "run", str(task), "--log", str(path), "--no-progress"],
+                            cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120.0
+        while time.monotonic() < deadline:
+            assert proc.poll() is None
+            try:
+                seen = read_log(part) if part.exists() else None
+            except Exception:
+                seen = None
+            if seen is not None and seen.topic(S.TOPIC_TRAJECTORY):
+                t0 = seen.topic(S.TOPIC_TRAJECTORY)[0].log_time
+                if sum(m.log_time > t0 for m in seen.topic(S.TOPIC_JOINT_STATES)) >= 30:
+                    break
+            time.sleep(0.05)
+        os.kill(proc.pid, sig)
+        assert proc.wait(60) in (130, 143)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    log = read_log(path)
+    assert log.intact and log.topic(S.TOPIC_RESULT)[-1].data["status"] == "interrupted"
+    result = verify(log)
+    assert result.passed, result.lines()
+    assert result.samples == len(log.topic(S.TOPIC_JOINT_STATES))
+    assert any("verified up to its last logged state" in n for n in result.notes)

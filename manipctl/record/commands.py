@@ -56,11 +56,14 @@ class ReplayOutcome:
 
 def replay_log(path: Path, request: ReplayRequest) -> ReplayOutcome:
     """Read, summarize and (as requested) verify and render a log. Never raises for a bad file."""
+    from manipctl.record import schemas as S
     from manipctl.record.reader import LogError, read_log
     from manipctl.record.replay import summarize
 
+    rendering = request.verify or request.png is not None or request.video is not None or request.plot is not None
     try:
-        log = read_log(path)
+        # a summary decodes every step event and the result, and of the other topics only their last message
+        log = read_log(path, keep=None if rendering else (S.TOPIC_STEPS, S.TOPIC_RESULT))
     except LogError as exc:
         return ReplayOutcome(int(ExitCode.INVALID_INPUT), error=str(exc))
     summary = summarize(log)

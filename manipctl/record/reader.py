@@ -4,7 +4,8 @@ The reader walks the file record by record (MCAP framing: opcode, length, body) 
 summary at the end, so a log cut off by SIGKILL, a truncated copy or a file with flipped bits still yields
 every intact record. Every CRC the file carries is checked: chunk CRCs (a damaged chunk is skipped and
 reading goes on after it), attachment CRCs, the data-section CRC and the summary CRC. A length field that
-points past the end of the file (a cut, or a flipped length) ends the reading there.
+points past the end of the file ends the reading there (a cut), unless the file's footer and summary are intact:
+then reading goes on at the next record their chunk, attachment and metadata indexes list (a damaged length).
 
 Raises `LogError` for a file that is not MCAP, or MCAP but not a manipctl log; anything else is reported as
 `RunLog.damage`, never as an exception.
@@ -13,21 +14,28 @@ Raises `LogError` for a file that is not MCAP, or MCAP but not a manipctl log; a
 from __future__ import annotations
 
 import json
+import mmap
+import os
 import struct
 import zlib
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from manipctl.record.schemas import CHANNELS, METADATA_RUN, PROFILE
+from manipctl.spec.diagnostics import printable
+from manipctl.spec.files import regular_file_problem
+
+Buffer = bytes | mmap.mmap
 
 MAGIC = b"\x89MCAP0\r\n"
 _MAX_UNCOMPRESSED = 1 << 30
 """Refuse to decompress chunks claiming more than this [B] (a flipped size field)."""
 
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
-OP_ATTACHMENT, OP_METADATA, OP_DATA_END = 0x09, 0x0C, 0x0F
+OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX, OP_METADATA, OP_METADATA_INDEX, OP_DATA_END = (
+    0x08, 0x09, 0x0A, 0x0C, 0x0D, 0x0F)
 
 
 class LogError(Exception):
@@ -90,11 +98,11 @@ class _Cut(Exception):
     """The data ends inside a record."""
 
 
-def _u32(b: bytes, o: int) -> int:
+def _u32(b: Buffer, o: int) -> int:
     return int(struct.unpack_from("<I", b, o)[0])
 
 
-def _u64(b: bytes, o: int) -> int:
+def _u64(b: Buffer, o: int) -> int:
     return int(struct.unpack_from("<Q", b, o)[0])
 
 
@@ -136,7 +144,7 @@ class _Body:
         return out
 
 
-def _records(data: bytes, start: int, end: int) -> Iterator[tuple[int, int, bytes]]:
+def _records(data: Buffer, start: int, end: int) -> Iterator[tuple[int, int, bytes]]:
     """(offset, opcode, body) of each record in data[start:end]; raises _Cut at a record that does not fit."""
     pos = start
     while pos < end:
@@ -151,10 +159,30 @@ def _records(data: bytes, start: int, end: int) -> Iterator[tuple[int, int, byte
 
 
 class _Parser:
-    def __init__(self, log: RunLog) -> None:
+    def __init__(self, log: RunLog, keep: Collection[str] | None = None) -> None:
         self.log = log
         self.channels: dict[int, str] = {}
         self.known = {i + 1: topic for i, (topic, _) in enumerate(CHANNELS)}
+        self.keep = None if keep is None else frozenset(keep)
+        self.latest: dict[str, tuple[int, int, bytes]] = {}
+        """Topics outside `keep`: (offset, log time, undecoded JSON) of their last message only."""
+
+    def finish(self) -> None:
+        """Decode the last message of each topic that was not kept whole."""
+        for topic, (offset, log_time, raw) in self.latest.items():
+            self.decode(offset, topic, log_time, raw)
+        self.latest.clear()
+
+    def decode(self, offset: int, topic: str, log_time: int, raw: bytes) -> None:
+        try:
+            data = json.loads(raw)
+        except (UnicodeDecodeError, ValueError):
+            self.damage(offset, f"message on {topic} is not valid JSON: skipped")
+            return
+        if not isinstance(data, dict):
+            self.damage(offset, f"message on {topic} is not a JSON object: skipped")
+            return
+        self.log.messages.setdefault(topic, []).append(LogMessage(topic, log_time, data))
 
     def damage(self, offset: int, message: str) -> None:
         self.log.damage.append(Damage(offset, message))
@@ -178,15 +206,10 @@ class _Parser:
         if topic is None:
             self.damage(offset, f"message on unknown channel {cid} skipped")
             return
-        try:
-            data = json.loads(body[22:])
-        except (UnicodeDecodeError, ValueError):
-            self.damage(offset, f"message on {topic} is not valid JSON: skipped")
+        if self.keep is not None and topic not in self.keep:
+            self.latest[topic] = (offset, log_time, bytes(body[22:]))
             return
-        if not isinstance(data, dict):
-            self.damage(offset, f"message on {topic} is not a JSON object: skipped")
-            return
-        self.log.messages.setdefault(topic, []).append(LogMessage(topic, log_time, data))
+        self.decode(offset, topic, log_time, bytes(body[22:]))
 
     def chunk(self, offset: int, body: bytes) -> None:
         b = _Body(body)
@@ -232,7 +255,7 @@ class _Parser:
         if len(body) < 4:
             raise _Cut
         crc = _u32(body, len(body) - 4)
-        if crc != 0 and zlib.crc32(body[:-4]) != crc:
+        if crc != 0 and zlib.crc32(memoryview(body)[:-4]) != crc:
             self.damage(offset, "attachment CRC mismatch: attachment skipped")
             return
         b = _Body(body)
@@ -263,62 +286,109 @@ class _Parser:
             self.metadata(body)
 
 
-def parse_log(data: bytes, path: Path) -> RunLog:
-    """Parse the bytes of a log (see the module docstring). Raises LogError."""
+def _summary_offsets(data: Buffer) -> list[int]:
+    """Record offsets that the summary's indexes list (chunks, attachments, metadata, the data end), sorted.
+
+    Empty when the file has no intact footer or summary. They let reading go on after a record whose length
+    field is damaged: the records after it are where the index says.
+    """
+    size = len(data)
+    at = size - len(MAGIC) - 29
+    if at < len(MAGIC) or data[size - len(MAGIC):] != MAGIC or data[at] != OP_FOOTER or _u64(data, at + 1) != 20:
+        return []
+    summary_start = _u64(data, at + 9)
+    if not len(MAGIC) < summary_start <= at:
+        return []
+    offsets = {summary_start - 13}  # the DataEnd record (opcode, length, CRC) closes the data section
+    try:
+        for _, opcode, body in _records(data, summary_start, at):
+            if opcode == OP_CHUNK_INDEX and len(body) >= 24:
+                offset = _u64(body, 16)
+            elif opcode in (OP_ATTACHMENT_INDEX, OP_METADATA_INDEX) and len(body) >= 8:
+                offset = _u64(body, 0)
+            else:
+                continue
+            if len(MAGIC) <= offset < summary_start:
+                offsets.add(offset)
+    except (_Cut, struct.error):
+        pass
+    return sorted(offsets)
+
+
+def parse_log(data: Buffer, path: Path, *, keep: Collection[str] | None = None) -> RunLog:
+    """Parse the bytes of a log (see the module docstring). Raises LogError.
+
+    `keep`: topics whose every message is decoded; of the others only the last message is (what a summary
+    needs: final poses and the time of the last record), so a summary of a long log stays small. None: all.
+    """
     name = path.name
     if len(data) == 0:
         raise LogError(f"{name}: empty file, not an MCAP log")
     if len(data) < len(MAGIC) or data[:len(MAGIC)] != MAGIC:
         raise LogError(f"{name}: not an MCAP file (no MCAP magic at the start)")
     log = RunLog(path=path, size=len(data))
-    parser = _Parser(log)
+    parser = _Parser(log, keep)
     pos = len(MAGIC)
     header_seen = False
     data_end_seen = False
     summary_start = 0
-    try:
-        for offset, opcode, body in _records(data, pos, len(data)):
-            pos = offset + 9 + len(body)
-            if not header_seen:
-                if opcode != OP_HEADER:
-                    raise LogError(f"{name}: not an MCAP file (the first record is not a header)")
-                b = _Body(body)
-                log.profile = b.string()
-                log.library = b.string()
-                header_seen = True
-                if log.profile != PROFILE and "manipctl" not in log.library:
-                    # another writer's header (a flipped bit spoils only one of the two strings)
+    resume: list[int] | None = None
+    done = False
+    while not done:
+        try:
+            for offset, opcode, body in _records(data, pos, len(data)):
+                pos = offset + 9 + len(body)
+                if not header_seen:
+                    if opcode != OP_HEADER:
+                        raise LogError(f"{name}: not an MCAP file (the first record is not a header)")
+                    b = _Body(body)
+                    log.profile = b.string()
+                    log.library = b.string()
+                    header_seen = True
+                    if log.profile != PROFILE and "manipctl" not in log.library:
+                        # another writer's header (a flipped bit spoils only one of the two strings)
+                        break
+                    continue
+                if opcode == OP_DATA_END:
+                    data_end_seen = True
+                    crc = _u32(body, 0) if len(body) >= 4 else 0
+                    if crc != 0 and zlib.crc32(memoryview(data)[:offset]) != crc:
+                        parser.damage(offset, "data section CRC mismatch: some record is damaged")
+                    summary_start = pos
+                    continue
+                if opcode == OP_FOOTER:
+                    _footer(parser, data, offset, body, summary_start if data_end_seen else offset)
+                    end = offset + 9 + len(body)
+                    if data[end:end + len(MAGIC)] == MAGIC and end + len(MAGIC) == len(data):
+                        log.complete = True
+                    else:
+                        parser.damage(end, "no closing MCAP magic after the footer")
                     break
-                continue
-            if opcode == OP_DATA_END:
-                data_end_seen = True
-                crc = _u32(body, 0) if len(body) >= 4 else 0
-                if crc != 0 and zlib.crc32(data[:offset]) != crc:
-                    parser.damage(offset, "data section CRC mismatch: some record is damaged")
-                summary_start = pos
-                continue
-            if opcode == OP_FOOTER:
-                _footer(parser, data, offset, body, summary_start if data_end_seen else offset)
-                end = offset + 9 + len(body)
-                if data[end:end + len(MAGIC)] == MAGIC and end + len(MAGIC) == len(data):
-                    log.complete = True
-                else:
-                    parser.damage(end, "no closing MCAP magic after the footer")
-                break
-            if data_end_seen:
-                continue  # the summary section repeats what the data section had
-            try:
-                parser.record(offset, opcode, body)
-            except (_Cut, struct.error, UnicodeDecodeError):
-                parser.damage(offset, f"record (opcode 0x{opcode:02x}) is malformed: skipped")
-        else:
-            if header_seen:
-                parser.damage(len(data), f"the file ends after {len(data)} bytes without a footer "
-                                         "(the run was killed or the file was cut)")
-    except _Cut as cut:
-        at = int(cut.args[0]) if cut.args else pos
-        parser.damage(at, f"record at offset {at} runs past the end of the file ({len(data)} bytes): "
-                          "the file was cut here or a length field is damaged")
+                if data_end_seen:
+                    continue  # the summary section repeats what the data section had
+                try:
+                    parser.record(offset, opcode, body)
+                except (_Cut, struct.error, UnicodeDecodeError):
+                    parser.damage(offset, f"record (opcode 0x{opcode:02x}) is malformed: skipped")
+            else:
+                if header_seen:
+                    parser.damage(len(data), f"the file ends after {len(data)} bytes without a footer "
+                                             "(the run was killed or the file was cut)")
+            done = True
+        except _Cut as cut:
+            at = int(cut.args[0]) if cut.args else pos
+            if resume is None:
+                resume = _summary_offsets(data) if header_seen else []
+            after = next((o for o in resume if o > at), None)
+            if after is None:
+                parser.damage(at, f"record at offset {at} runs past the end of the file ({len(data)} bytes): "
+                                  "the file was cut here or a length field is damaged")
+                done = True
+            else:
+                parser.damage(at, f"record at offset {at} has a damaged length field: skipped to offset {after}, "
+                                  "the next record the summary's index lists")
+                pos = after
+    parser.finish()
     if not header_seen:
         raise LogError(f"{name}: an MCAP file cut off inside its header ({len(data)} bytes): nothing to replay")
     if log.profile != PROFILE and METADATA_RUN not in log.metadata:
@@ -329,30 +399,37 @@ def parse_log(data: bytes, path: Path) -> RunLog:
     return log
 
 
-def _footer(parser: _Parser, data: bytes, offset: int, body: bytes, summary_start: int) -> None:
+def _footer(parser: _Parser, data: Buffer, offset: int, body: bytes, summary_start: int) -> None:
     if len(body) < 20:
         parser.damage(offset, "footer is malformed")
         return
     crc = _u32(body, 16)
     if crc != 0:
-        computed = zlib.crc32(data[summary_start:offset + 9 + 16])
+        computed = zlib.crc32(memoryview(data)[summary_start:offset + 9 + 16])
         if computed != crc:
             parser.damage(offset, "summary CRC mismatch")
 
 
-def read_log(path: Path) -> RunLog:
-    """Read a log file (a finished `.mcap` or an interrupted `.mcap.part`). Raises LogError."""
+def read_log(path: Path, *, keep: Collection[str] | None = None) -> RunLog:
+    """Read a log file (a finished `.mcap` or an interrupted `.mcap.part`). Raises LogError.
+
+    The file is mapped, not read: a summary (`keep`: see parse_log) of a log of hundreds of MB costs little
+    more memory than the messages it keeps.
+    """
     path = Path(path)
+    problem = regular_file_problem(path)
+    if problem == "file not found":
+        raise LogError(f"{printable(str(path))}: no such file")
+    if problem is not None:
+        raise LogError(f"{printable(str(path))}: {problem.replace('expected a file', 'expected an MCAP log')}")
     try:
         with open(path, "rb") as f:
-            data = f.read()
-    except FileNotFoundError:
-        raise LogError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise LogError(f"{path}: is a directory, expected an MCAP log") from None
+            if os.fstat(f.fileno()).st_size == 0:
+                return parse_log(b"", path, keep=keep)
+            with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as mapped:
+                return parse_log(mapped, path, keep=keep)
     except OSError as exc:
-        raise LogError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    return parse_log(data, path)
+        raise LogError(f"{printable(str(path))}: cannot read ({exc.strerror or exc})") from None
 
 
 __all__ = ["Damage", "LogError", "LogMessage", "RunLog", "parse_log", "read_log"]

@@ -325,14 +325,27 @@ def verify(log: RunLog, tolerance: float = DEFAULT_TOLERANCE) -> VerifyResult:
     if not commands or commands[0].data.get("op") != "initial":
         raise ReplayError("the log has no initial state command: nothing to re-simulate")
     period = float(info.get("record_period", "0.02"))
+    logged_q = _logged_joint_states(log, list(json.loads(info.get("joint_names", "[]"))))
+    results = log.topic(S.TOPIC_RESULT)
+    ended = str(results[-1].data.get("status", "")) if results else ""
+    # a run stopped by a signal (or an error) ends in the middle of its last command: re-simulate up to the
+    # last state it logged, not to the end of a motion it never finished
+    t_stop = logged_q[-1][0] if ended in ("interrupted", "error") and logged_q else None
     snaps: list[Snapshot] = []
+
+    def record(snap: Snapshot) -> None:
+        if t_stop is not None and snap.time > t_stop + 1e-9:
+            raise _Stopped
+        snaps.append(snap)
+
     done = 0
+    stopped = False
     with scene_from_log(log) as scene:
         control = float(info.get("control_period", "0.004"))
         session = Session(scene, control_period=control)
         first = commands[0].data["args"]
         session.reset(np.asarray(first["q"], dtype=float))
-        session.set_recorder(snaps.append, period)
+        session.set_recorder(record, period)
         done = 1
         for m in commands[1:]:
             op, args = m.data.get("op"), dict(m.data.get("args", {}))
@@ -345,9 +358,13 @@ def verify(log: RunLog, tolerance: float = DEFAULT_TOLERANCE) -> VerifyResult:
             except _Missing as exc:
                 notes.append(f"{exc}: verified up to there")
                 break
+            except _Stopped:
+                stopped = True
+                break
             done += 1
         final_objects = session.object_poses()
-    logged_q = _logged_joint_states(log, list(json.loads(info.get("joint_names", "[]"))))
+    if t_stop is not None:
+        notes.append(f"the run ended {ended} at {t_stop:.2f} s: verified up to its last logged state")
     logged_objects = log.topic(S.TOPIC_OBJECTS)
     n = min(len(snaps), len(logged_q))
     if len(snaps) != len(logged_q) and not log.warnings():
@@ -373,18 +390,24 @@ def verify(log: RunLog, tolerance: float = DEFAULT_TOLERANCE) -> VerifyResult:
     fdev: float | None
     fang: float | None
     fdev, fang = _final_deviation(log, final_objects)
-    if done < len(commands):
+    if t_stop is not None:
+        fdev = fang = None  # taken at the signal, between two logged states: the logged states were compared
+    elif done < len(commands):
         fdev = fang = None
         notes.append("final object poses not compared (not every command was re-executed)")
     elif math.isnan(fdev):
         notes.append("the log has no final state: final object poses not compared")
         fdev = fang = None
-    partial = done < len(commands) or bool(log.warnings()) or fdev is None
+    partial = done < len(commands) or bool(log.warnings()) or fdev is None or stopped
     return VerifyResult(done, n, jdev, vdev, odev, fdev, fang, tolerance, tuple(notes), partial)
 
 
 class _Missing(Exception):
     pass
+
+
+class _Stopped(Exception):
+    """The re-simulation reached the end of an interrupted run's log."""
 
 
 def _apply(session: Any, op: str, args: dict[str, Any], trajectories: dict[int, dict[str, Any]]) -> None:
