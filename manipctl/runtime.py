@@ -18,7 +18,7 @@ import pinocchio as pin
 
 from manipctl.grasping.types import GraspCandidate
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, KinematicsLocalIk, cartesian_path
-from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.collision import OVERLAP_DEPTH, CollisionWorld, overlap_message
 from manipctl.planning.joint import JointPlanRequest, plan_joint
 from manipctl.planning.targets import (
     pose_target,
@@ -36,6 +36,7 @@ from manipctl.robot.model import Group, RobotModel
 from manipctl.sim.scene import RigidPose, build_scene
 from manipctl.sim.session import ExecutionFailure, ExecutionResult, Session
 from manipctl.spec.conditions import Condition
+from manipctl.spec.diagnostics import DiagnosticError, FieldPath
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import SceneObject
 from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions, StepError, StepOutcome
@@ -106,6 +107,30 @@ def rigid(T: pin.SE3) -> RigidPose:
     return RigidPose(xyz=np.array(T.translation, dtype=float), quat_xyzw=np.array([q.x, q.y, q.z, q.w]))
 
 
+def refuse_overlaps(resolved: ResolvedTask, world: CollisionWorld) -> None:
+    """A free object that starts inside another (a cube inside the table) is invalid input: the simulation would
+    eject it. DiagnosticError at the object's line (in the task file, or the world file that defines it)."""
+    overlaps = world.object_overlaps(OVERLAP_DEPTH)
+    if not overlaps:
+        return
+    from manipctl.spec.loader import load_file
+    from manipctl.spec.validate import world_path
+
+    base_dir = resolved.path.resolve().parent
+    world_file = world_path(resolved.task.world, base_dir) if isinstance(resolved.task.world, str) else None
+    diagnostics = []
+    for a, b, depth in overlaps:
+        message = overlap_message(a, b, depth)
+        prefix: FieldPath
+        if a in resolved.task.objects or world_file is None:
+            loaded, prefix = load_file(resolved.path), ("objects", a, "pose")
+            if a not in resolved.task.objects:
+                prefix = ("world", "objects", a, "pose")
+        else:
+            loaded, prefix = load_file(world_file), ("objects", a, "pose")
+        diagnostics.append(loaded.diagnostic(prefix, message))
+    raise DiagnosticError(diagnostics)
+
 DEFAULT_MAX_SIM_TIME = 3600.0
 """Default limit of a run's simulated time [s] (`run --max-sim-time`): an hour, far beyond any shipped task."""
 
@@ -127,6 +152,7 @@ class RunContext:
         self.world = CollisionWorld(self.robot, padding=cfg.collision_padding, T_world_base=self.T_world_base)
         base_dir = resolved.path.resolve().parent
         self.world.add_objects(resolved.collision_objects(), base_dir=base_dir)
+        refuse_overlaps(resolved, self.world)
         self.scene = build_scene(
             resolved.robot,
             resolved.world,

@@ -541,3 +541,126 @@ def test_a_log_finished_after_a_signal_mid_motion_verifies(tmp_path: Path, sig: 
     assert result.passed, result.lines()
     assert result.samples == len(log.topic(S.TOPIC_JOINT_STATES))
     assert any("verified up to its last logged state" in n for n in result.notes)
+
+
+# --- 6. silent mis-reads ---------------------------------------------------------------------------------------------
+
+PANDA = (ROOT / "robots" / "panda" / "robot.yaml").read_text(encoding="utf-8")
+
+
+def panda_with(tmp_path: Path, old: str, new: str) -> Path:
+    assert old in PANDA, old
+    d = tmp_path / "panda"
+    d.mkdir()
+    path = d / "robot.yaml"
+    path.write_text(PANDA.replace(old, new), encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "path", "words"),
+    [
+        ("  gravity_compensation: true", "  gravity_compensation: no", "simulation.gravity_compensation",
+         "expected true or false"),
+        ("  gravity_compensation: true", "  gravity_compensation: 1", "simulation.gravity_compensation",
+         "expected true or false"),
+        ("  approach_axis: [0.0, 0.0, 1.0]", "  approach_axis: [0.0, 0.0, 0.0]", "tcp", "zero vector"),
+        ("  closing_axis: [0.0, 1.0, 0.0]", "  closing_axis: [0.0, 0.0, 1.0]", "tcp", "perpendicular"),
+        ("base_link: panda_link0", "base_link: panda_link3", "base_link", "not the URDF's root link"),
+        ("  joints: [panda_finger_joint1]", "  joints: [panda_joint1]", "gripper.joints[0]",
+         "not in the gripper group 'hand'"),
+        ("table: [[0.0, 0.0], [0.04, 0.08]]", "table: [[0.0, 0.0], [0.09, 0.08]]", "gripper.width.table[1][0]",
+         "outside the limits of panda_finger_joint1"),
+        ("table: [[0.0, 0.0], [0.04, 0.08]]", "table: [[0.0, -0.01], [0.04, 0.08]]", "gripper.width",
+         "cannot be negative"),
+        ("joint_limits:\n", "joint_limits:\n  panda_joint8: {has_velocity_limits: true, max_velocity: 1.0}\n",
+         "joint_limits.panda_joint8", "it has no limits to set"),
+    ],
+)
+def test_robot_mis_reads(tmp_path: Path, old: str, new: str, path: str, words: str) -> None:
+    robot = panda_with(tmp_path, old, new)
+    code, diags, _ = validate(str(robot))
+    assert code == 2
+    assert any(d["path"] == path and words in str(d["message"]) for d in diags), diags
+
+
+def test_strict_booleans_in_every_model() -> None:
+    """No model field takes a lax `bool` (which reads `no`, `off`, `y`, `0` and `1`): each is StrictBool."""
+    import typing
+
+    import pydantic
+
+    import manipctl.steps.registry  # noqa: F401  (imports every step model)
+    from manipctl.spec import moveit_scene, planning, robot, scene, task  # noqa: F401
+    from manipctl.spec.base import Model
+
+    def lax(annotation: object, metadata: list[object]) -> bool:
+        if annotation is bool:
+            return not any(isinstance(m, pydantic.Strict) for m in metadata)
+        origin = typing.get_origin(annotation)
+        if origin is typing.Annotated:
+            inner, *meta = typing.get_args(annotation)
+            return lax(inner, [*metadata, *meta])
+        return any(lax(a, []) for a in typing.get_args(annotation))
+
+    seen, todo, found = set(), [Model], []
+    while todo:
+        cls = todo.pop()
+        for sub in cls.__subclasses__():
+            if sub not in seen:
+                seen.add(sub)
+                todo.append(sub)
+                for name, info in sub.model_fields.items():
+                    if lax(info.annotation, list(info.metadata)):
+                        found.append(f"{sub.__name__}.{name}")
+    assert len(seen) > 30 and not found, found
+
+
+def test_approach_axis_is_normalized() -> None:
+    from manipctl.spec.robot import Tcp
+
+    tcp = Tcp.model_validate({"link": "x", "approach_axis": [0.0, 0.0, 2.0], "closing_axis": [0.0, 3.0, 0.0]})
+    assert tcp.approach_axis == (0.0, 0.0, 1.0) and tcp.closing_axis == (0.0, 1.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "path", "words"),
+    [
+        ("    color: [0.9, 0.3, 0.1, 1.0]", "    color: [5, -3, 2, 9]", "objects.cube.color[0]", "less than or equal"),
+        ("pose: {xyz: [0.21, 0.0, 0.0125]}", "pose: {xyz: [1.0e308, 0.0, 0.0125]}", "objects.cube.pose.xyz",
+         "bounded to the world"),
+        ("  - name: open\n", "  - add_object: {name: cube, object: {shape: sphere, radius: 0.01, "
+         "pose: {xyz: [0.3, 0, 0.1]}, mass: 0.01}}\n  - name: open\n", "steps[1].add_object.name", "already exists"),
+    ],
+)
+def test_task_mis_reads(tmp_path: Path, old: str, new: str, path: str, words: str) -> None:
+    task = task_with(tmp_path, old, new)
+    code, diags, _ = validate(str(task))
+    assert code == 2
+    assert any(d["path"] == path and words in str(d["message"]) for d in diags), diags
+
+
+def test_pick_detections_must_be_stored_before(tmp_path: Path) -> None:
+    import yaml as pyyaml
+
+    text = (ROOT / "tasks" / "panda_grasp_detect.yaml").read_text(encoding="utf-8")
+    task = tmp_path / "t.yaml"
+
+    data = pyyaml.safe_load(text)
+    pick = next(i for i, s in enumerate(data["steps"]) if "pick" in s)
+    data["steps"][pick]["pick"]["detections"] = "never_filled"
+    data["steps"][pick]["pick"]["candidates"] = "detected"
+    task.write_text(pyyaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    code, diags, _ = validate(str(task))
+    assert code == 2
+    assert [d["path"] for d in diags] == [f"steps[{pick}].pick.detections"], diags
+
+
+def test_an_object_inside_another_is_refused_at_its_line(tmp_path: Path) -> None:
+    task = task_with(tmp_path, "pose: {xyz: [0.21, 0.0, 0.0125]}", "pose: {xyz: [0.21, 0.0, 0.0]}")
+    result = CliRunner().invoke(app, ["validate", str(task), "--deep", "--format", "json"])
+    assert result.exit_code == 2, result.output
+    diags = json.loads(result.stdout)
+    assert any(d["path"] == "objects.cube.pose" and "12.5 mm inside 'table'" in d["message"] for d in diags), diags
+    code, out = run_cli(str(task), "--no-log", "--no-progress")
+    assert code == 2 and "12.5 mm inside 'table'" in out and f"{task.name}:{line_of(task, 'xyz: [0.21')}:" in out

@@ -178,6 +178,18 @@ def _hull(geometry: coal.CollisionGeometry) -> coal.CollisionGeometry:
     return geometry
 
 
+OVERLAP_DEPTH = 1e-3
+"""Deepest initial interpenetration of a free object accepted [m] (resting contact is 0)."""
+
+
+def overlap_message(a: str, b: str, depth: float) -> str:
+    return f"object '{a}' starts {depth * 1000:.1f} mm inside '{b}': move it so that the two at most touch"
+
+
+def _coal_transform(T: pin.SE3) -> coal.Transform3s:
+    return coal.Transform3s(np.asarray(T.rotation, dtype=float), np.asarray(T.translation, dtype=float))
+
+
 def pose_se3(pose: Pose) -> pin.SE3:
     """A Pose as an SE3 (xyz with rpy or quat_xyzw; named orientations: only `identity`)."""
     if pose.orientation is not None and pose.orientation != "identity":
@@ -298,6 +310,26 @@ class CollisionWorld:
     def add_objects(self, objects: dict[str, SceneObject], *, base_dir: Path | None = None) -> None:
         for name, obj in objects.items():
             self.add_object(name, obj, base_dir=base_dir)
+
+    def object_overlaps(self, min_depth: float = 1e-3) -> list[tuple[str, str, float]]:
+        """(free object, other object, depth [m]) for every free (movable) world object that penetrates another
+        world object by more than `min_depth` [m]; objects that merely touch (resting on a table) do not count."""
+        request = coal.DistanceRequest()
+        request.enable_signed_distance = True
+        placed = [(n, o) for n, o in self._objects.items() if o.link is None]
+        out: list[tuple[str, str, float]] = []
+        for i, (a, oa) in enumerate(placed):
+            for j, (b, ob) in enumerate(placed):
+                free_a = oa.shape is not None and oa.shape.movable
+                free_b = ob.shape is not None and ob.shape.movable
+                if i == j or not free_a or (free_b and j < i):
+                    continue
+                result = coal.DistanceResult()
+                d = coal.distance(oa.geometry, _coal_transform(oa.placement), ob.geometry,
+                                  _coal_transform(ob.placement), request, result)
+                if d < -min_depth:
+                    out.append((a, b, -float(d)))
+        return out
 
     def remove_object(self, name: str) -> None:
         self._object(name)

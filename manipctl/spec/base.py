@@ -19,6 +19,7 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 __all__ = [
+    "MAX_COORDINATE",
     "NAME_PATTERN",
     "Bool",
     "Float",
@@ -29,6 +30,7 @@ __all__ = [
     "PosFloat",
     "PosInt",
     "PosVec3",
+    "Position",
     "Quat",
     "Str",
     "Unit",
@@ -98,6 +100,27 @@ PosVec3 = Annotated[
     BeforeValidator(_fixed_length(3, "[x, y, z]")),
     WithJsonSchema({**_vector_schema(3), "items": {"type": "number", "exclusiveMinimum": 0}}),
 ]
+MAX_COORDINATE = 100.0
+"""Largest |x|, |y| or |z| of a position [m]: the world a task happens in (1e308 is a typo, not a place)."""
+
+
+def _bounded(v: tuple[float, float, float]) -> tuple[float, float, float]:
+    if max(abs(c) for c in v) > MAX_COORDINATE:
+        raise PydanticCustomError(
+            "world_size",
+            "coordinates are bounded to the world: |x|, |y|, |z| <= {limit} m, got {value}",
+            {"limit": f"{MAX_COORDINATE:g}", "value": f"[{', '.join(f'{c:g}' for c in v)}]"},
+        )
+    return v
+
+
+Position = Annotated[
+    tuple[StrictFloat, StrictFloat, StrictFloat],
+    BeforeValidator(_fixed_length(3, "[x, y, z]")),
+    AfterValidator(_bounded),
+    WithJsonSchema({**_vector_schema(3), "items": {"type": "number", "minimum": -100, "maximum": 100}}),
+]
+"""A point or offset [m], each coordinate within MAX_COORDINATE."""
 Vec4 = Annotated[
     tuple[StrictFloat, StrictFloat, StrictFloat, StrictFloat],
     BeforeValidator(_fixed_length(4, "[r, g, b, a]")),

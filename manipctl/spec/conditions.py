@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydantic import Field, model_validator
 
-from manipctl.spec.base import Bool, Model, Name, PosFloat, Str, Vec3
+from manipctl.spec.base import Bool, Model, Name, PosFloat, Position, Str
 
 PREDICATES = ("in_region", "lifted", "held", "near", "unmoved", "robot_at", "upright")
 
@@ -16,7 +16,9 @@ class Condition(Model):
     in_region: Name | None = Field(default=None, description="The object's center lies in this region.")
     lifted: PosFloat | None = Field(default=None, description="The object is at least this much above its start [m].")
     held: Bool | None = Field(default=None, description="The object is (true) / is not (false) held by the gripper.")
-    near: Vec3 | None = Field(default=None, description="The object's center is within `tolerance` of this point [m].")
+    near: Position | None = Field(
+        default=None, description="The object's center is within `tolerance` of this point [m]."
+    )
     unmoved: Bool | None = Field(default=None, description="The object is within `tolerance` of its start position.")
     upright: Bool | None = Field(
         default=None, description="The object's z axis is within `angle_tolerance` of world z."

@@ -42,7 +42,7 @@ import numpy as np
 import pinocchio as pin
 
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, CartesianResult, cartesian_path
-from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.collision import OVERLAP_DEPTH, CollisionWorld, overlap_message
 from manipctl.planning.targets import pose_target, quat_matrix, rpy_matrix, top_down_grasps, top_down_rotation, yaw_of
 from manipctl.planning.types import FailureReason
 from manipctl.resolve import ResolvedTask, resolve_task
@@ -236,6 +236,10 @@ class _DryRun:
                 ok = False
                 continue
             self.initial_poses[name] = self.world.object_pose(name)
+        for a, b, depth in self.world.object_overlaps(OVERLAP_DEPTH):  # as the start of a run refuses them
+            self.error(("objects", a, "pose") if a in self.resolved.task.objects else ("world",),
+                       overlap_message(a, b, depth))
+            ok = False
         return ok
 
     def collision_path(self, pairs: Sequence[tuple[str, str]]) -> FieldPath:

@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from manipctl.spec.base import Float, Model, Name, Quat, Vec3
+from manipctl.spec.base import Float, Model, Name, Position, Quat, Vec3
 
 NamedOrientation = Literal["top_down", "identity"]
 """`top_down`: the tool's approach axis points straight down (world -z); `identity`: the frame's axes."""
@@ -17,7 +17,7 @@ NAMED_ORIENTATIONS: tuple[str, ...] = ("top_down", "identity")
 class Pose(Model):
     """A pose: `xyz` plus at most one of `rpy`, `quat_xyzw`, `orientation`, in `frame`."""
 
-    xyz: Vec3 = Field(description="Position [m].")
+    xyz: Position = Field(description="Position [m].")
     rpy: Vec3 | None = Field(
         default=None, description="Roll, pitch, yaw [rad] about the fixed x, y, z axes (R = Rz Ry Rx)."
     )
@@ -49,7 +49,7 @@ class Pose(Model):
 class Transform(Model):
     """A rigid transform given as translation plus quaternion, like a hand-eye calibration result."""
 
-    xyz: Vec3 = Field(description="Translation [m].")
+    xyz: Position = Field(description="Translation [m].")
     quat_xyzw: Quat | None = Field(default=None, description="Unit quaternion [x, y, z, w].")
     rpy: Vec3 | None = Field(default=None, description="Roll, pitch, yaw [rad].")
 

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import itertools
+import math
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, model_validator
 
-from manipctl.spec.base import Float, Model, Name, NonNegFloat, PosFloat, Str, Vec3
+from manipctl.spec.base import Bool, Float, Model, Name, NonNegFloat, PosFloat, Str, Vec3
 from manipctl.spec.poses import Transform
 from manipctl.spec.scene import Friction
 
@@ -29,6 +30,24 @@ class Tcp(Model):
         "the approach axis along world -z.",
     )
 
+    @model_validator(mode="after")
+    def _axes(self) -> Tcp:
+        """Both axes are directions: normalized here (a length would scale every approach distance); a zero
+        axis, or jaws that close within 5 degrees of the approach direction, are errors."""
+        unit: dict[str, Vec3] = {}
+        for key in ("approach_axis", "closing_axis"):
+            v = getattr(self, key)
+            norm = math.sqrt(sum(c * c for c in v))
+            if norm < 1e-9:
+                raise ValueError(f"{key} is the zero vector: give a direction in the TCP frame, e.g. [0, 0, 1]")
+            unit[key] = (v[0] / norm, v[1] / norm, v[2] / norm)
+        a, c = unit["approach_axis"], unit["closing_axis"]
+        if abs(sum(x * y for x, y in zip(a, c, strict=True))) > math.sin(math.radians(5.0)):
+            raise ValueError("closing_axis must be perpendicular to approach_axis (the jaws close across the approach)")
+        object.__setattr__(self, "approach_axis", a)
+        object.__setattr__(self, "closing_axis", c)
+        return self
+
 
 class WidthMap(Model):
     """Jaw gap as a function of the gripper joint: a piecewise-linear table of (joint [rad or m], width [m])."""
@@ -46,6 +65,8 @@ class WidthMap(Model):
             raise ValueError("table joint values must be strictly increasing")
         if not (all(b > a for a, b in itertools.pairwise(ws)) or all(b < a for a, b in itertools.pairwise(ws))):
             raise ValueError("table widths must be strictly monotonic")
+        if min(ws) < 0.0:
+            raise ValueError(f"table widths are jaw gaps and cannot be negative (got {min(ws)})")
         return self
 
 
@@ -69,11 +90,11 @@ class Gripper(Model):
 class JointLimit(Model):
     """A joint_limits.yaml entry."""
 
-    has_velocity_limits: bool | None = None
+    has_velocity_limits: Bool | None = None
     max_velocity: PosFloat | None = Field(default=None, description="[rad/s] or [m/s].")
-    has_acceleration_limits: bool | None = None
+    has_acceleration_limits: Bool | None = None
     max_acceleration: PosFloat | None = Field(default=None, description="[rad/s^2] or [m/s^2].")
-    has_jerk_limits: bool | None = None
+    has_jerk_limits: Bool | None = None
     max_jerk: PosFloat | None = Field(default=None, description="[rad/s^3] or [m/s^3].")
     max_effort: PosFloat | None = Field(default=None, description="[N m] or [N].")
 
@@ -100,7 +121,7 @@ class Simulation(Model):
 
     timestep: PosFloat = Field(default=0.002, description="Physics time step [s].")
     actuators: dict[Name, Actuator] = Field(default_factory=dict, description="Actuators by joint.")
-    gravity_compensation: bool = Field(default=True, description="Compensate gravity on the robot's bodies.")
+    gravity_compensation: Bool = Field(default=True, description="Compensate gravity on the robot's bodies.")
     impratio: PosFloat = Field(default=10.0, description="Friction-to-normal impedance ratio (grasp stability).")
     cone: Literal["pyramidal", "elliptic"] = Field(default="elliptic", description="Friction cone.")
     finger_friction: Friction | None = Field(default=None, description="Friction of the finger geoms.")

@@ -4,15 +4,30 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field, model_validator
+from pydantic import BeforeValidator, Field, WithJsonSchema, model_validator
 
-from manipctl.spec.base import Bool, Float, Int, Model, Name, PosFloat, PosVec3, Str, Vec3, Vec4
+from manipctl.spec.base import Bool, Float, Int, Model, Name, PosFloat, Position, PosVec3, Str, Unit, Vec3
 from manipctl.spec.poses import Pose, Transform
 
 Friction = Annotated[
     PosVec3 | PosFloat,
     Field(description="Sliding friction, or [sliding, torsional, rolling] as MuJoCo takes it."),
 ]
+
+
+Rgba = Annotated[
+    tuple[Unit, Unit, Unit, Unit],
+    BeforeValidator(lambda v: _rgba_length(v)),
+    WithJsonSchema({"type": "array", "items": {"type": "number", "minimum": 0, "maximum": 1},
+                    "minItems": 4, "maxItems": 4}),
+]
+"""A color [r, g, b, a], each in [0, 1]."""
+
+
+def _rgba_length(value: object) -> object:
+    if isinstance(value, list | tuple) and len(value) != 4:
+        raise ValueError(f"expected 4 numbers [r, g, b, a], got {len(value)}")
+    return value
 
 
 class _ObjectBase(Model):
@@ -24,7 +39,7 @@ class _ObjectBase(Model):
         default=False, description="A fixed obstacle (a table, a wall) that never moves even if it has a mass."
     )
     friction: Friction | None = Field(default=None)
-    color: Vec4 | None = Field(default=None, description="RGBA color, each in [0, 1].")
+    color: Rgba | None = Field(default=None, description="RGBA color, each in [0, 1].")
 
     @property
     def movable(self) -> bool:
@@ -70,7 +85,7 @@ SceneObject = Annotated[
 class Region(Model):
     """An axis-aligned box in the world, such as a drop zone."""
 
-    center: Vec3 = Field(description="Center [m], world frame.")
+    center: Position = Field(description="Center [m], world frame.")
     size: PosVec3 = Field(description="Full extents [m].")
 
 

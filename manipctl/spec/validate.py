@@ -42,6 +42,7 @@ from manipctl.steps.detect_grasps import DetectGrasps
 from manipctl.steps.grasp import Grasp
 from manipctl.steps.gripper import Gripper as GripperStep
 from manipctl.steps.move import Move
+from manipctl.steps.pick import Pick
 from manipctl.steps.release import Release
 from manipctl.steps.remove_object import RemoveObject
 
@@ -148,8 +149,17 @@ class _Checker:
 
     def robot_refs(self, desc: RobotDescription, cfg: RobotConfig) -> None:
         links, joints, groups = set(desc.links), desc.joints, desc.groups
+        children = {j.child for j in joints.values()}
+        roots = [link for link in desc.links if link not in children]
         if cfg.base_link not in links:
             self.error(("base_link",), _unknown("link", cfg.base_link, links))
+        elif roots and cfg.base_link not in roots:
+            # the planning model is the whole URDF tree: poses are given in its root's frame
+            self.error(
+                ("base_link",),
+                f"base_link '{cfg.base_link}' is not the URDF's root link: only the root ('{roots[0]}') is "
+                "supported as the base; place the robot with the world's robot_base",
+            )
         if cfg.arm_group not in groups:
             self.error(("arm_group",), _unknown("group", cfg.arm_group, groups))
         if cfg.tcp.link not in links:
@@ -160,11 +170,26 @@ class _Checker:
             g = cfg.gripper
             if g.group not in groups:
                 self.error(("gripper", "group"), _unknown("group", g.group, groups))
+            own = groups.get(g.group, ())
             for i, j in enumerate(g.joints):
                 if j not in joints:
                     self.error(("gripper", "joints", i), _unknown("joint", j, joints))
+                elif g.group in groups and j not in own:
+                    self.error(
+                        ("gripper", "joints", i),
+                        f"joint '{j}' is not in the gripper group '{g.group}'; its joints: "
+                        f"{', '.join(own) or '(none)'}",
+                    )
             if g.width.joint not in joints:
                 self.error(("gripper", "width", "joint"), _unknown("joint", g.width.joint, joints))
+            else:
+                wj = joints[g.width.joint]
+                for i, row in enumerate(g.width.table):
+                    if wj.type != "continuous" and not (wj.lower - 1e-9 <= row[0] <= wj.upper + 1e-9):
+                        self.error(
+                            ("gripper", "width", "table", i, 0),
+                            f"{row[0]} is outside the limits of {wj.name} [{wj.lower}, {wj.upper}]",
+                        )
             for key, state_name in (("open_state", g.open_state), ("closed_state", g.closed_state)):
                 if state_name not in desc.named_states:
                     self.error(("gripper", key), _unknown("named state", state_name, desc.named_states))
@@ -179,6 +204,9 @@ class _Checker:
         for jn in cfg.joint_limits:
             if jn not in joints:
                 self.error(("joint_limits", jn), _unknown("joint", jn, desc.movable_joints()), key=True)
+            elif not joints[jn].movable:
+                self.error(("joint_limits", jn), f"joint '{jn}' is {joints[jn].type}: it has no limits to set",
+                           key=True)
         for jn in cfg.simulation.actuators:
             if jn not in joints:
                 self.error(("simulation", "actuators", jn), _unknown("joint", jn, desc.movable_joints()), key=True)
@@ -371,6 +399,7 @@ class _Checker:
             if cam.frame not in frames:
                 self.error(("cameras", name, "frame"), _unknown("frame", cam.frame, frames))
         seen_names: dict[str, int] = {}
+        stores: set[str] = set()
         gripper = desc.config.gripper
         for i, entry in enumerate(task.steps):
             if entry.name is not None:
@@ -394,8 +423,21 @@ class _Checker:
                 if body.planner is not None:
                     self.planner_name(planning, (*at, "planner"), body.planner)
             if isinstance(body, AddObject):
+                if body.name in objects:
+                    self.error(
+                        (*at, "name"),
+                        f"object '{body.name}' already exists: choose another name (or remove_object it first)",
+                    )
                 objects.add(body.name)
                 continue
+            if isinstance(body, DetectGrasps):
+                stores.add(body.store)
+            if isinstance(body, Pick) and body.candidates == "detected" and body.detections not in stores:
+                self.error(
+                    (*at, "detections"),
+                    f"no detect_grasps step before this one stores grasps as '{body.detections}'; stored: "
+                    f"{', '.join(sorted(stores)) or '(none)'}",
+                )
             if isinstance(body, AllowCollision):
                 names = objects | set(desc.links)
                 if body.object not in names:

@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 from pydantic import Field, model_validator
 
-from manipctl.spec.base import Name, PosFloat, Vec3
+from manipctl.spec.base import Name, PosFloat, Position
 from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions, StepOutcome, fmt_xyz
 
 if TYPE_CHECKING:
@@ -17,7 +17,9 @@ class Descend(MotionOptions, CartesianOptions, GraspGeometry):
     """Move the TCP in a straight line to an object's grasp pose, to a point, or down by a distance."""
 
     object: Name | None = Field(default=None, description="Descend to this object's grasp pose.")
-    to: Vec3 | None = Field(default=None, description="Descend to this TCP position (world) [m], keeping orientation.")
+    to: Position | None = Field(
+        default=None, description="Descend to this TCP position (world) [m], keeping orientation."
+    )
     distance: PosFloat | None = Field(default=None, description="Descend by this much along the approach axis [m].")
 
     @model_validator(mode="after")

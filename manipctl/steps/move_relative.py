@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING, Literal
 
 from pydantic import Field, model_validator
 
-from manipctl.spec.base import Bool, Vec3
+from manipctl.spec.base import Bool, Position, Vec3
 from manipctl.steps.base import CartesianOptions, MotionOptions, StepOutcome, fmt_xyz
 
 if TYPE_CHECKING:
@@ -16,7 +16,7 @@ if TYPE_CHECKING:
 class MoveRelative(MotionOptions, CartesianOptions):
     """Move the TCP by a translation / rotation, in the world or the TCP frame, in a straight line."""
 
-    translation: Vec3 = Field(default=(0.0, 0.0, 0.0), description="Offset [m].")
+    translation: Position = Field(default=(0.0, 0.0, 0.0), description="Offset [m].")
     rotation: Vec3 = Field(default=(0.0, 0.0, 0.0), description="Rotation as roll, pitch, yaw [rad].")
     frame: Literal["world", "tcp"] = Field(default="world", description="Frame the offset is expressed in.")
     cartesian: Bool = Field(default=True, description="Straight line (true) or a free joint-space motion (false).")

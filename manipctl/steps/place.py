@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 from pydantic import Field, model_validator
 
-from manipctl.spec.base import Name, PosFloat, Vec3
+from manipctl.spec.base import Name, PosFloat, Position
 from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions, StepOutcome, fmt_xyz
 
 if TYPE_CHECKING:
@@ -16,7 +16,7 @@ if TYPE_CHECKING:
 class Place(MotionOptions, CartesianOptions, GraspGeometry):
     """Move above a place position (joint-space plan), then descend in a straight line to it."""
 
-    at: Vec3 | None = Field(default=None, description="TCP position at the place pose (world) [m].")
+    at: Position | None = Field(default=None, description="TCP position at the place pose (world) [m].")
     region: Name | None = Field(default=None, description="Place at the center of this region instead.")
     object: Name | None = Field(default=None, description="The held object (default: whatever is held).")
     approach: PosFloat = Field(default=0.05, description="Height above the place pose to come from [m].")
