@@ -623,6 +623,40 @@ def bench_record(
     raise typer.Exit(guarded(body))
 
 
+@bench_app.command("fuzz")
+def bench_fuzz(
+    validate_cases: Annotated[int, typer.Option("--validate", min=0, help="Mutated files to validate.")] = 1400,
+    runs: Annotated[int, typer.Option("--runs", min=0, help="Runs of tasks with extreme but legal values.")] = 50,
+    logs: Annotated[int, typer.Option("--logs", min=0, help="Damaged logs to replay.")] = 200,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of every mutation.")] = 0,
+    timeout: Annotated[float, typer.Option("--timeout", min=0.1, help="Per validate / replay case [s].")] = 20.0,
+    run_timeout: Annotated[float, typer.Option("--run-timeout", min=1.0, help="Per run [s].")] = 300.0,
+    max_sim_time: Annotated[
+        float, typer.Option("--max-sim-time", min=0.001, help="--max-sim-time of each run [s].")
+    ] = 120.0,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Hostile inputs: mutated task / world / robot / MoveIt files and file-system oddities against validate,
+    extreme but legal tasks against run, damaged logs against replay. Counts exit codes, tracebacks and hangs.
+
+    Example: manipctl bench fuzz --validate 1400 --runs 50 --logs 200 --seed 0 --format json
+    """
+    from manipctl.bench.fuzz import format_fuzz, run_fuzz_bench
+
+    def body() -> int:
+        if fmt not in ("text", "json"):
+            raise UserError(f"unknown format '{fmt}': use text or json")
+        result = run_fuzz_bench(validate_cases, runs, logs, seed, timeout, run_timeout, max_sim_time,
+                                progress=None if fmt == "json" else (lambda line: typer.echo(line, err=True)))
+        if fmt == "json":
+            print_json(result)
+        else:
+            typer.echo(format_fuzz(result))
+        return 0
+
+    raise typer.Exit(guarded(body))
+
+
 @bench_app.command("grasp")
 def bench_grasp(
     task: Annotated[Path, typer.Option("--task", help="Task file to repeat.")],

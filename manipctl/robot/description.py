@@ -289,8 +289,15 @@ def _load_description(path: Path) -> RobotDescription:
     loaded = load_file(path)
     config = validate_model(RobotConfig, loaded)
     directory = path.parent
-    urdf = resolve_uri(config.urdf, directory)
-    srdf = resolve_uri(config.srdf, directory)
+    refs = [(key, path_problem(ref)) for key, ref in (("urdf", config.urdf), ("srdf", config.srdf))]
+    bad = [loaded.diagnostic((key,), f"{problem}: name the {key.upper()} file") for key, problem in refs if problem]
+    if bad:
+        raise DiagnosticError(bad)
+    try:
+        urdf = resolve_uri(config.urdf, directory)
+        srdf = resolve_uri(config.srdf, directory)
+    except (OSError, RuntimeError) as exc:  # a symlink loop on the way
+        raise DiagnosticError([loaded.diagnostic(("urdf",), f"cannot resolve the robot's files: {exc}")]) from None
     errors = []
     for key, p in (("urdf", urdf), ("srdf", srdf)):
         problem = regular_file_problem(p)
@@ -319,6 +326,11 @@ def _load_description(path: Path) -> RobotDescription:
         collision_meshes=collision_meshes(urdf_doc),
         source=loaded,
     )
+
+
+def clear_description_cache() -> None:
+    """Forget the robots loaded so far (they are cached by path, for processes that rewrite robot files)."""
+    _load_description.cache_clear()
 
 
 def load_description(ref: str, relative_to: Path | None = None) -> RobotDescription:
