@@ -664,3 +664,12 @@ def test_an_object_inside_another_is_refused_at_its_line(tmp_path: Path) -> None
     assert any(d["path"] == "objects.cube.pose" and "12.5 mm inside 'table'" in d["message"] for d in diags), diags
     code, out = run_cli(str(task), "--no-log", "--no-progress")
     assert code == 2 and "12.5 mm inside 'table'" in out and f"{task.name}:{line_of(task, 'xyz: [0.21')}:" in out
+
+
+def test_printable_escapes_what_no_terminal_can_print() -> None:
+    from manipctl.spec.diagnostics import printable
+
+    assert printable("x\ud800") == "x\\ud800"
+    assert printable(os.fsdecode(b"t\xff.yaml")) == "t\\xff.yaml"
+    assert printable("a\x00b") == "a\\x00b"
+    assert printable("plain") == "plain"

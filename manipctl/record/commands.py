@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from manipctl.errors import ExitCode
+from manipctl.spec.diagnostics import printable
 
 DEFAULT_LOG_DIR = Path("runs")
 
@@ -109,7 +110,8 @@ def replay_log(path: Path, request: ReplayRequest) -> ReplayOutcome:
         lines.append(f"wrote {kind}: {file}")
     if wrote:
         out["wrote"] = wrote
-    return ReplayOutcome(code, out, lines, warnings)
+    # a log written before strings were checked may hold lone surrogates: the terminal cannot print them
+    return ReplayOutcome(code, out, [printable(line) for line in lines], [printable(w) for w in warnings])
 
 
 __all__ = ["DEFAULT_LOG_DIR", "ReplayOutcome", "ReplayRequest", "default_log_path", "replay_log"]
