@@ -54,6 +54,8 @@ from scipy.spatial import cKDTree  # type: ignore[import-untyped]
 from manipctl.errors import UserError
 from manipctl.planning.types import FailureReason
 from manipctl.robot.model import Group, RobotModel
+from manipctl.spec.diagnostics import printable
+from manipctl.spec.files import UnreadableFile, read_regular
 from manipctl.spec.planning import KINEMATICS_SOLVERS, KinematicsConfig
 
 FloatArray = npt.NDArray[np.float64]
@@ -887,12 +889,12 @@ def load_pose_targets(path: Path) -> list[pin.SE3]:
     `quat_xyzw` may be left out (identity orientation, for position-only IK) and is normalized.
     Raises UserError with the file name and the offending entry.
     """
-    name = str(path)
+    name = printable(str(path))
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise UserError(f"{name}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
+        text = read_regular(path, 1 << 24).decode("utf-8")
+    except UnreadableFile as exc:
+        raise UserError(f"{name}: {'no such file' if exc.reason == 'file not found' else exc.reason}") from None
+    except UnicodeDecodeError as exc:
         raise UserError(f"{name}: cannot read: {exc}") from None
     try:
         doc = json.loads(text)
