@@ -149,9 +149,9 @@ def mutate(text: str, rng: random.Random) -> str:
 def prepare_directory(root: Path) -> None:
     """The file-system oddities that mutated values name, next to the mutated files."""
     shipped = project_root()
-    for sub in ("tasks", "worlds"):
+    # all of tasks/, worlds/ and robots/: a run started in `root` finds its robots and worlds there
+    for sub in ("tasks", "worlds", "robots"):
         shutil.copytree(shipped / sub, root / sub, dirs_exist_ok=True)
-    shutil.copytree(shipped / "robots" / "so101", root / "robots" / "so101", dirs_exist_ok=True)
     (root / "loop.yaml").symlink_to(root / "loop.yaml")
     os.mkfifo(root / "fifo.yaml")
     (root / "d.yaml").mkdir()
