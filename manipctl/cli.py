@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -11,7 +12,7 @@ from typing import Annotated, Any, Literal, TypeVar
 import typer
 
 from manipctl.errors import DiagnosticError, ExitCode, UserError
-from manipctl.spec.diagnostics import Diagnostic, render
+from manipctl.spec.diagnostics import Diagnostic, printable, render
 
 app = typer.Typer(
     name="manipctl",
@@ -539,7 +540,7 @@ def bench_ik(
 @app.command()
 def run(
     task: Annotated[Path, typer.Argument(help="The task file.")],
-    seed: Annotated[int | None, typer.Option("--seed", help="Override the task's seed.")] = None,
+    seed: Annotated[int | None, typer.Option("--seed", min=0, help="Override the task's seed (>= 0).")] = None,
     log: Annotated[
         Path | None, typer.Option("--log", help="Where to write the MCAP log (default: runs/<task>-<time>.mcap).")
     ] = None,
@@ -554,6 +555,10 @@ def run(
         str, typer.Option("--log-perception", help="What detections and picks log: none, clouds (calibration, "
                           "downsampled cloud, ranked grasps) or all (also depth and color images).")
     ] = "clouds",
+    max_sim_time: Annotated[
+        float,
+        typer.Option("--max-sim-time", min=0.001, help="Simulated seconds the run may take; the step past it fails."),
+    ] = 3600.0,  # runtime.DEFAULT_MAX_SIM_TIME (not imported: it loads the simulator)
 ) -> None:
     """Plan every step with the real planners and execute it in the MuJoCo simulation; log it to MCAP.
 
@@ -603,20 +608,27 @@ def run(
             console.print(f"{mark} [bold]{label}[/] ({kind}): {report.message}", markup=True)
 
         if no_log:
-            report, _ = run_task(task, RunOptions(seed=seed), progress=None if no_progress else progress)
+            report, _ = run_task(task, RunOptions(seed=seed, max_sim_time=max_sim_time),
+                                 progress=None if no_progress else progress)
         else:
             from manipctl.record.commands import default_log_path
             from manipctl.record.recorder import RecordOptions, record_run
+            from manipctl.record.writer import log_target_problem
 
-            log_path = log or default_log_path(task)
+            log_path = log if log is not None else default_log_path(task)
+            problem = log_target_problem(log_path, protect=(task,))
+            if problem is not None:  # before the run: a refused target must not cost a whole run
+                raise UserError(f"--log {printable(str(log_path))}: {problem}")
             try:
-                report, _ = record_run(task, log_path, RunOptions(seed=seed),
+                report, _ = record_run(task, log_path, RunOptions(seed=seed, max_sim_time=max_sim_time),
                                        RecordOptions(wall_clock=log_timing, command_line=tuple(sys.argv),
                                                      perception=perception),
                                        progress=None if no_progress else progress)
             finally:
-                if log_path.exists():
-                    typer.echo(f"log: {log_path}", err=True)
+                part = log_path.with_name(log_path.name + ".part")
+                shown = part if os.path.exists(part) else log_path if os.path.exists(log_path) else None
+                if shown is not None:
+                    typer.echo(f"log: {printable(str(shown))}", err=True)
             if video is not None:
                 from manipctl.record.commands import ReplayRequest, replay_log
 
@@ -747,6 +759,40 @@ def bench_record(
         return 0
 
     raise typer.Exit(guarded(body, fmt))
+
+
+@bench_app.command("fuzz")
+def bench_fuzz(
+    validate_cases: Annotated[int, typer.Option("--validate", min=0, help="Mutated files to validate.")] = 1400,
+    runs: Annotated[int, typer.Option("--runs", min=0, help="Runs of tasks with extreme but legal values.")] = 50,
+    logs: Annotated[int, typer.Option("--logs", min=0, help="Damaged logs to replay.")] = 200,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of every mutation.")] = 0,
+    timeout: Annotated[float, typer.Option("--timeout", min=0.1, help="Per validate / replay case [s].")] = 20.0,
+    run_timeout: Annotated[float, typer.Option("--run-timeout", min=1.0, help="Per run [s].")] = 300.0,
+    max_sim_time: Annotated[
+        float, typer.Option("--max-sim-time", min=0.001, help="--max-sim-time of each run [s].")
+    ] = 120.0,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Hostile inputs: mutated task / world / robot / MoveIt files and file-system oddities against validate,
+    extreme but legal tasks against run, damaged logs against replay. Counts exit codes, tracebacks and hangs.
+
+    Example: manipctl bench fuzz --validate 1400 --runs 50 --logs 200 --seed 0 --format json
+    """
+    from manipctl.bench.fuzz import format_fuzz, run_fuzz_bench
+
+    def body() -> int:
+        if fmt not in ("text", "json"):
+            raise UserError(f"unknown format '{fmt}': use text or json")
+        result = run_fuzz_bench(validate_cases, runs, logs, seed, timeout, run_timeout, max_sim_time,
+                                progress=None if fmt == "json" else (lambda line: typer.echo(line, err=True)))
+        if fmt == "json":
+            print_json(result)
+        else:
+            typer.echo(format_fuzz(result))
+        return 0
+
+    raise typer.Exit(guarded(body))
 
 
 @bench_app.command("grasp")

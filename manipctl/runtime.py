@@ -18,7 +18,7 @@ import pinocchio as pin
 
 from manipctl.grasping.types import GraspCandidate, PickCandidates
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions
-from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.collision import OVERLAP_DEPTH, CollisionWorld, overlap_message
 from manipctl.planning.joint import JointPlanRequest, plan_joint
 from manipctl.planning.sequence import (
     Candidates,
@@ -40,6 +40,7 @@ from manipctl.robot.se3 import rigid, se3
 from manipctl.sim.scene import RigidPose, build_scene
 from manipctl.sim.session import ExecutionFailure, ExecutionResult, Session
 from manipctl.spec.conditions import Condition
+from manipctl.spec.diagnostics import DiagnosticError, FieldPath
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import SceneObject
 from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions, StepError, StepOutcome
@@ -120,6 +121,34 @@ class RunState:
     the interpreter adds it to the step's reported planning time."""
 
 
+def refuse_overlaps(resolved: ResolvedTask, world: CollisionWorld) -> None:
+    """A free object that starts inside another (a cube inside the table) is invalid input: the simulation would
+    eject it. DiagnosticError at the object's line (in the task file, or the world file that defines it)."""
+    overlaps = world.object_overlaps(OVERLAP_DEPTH)
+    if not overlaps:
+        return
+    from manipctl.spec.loader import load_file
+    from manipctl.spec.validate import world_path
+
+    base_dir = resolved.path.resolve().parent
+    world_file = world_path(resolved.task.world, base_dir) if isinstance(resolved.task.world, str) else None
+    diagnostics = []
+    for a, b, depth in overlaps:
+        message = overlap_message(a, b, depth)
+        prefix: FieldPath
+        if a in resolved.task.objects or world_file is None:
+            loaded, prefix = load_file(resolved.path), ("objects", a, "pose")
+            if a not in resolved.task.objects:
+                prefix = ("world", "objects", a, "pose")
+        else:
+            loaded, prefix = load_file(world_file), ("objects", a, "pose")
+        diagnostics.append(loaded.diagnostic(prefix, message))
+    raise DiagnosticError(diagnostics)
+
+DEFAULT_MAX_SIM_TIME = 3600.0
+"""Default limit of a run's simulated time [s] (`run --max-sim-time`): an hour, far beyond any shipped task."""
+
+
 class RunContext:
     """Everything a step handler needs: one per run, built from the resolved task."""
 
@@ -130,12 +159,15 @@ class RunContext:
         events: RunEvents | None = None,
         *,
         seed: int | None = None,
+        max_sim_time: float = DEFAULT_MAX_SIM_TIME,
     ) -> None:
         self.resolved = resolved
         self.rng = rng
         self.seed = resolved.task.seed if seed is None else seed
         """The run's seed: look-aheads draw from generators derived from it, not from `rng`."""
         self.events = events or RunEvents()
+        self.max_sim_time = max_sim_time
+        """Simulated time a run may take [s]; a motion or a wait that would go past it fails its step."""
         self.robot = RobotModel(resolved.robot)
         cfg = resolved.robot.config
         base = resolved.world.robot_base
@@ -143,6 +175,7 @@ class RunContext:
         self.world = CollisionWorld(self.robot, padding=cfg.collision_padding, T_world_base=self.T_world_base)
         base_dir = resolved.path.resolve().parent
         self.world.add_objects(resolved.collision_objects(), base_dir=base_dir)
+        refuse_overlaps(resolved, self.world)
         self.scene = build_scene(
             resolved.robot,
             resolved.world,
@@ -442,6 +475,7 @@ class RunContext:
         planning_s += time.perf_counter() - t0
         if not isinstance(traj, Trajectory):
             raise StepError(f"time parameterization failed: {traj.message}")
+        self.check_sim_time(traj.duration, "the trajectory", "raise max_velocity_scaling_factor or --max-sim-time")
         if self.events.on_trajectory is not None:
             self.events.on_trajectory(label, traj, planner, planning_s, fraction)
         outcome = self.sim.execute(traj)
@@ -451,6 +485,14 @@ class RunContext:
         self.state.planning_s += planning_s
         self.state.exec_s += outcome.duration
         return MotionResult(traj, outcome, planning_s, planner, fraction)
+
+    def check_sim_time(self, duration: float, what: str, hint: str) -> None:
+        """Refuse to simulate `duration` [s] more when it would take the run past `max_sim_time`."""
+        if self.sim.time + duration > self.max_sim_time:
+            raise StepError(
+                f"{what} lasts {duration:.1f} s and would take the run to {self.sim.time + duration:.1f} s of "
+                f"simulated time, past the limit of {self.max_sim_time:g} s: {hint}"
+            )
 
     def note_contacts(self, label: str, outcome: ExecutionResult) -> None:
         """Keep robot-world contacts that no step allowed (the fingers may touch the held / released object)."""

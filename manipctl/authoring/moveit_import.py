@@ -17,7 +17,7 @@ from typing import Any
 
 from manipctl.authoring.writer import WrittenRobot, home_values, relative, write_robot
 from manipctl.errors import UserError
-from manipctl.robot.description import JointInfo, parse_srdf, parse_urdf
+from manipctl.robot.description import JointInfo, parse_srdf, parse_urdf, read_xml
 from manipctl.robot.resources import find_package, package_roots, robots_dir
 from manipctl.spec.loader import load_file
 
@@ -213,8 +213,8 @@ def import_moveit_config(
     setup = _setup_assistant(config_dir)
     urdf = _locate_urdf(config_dir, setup, roots)
     srdf = _locate_srdf(config_dir, setup)
-    joints, links = parse_urdf(urdf.path)
-    groups, states, _ = parse_srdf(srdf.path, joints)
+    joints, links = parse_urdf(read_xml(urdf.path))
+    groups, states, _ = parse_srdf(read_xml(srdf.path), joints)
     name, virtual_child, effectors, tips = _srdf_semantics(srdf.path)
     effector_groups = {g for _, g, _ in effectors}
     arms = [g for g in groups if g not in effector_groups and groups[g]]

@@ -23,7 +23,7 @@ import yaml
 
 from manipctl.authoring.writer import WrittenRobot, home_values, relative, write_robot
 from manipctl.errors import UserError
-from manipctl.robot.description import JointInfo, parse_urdf, read_description
+from manipctl.robot.description import JointInfo, parse_urdf, read_description, read_xml
 from manipctl.robot.resources import PACKAGE_PREFIX, locate, robots_dir, share_dirs
 
 _GRIPPER_WORDS = re.compile(r"finger|gripper|jaw|claw|hand|knuckle", re.IGNORECASE)
@@ -139,7 +139,7 @@ def init_robot(
         raise UserError(where.describe())
     if not where.is_file():
         raise UserError(f"{where}: no such URDF")
-    joints, links = parse_urdf(where)
+    joints, links = parse_urdf(read_xml(where))
     if not joints:
         raise UserError(f"{where}: the URDF has no joints")
     base_link = base or _root(joints, links)

@@ -49,7 +49,7 @@ import pinocchio as pin
 
 from manipctl.lookahead import lookahead_seed, plan_steps, sequence_stages
 from manipctl.planning.cartesian import CartesianFailure, CartesianResult
-from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.collision import OVERLAP_DEPTH, CollisionWorld, overlap_message
 from manipctl.planning.sequence import (
     Kinematics,
     KinState,
@@ -258,6 +258,10 @@ class _DryRun:
                 ok = False
                 continue
             self.initial_poses[name] = self.world.object_pose(name)
+        for a, b, depth in self.world.object_overlaps(OVERLAP_DEPTH):  # as the start of a run refuses them
+            self.error(("objects", a, "pose") if a in self.resolved.task.objects else ("world",),
+                       overlap_message(a, b, depth))
+            ok = False
         return ok
 
     def collision_path(self, pairs: Sequence[tuple[str, str]]) -> FieldPath:

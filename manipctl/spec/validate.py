@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -11,8 +11,12 @@ from pydantic import ValidationError
 
 from manipctl.robot.description import RobotDescription, RobotNotFound, fold_mimic_joints, load_description
 from manipctl.robot.resources import available_worlds, project_root, worlds_dir
-from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath
+from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath, printable
+from manipctl.spec.files import path_problem, regular_file_problem
 from manipctl.spec.loader import LoadedYaml, load_file
+from manipctl.spec.meshes import mesh_problem
+from manipctl.spec.moveit_scene import read_planning_scene
+from manipctl.spec.planner_params import parameter_problem
 from manipctl.spec.planning import (
     PILZ_PLANNERS,
     PIPELINES,
@@ -26,7 +30,7 @@ from manipctl.spec.planning import (
 )
 from manipctl.spec.poses import Pose
 from manipctl.spec.robot import RobotConfig
-from manipctl.spec.scene import MeshObject, MoveItScene, World
+from manipctl.spec.scene import MeshObject, MoveItScene, SceneObject, World
 from manipctl.spec.suggest import closest
 from manipctl.spec.task import Task
 from manipctl.spec.validation import validate_model
@@ -41,6 +45,7 @@ from manipctl.steps.detect_grasps import DetectGrasps
 from manipctl.steps.grasp import Grasp
 from manipctl.steps.gripper import Gripper as GripperStep
 from manipctl.steps.move import Move
+from manipctl.steps.pick import Pick
 from manipctl.steps.release import Release
 from manipctl.steps.remove_object import RemoveObject
 
@@ -94,12 +99,22 @@ def collect(paths: Sequence[Path]) -> list[Path]:
         paths = [p for p in (root / "tasks", root / "robots", root / "worlds") if p.exists()]
     out: list[Path] = []
     for p in paths:
-        if p.is_dir():
+        if path_problem(p) is None and _is_dir(p):
             out += sorted(q for q in p.rglob("*.yaml") if q.is_file())
             out += sorted(q for q in p.rglob("*.yml") if q.is_file())
         else:
             out.append(p)
     return out
+
+
+MAX_IK_TIMEOUT = 10.0
+"""Longest IK timeout per attempt [s]; a run turns it into an iteration budget."""
+MAX_IK_ATTEMPTS = 1000
+def _is_dir(path: Path) -> bool:
+    try:
+        return path.is_dir()
+    except (OSError, ValueError):
+        return False
 
 
 def _unknown(kind: str, name: str, options: Iterable[str], plural: str | None = None) -> str:
@@ -133,8 +148,17 @@ class _Checker:
 
     def robot_refs(self, desc: RobotDescription, cfg: RobotConfig) -> None:
         links, joints, groups = set(desc.links), desc.joints, desc.groups
+        children = {j.child for j in joints.values()}
+        roots = [link for link in desc.links if link not in children]
         if cfg.base_link not in links:
             self.error(("base_link",), _unknown("link", cfg.base_link, links))
+        elif roots and cfg.base_link not in roots:
+            # the planning model is the whole URDF tree: poses are given in its root's frame
+            self.error(
+                ("base_link",),
+                f"base_link '{cfg.base_link}' is not the URDF's root link: only the root ('{roots[0]}') is "
+                "supported as the base; place the robot with the world's robot_base",
+            )
         if cfg.arm_group not in groups:
             self.error(("arm_group",), _unknown("group", cfg.arm_group, groups))
         if cfg.tcp.link not in links:
@@ -145,11 +169,26 @@ class _Checker:
             g = cfg.gripper
             if g.group not in groups:
                 self.error(("gripper", "group"), _unknown("group", g.group, groups))
+            own = groups.get(g.group, ())
             for i, j in enumerate(g.joints):
                 if j not in joints:
                     self.error(("gripper", "joints", i), _unknown("joint", j, joints))
+                elif g.group in groups and j not in own:
+                    self.error(
+                        ("gripper", "joints", i),
+                        f"joint '{j}' is not in the gripper group '{g.group}'; its joints: "
+                        f"{', '.join(own) or '(none)'}",
+                    )
             if g.width.joint not in joints:
                 self.error(("gripper", "width", "joint"), _unknown("joint", g.width.joint, joints))
+            else:
+                wj = joints[g.width.joint]
+                for i, row in enumerate(g.width.table):
+                    if wj.type != "continuous" and not (wj.lower - 1e-9 <= row[0] <= wj.upper + 1e-9):
+                        self.error(
+                            ("gripper", "width", "table", i, 0),
+                            f"{row[0]} is outside the limits of {wj.name} [{wj.lower}, {wj.upper}]",
+                        )
             for key, state_name in (("open_state", g.open_state), ("closed_state", g.closed_state)):
                 if state_name not in desc.named_states:
                     self.error(("gripper", key), _unknown("named state", state_name, desc.named_states))
@@ -179,6 +218,9 @@ class _Checker:
         for jn in cfg.joint_limits:
             if jn not in joints:
                 self.error(("joint_limits", jn), _unknown("joint", jn, desc.movable_joints()), key=True)
+            elif not joints[jn].movable:
+                self.error(("joint_limits", jn), f"joint '{jn}' is {joints[jn].type}: it has no limits to set",
+                           key=True)
         for jn in cfg.simulation.actuators:
             if jn not in joints:
                 self.error(("simulation", "actuators", jn), _unknown("joint", jn, desc.movable_joints()), key=True)
@@ -248,6 +290,30 @@ class _Checker:
                     self.planner_name(cfg, (*at, key, "default_planner_config"), settings.default_planner_config)
         if cfg.default_planner_config is not None:
             self.planner_name(cfg, (*path, "default_planner_config"), cfg.default_planner_config)
+        for name, pc in configs.items():
+            where = (*path, "planner_configs", name) if name in cfg.planner_configs else (
+                *path, "ompl", "planner_configs", name)
+            for key, value in pc.params.items():
+                problem = parameter_problem(key, value)
+                if problem is not None:
+                    self.error((*where, key), problem)
+        for g, kin in cfg.kinematics.items():
+            at = (*path, "kinematics", g)
+            if kin.free_axis is not None and sum(c * c for c in kin.free_axis) < 1e-12:
+                self.error(
+                    (*at, "free_axis"), "free_axis is the zero vector: give the free rotation axis, e.g. [0, 0, 1]"
+                )
+            if kin.kinematics_solver_timeout > MAX_IK_TIMEOUT:
+                self.error(
+                    (*at, "kinematics_solver_timeout"),
+                    f"timeout per IK attempt is at most {MAX_IK_TIMEOUT:g} s, got {kin.kinematics_solver_timeout:g}"
+                    " (MoveIt's default is 0.005 s)",
+                )
+            if kin.kinematics_solver_attempts > MAX_IK_ATTEMPTS:
+                self.error(
+                    (*at, "kinematics_solver_attempts"),
+                    f"at most {MAX_IK_ATTEMPTS} IK attempts, got {kin.kinematics_solver_attempts}",
+                )
         params = cfg.plan_request_params
         if params is not None and params.planner_id is not None:
             self.planner_name(cfg, (*path, "plan_request_params", "planner_id"), params.planner_id)
@@ -342,11 +408,37 @@ class _Checker:
 
     # --- worlds ---------------------------------------------------------------------------------------
     def world_objects(self, world: World, prefix: FieldPath, base_dir: Path) -> None:
-        for name, obj in world.objects.items():
-            if isinstance(obj, MeshObject) and not (base_dir / obj.file).exists():
-                self.error((*prefix, "objects", name, "file"), f"mesh file not found: {base_dir / obj.file}")
-        if world.moveit_scene is not None and not (base_dir / world.moveit_scene).exists():
-            self.error((*prefix, "moveit_scene"), f"file not found: {base_dir / world.moveit_scene}")
+        self.mesh_files(world.objects, (*prefix, "objects"), base_dir)
+        if world.moveit_scene is not None:
+            self.moveit_scene((*prefix, "moveit_scene"), world.moveit_scene, base_dir)
+
+    def mesh_files(self, objects: Mapping[str, SceneObject], prefix: FieldPath, base_dir: Path) -> None:
+        for name, obj in objects.items():
+            if not isinstance(obj, MeshObject):
+                continue
+            path = base_dir / obj.file
+            problem = path_problem(obj.file) or mesh_problem(path)
+            if problem == "file not found":
+                self.error((*prefix, name, "file"), f"mesh file not found: {printable(str(path))}")
+            elif problem is not None:
+                self.error((*prefix, name, "file"), f"{printable(str(path))}: {problem}")
+
+    def moveit_scene(self, path: FieldPath, ref: str, base_dir: Path) -> None:
+        """The scene file is read and checked now: run reads it the same way."""
+        scene = base_dir / ref
+        problem = path_problem(ref) or regular_file_problem(scene)
+        if problem == "file not found":
+            self.error(path, f"file not found: {printable(str(scene))}")
+            return
+        if problem is not None:
+            self.error(path, f"{printable(str(scene))}: {problem}: name a MoveIt PlanningScene YAML file")
+            return
+        try:
+            read_planning_scene(scene)
+        except DiagnosticError as exc:
+            first = exc.diagnostics[0]
+            self.error(path, f"the MoveIt scene is invalid: {first.file}:{first.line}:{first.column}: {first.message}")
+            self.errors += exc.diagnostics
 
     # --- tasks ----------------------------------------------------------------------------------------
     def task(self, task: Task, base_dir: Path) -> None:
@@ -376,9 +468,7 @@ class _Checker:
             )
         if planning is not None:
             self.planning(desc, planning, ("planning",), data.get("planning"))
-        for name, obj in task.objects.items():
-            if isinstance(obj, MeshObject) and not (base_dir / obj.file).exists():
-                self.error(("objects", name, "file"), f"mesh file not found: {base_dir / obj.file}")
+        self.mesh_files(task.objects, ("objects",), base_dir)
         world_objects = dict(world.objects) if world is not None else {}
         objects = set(world_objects) | set(task.objects)
         regions = set(task.regions) | (set(world.regions) if world is not None else set())
@@ -389,10 +479,12 @@ class _Checker:
         for name, f in task.frames.items():
             if f.parent not in frames:
                 self.error(("frames", name, "parent"), _unknown("frame", f.parent, frames))
+        self.frame_cycles(task, world)
         for name, cam in task.cameras.items():
             if cam.frame not in frames:
                 self.error(("cameras", name, "frame"), _unknown("frame", cam.frame, frames))
         seen_names: dict[str, int] = {}
+        stores: set[str] = set()
         gripper = desc.config.gripper
         for i, entry in enumerate(task.steps):
             if entry.name is not None:
@@ -416,8 +508,21 @@ class _Checker:
                 if body.planner is not None:
                     self.planner_name(planning, (*at, "planner"), body.planner)
             if isinstance(body, AddObject):
+                if body.name in objects:
+                    self.error(
+                        (*at, "name"),
+                        f"object '{body.name}' already exists: choose another name (or remove_object it first)",
+                    )
                 objects.add(body.name)
                 continue
+            if isinstance(body, DetectGrasps):
+                stores.add(body.store)
+            if isinstance(body, Pick) and body.candidates == "detected" and body.detections not in stores:
+                self.error(
+                    (*at, "detections"),
+                    f"no detect_grasps step before this one stores grasps as '{body.detections}'; stored: "
+                    f"{', '.join(sorted(stores)) or '(none)'}",
+                )
             if isinstance(body, AllowCollision):
                 names = objects | set(desc.links)
                 if body.object not in names:
@@ -466,6 +571,26 @@ class _Checker:
                 self.error(("success", i, "in_region"), _unknown("region", cond.in_region, regions))
             if cond.robot_at is not None and cond.robot_at not in desc.named_states:
                 self.error(("success", i, "robot_at"), _unknown("named state", cond.robot_at, desc.named_states))
+
+    def frame_cycles(self, task: Task, world: World | None) -> None:
+        """A frame that is its own ancestor has no pose: report each cycle once, at its first frame's parent."""
+        parents = {n: f.parent for n, f in (world.frames.items() if world is not None else ())}
+        parents.update({n: f.parent for n, f in task.frames.items()})
+        reported: set[str] = set()
+        for start in task.frames:
+            chain = [start]
+            while chain[-1] in parents and len(chain) <= len(parents):
+                nxt = parents[chain[-1]]
+                if nxt in chain:
+                    cycle = chain[chain.index(nxt) :]
+                    if not reported & set(cycle):
+                        reported |= set(cycle)
+                        shown = " -> ".join([*cycle, nxt])
+                        at = next((c for c in cycle if c in task.frames), start)
+                        self.error(("frames", at, "parent"), f"frames form a cycle ({shown}): parent one of them "
+                                   "to world or a robot link")
+                    break
+                chain.append(nxt)
 
     def gripper_state(self, desc: RobotDescription, path: FieldPath, state: str) -> None:
         gripper = desc.config.gripper
@@ -526,18 +651,26 @@ class _Checker:
         if isinstance(ref, World):
             return ref
         if isinstance(ref, MoveItScene):
-            if not (base_dir / ref.moveit_scene).exists():
-                self.error(("world", "moveit_scene"), f"file not found: {base_dir / ref.moveit_scene}")
+            self.moveit_scene(("world", "moveit_scene"), ref.moveit_scene, base_dir)
+            return None
+        problem = path_problem(ref)
+        if problem is not None:
+            self.error(("world",), f"world '{printable(ref)}': {problem}: name a world or a world file")
             return None
         path = world_path(ref, base_dir)
         if path is None:
-            self.error(("world",), _unknown("world", ref, available_worlds()))
+            self.error(("world",), _unknown("world", printable(ref), available_worlds()))
             return None
         try:
             loaded = load_file(path)
             return validate_model(World, loaded)
-        except DiagnosticError:
-            self.error(("world",), f"world '{ref}' is invalid: run manipctl validate {path}")
+        except DiagnosticError as exc:
+            first = exc.diagnostics[0]
+            self.error(
+                ("world",),
+                f"world '{printable(ref)}' is invalid: {first.file}:{first.line}:{first.column}: {first.message}"
+                f" (run manipctl validate {printable(str(path))})",
+            )
             return None
 
 
@@ -545,12 +678,15 @@ def world_path(ref: str, base_dir: Path) -> Path | None:
     """`tabletop` -> worlds/tabletop.yaml; a path stays a path (relative to the task file)."""
     if ref == "empty" and not (worlds_dir() / "empty.yaml").exists():
         return None
+    if path_problem(ref) is not None:
+        return None
     if ref.endswith((".yaml", ".yml")) or "/" in ref:
         p = Path(ref)
         p = p if p.is_absolute() else (base_dir / p)
-        return p if p.exists() else None
-    p = worlds_dir() / f"{ref}.yaml"
-    return p if p.exists() else None
+    else:
+        p = worlds_dir() / f"{ref}.yaml"
+    # a symlink loop, a FIFO or a device is a path that exists: load_file says what is wrong with it
+    return p if regular_file_problem(p) != "file not found" else None
 
 
 def check_file(
