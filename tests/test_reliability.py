@@ -192,9 +192,9 @@ PLANNING = "  kinematics:\n    arm:\n      kinematics_solver: kdl_kinematics_plu
         ("planning:\n", "planning:\n  planner_configs: {B: {type: geometric::RRT, goal_bias: 5}}\n",
          "planning.planner_configs.B.goal_bias", "fraction in [0, 1]"),
         ("planning:\n", "planning:\n  planning_pipelines: {pipeline_names: [chomp]}\n",
-         "planning.planning_pipelines.pipeline_names[0]", "'chomp' is not available"),
+         "planning.planning_pipelines.pipeline_names", "pipeline 'ompl', which pipeline_names does not load"),
         ("{planning_attempts: 10,", "{planning_pipeline: chomp, planning_attempts: 10,",
-         "planning.plan_request_params.planning_pipeline", "'chomp' is not available"),
+         "planning.plan_request_params.planning_pipeline", "pipeline 'chomp' cannot be used (this build lacks it)"),
         ("regions:\n", "frames:\n  a: {parent: b, transform: {xyz: [0, 0, 0]}}\n"
          "  b: {parent: a, transform: {xyz: [0, 0, 0]}}\nregions:\n", "frames.a.parent", "cycle (a -> b -> a)"),
         ("description: SO-101 picks", 'description: "x\\ud800" #', "description", "lone surrogate"),

@@ -23,6 +23,7 @@ from manipctl.spec.planning import (
     PLANNER_PARAMETERS,
     UNAVAILABLE_PIPELINES,
     UNAVAILABLE_PLANNERS,
+    PipelineNames,
     PlanningConfig,
     pipeline_name,
     planner_type,
@@ -325,6 +326,19 @@ class _Checker:
                     (*path, "plan_request_params", "planning_pipeline"),
                     f"pipeline '{params.planning_pipeline}' cannot be used ({why}); pipelines: {', '.join(PIPELINES)}",
                 )
+        pipes = cfg.planning_pipelines
+        if isinstance(pipes, PipelineNames):
+            loaded = [pipeline_name(n) for n in pipes.pipeline_names]
+            chosen = pipeline_name(params.planning_pipeline) if params is not None else "ompl"
+            if chosen in PIPELINES and chosen not in loaded:
+                # requests would go to a pipeline that is not loaded: MoveIt refuses them, so must we
+                own = self.own_planning(path)
+                named = own is not None and own.plan_request_params is not None and (
+                    "planning_pipeline" in own.plan_request_params.model_fields_set)
+                at = (*path, "plan_request_params", "planning_pipeline") if named else (
+                    *path, "planning_pipelines", "pipeline_names")
+                self.error(at, f"requests plan with pipeline '{chosen}', which pipeline_names does not load "
+                               f"({', '.join(pipes.pipeline_names)}): add {chosen} to pipeline_names")
         return cfg
 
     def file_key(self, at: FieldPath, group: str, aliases: dict[str, str]) -> str:
