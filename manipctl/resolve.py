@@ -51,6 +51,8 @@ class MotionSettings:
     velocity_scaling: float
     acceleration_scaling: float
     longest_valid_segment_fraction: float
+    start_state_max_bounds_error: float = 0.05
+    """How far outside its limits the start state may be and still be clamped onto them [rad]."""
 
 
 @dataclass(frozen=True)
@@ -94,14 +96,28 @@ class ResolvedTask:
             raise ValueError(f"unknown planner '{name}' (validation should have caught this)")
         return PlannerChoice(name, full, {})
 
+    def start_state_max_bounds_error(self, pilz: bool) -> float:
+        """The pipeline's `start_state_max_bounds_error` [rad] (MoveIt's CheckStartStateBounds), from the `ompl:` /
+        `pilz:` block or `planning_pipelines`; the other pipeline's value when only that one is given; 0.05."""
+        names = ("pilz", "ompl") if pilz else ("ompl", "pilz")
+        pipelines = self.planning.planning_pipelines
+        for name in names:
+            block = getattr(self.planning, name)
+            if block is None and isinstance(pipelines, dict):
+                block = pipelines.get(name)
+            if block is not None:
+                return float(block.start_state_max_bounds_error)
+        return 0.05
+
     def motion(self, step: MotionOptions | None, group: str) -> MotionSettings:
         params = self.request_params
         settings = self.planning.groups.get(group)
         lvsf = (settings.longest_valid_segment_fraction if settings is not None else None) or (
             self.planning.longest_valid_segment_fraction or 0.005
         )
+        planner = self.planner(step.planner if step is not None else None, group)
         return MotionSettings(
-            planner=self.planner(step.planner if step is not None else None, group),
+            planner=planner,
             planning_time=(step.planning_time if step is not None and step.planning_time else None)
             or params.planning_time,
             planning_attempts=params.planning_attempts,
@@ -110,6 +126,7 @@ class ResolvedTask:
             acceleration_scaling=(step.max_acceleration_scaling_factor if step is not None else None)
             or params.max_acceleration_scaling_factor,
             longest_valid_segment_fraction=lvsf,
+            start_state_max_bounds_error=self.start_state_max_bounds_error(planner.is_pilz),
         )
 
     def collision_objects(self) -> dict[str, SceneObject]:

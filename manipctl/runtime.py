@@ -9,24 +9,34 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import pinocchio as pin
 
 from manipctl.grasping.types import GraspCandidate
+from manipctl.planning.bounds import DEFAULT_START_STATE_MAX_BOUNDS_ERROR, JointClamp
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, KinematicsLocalIk, cartesian_path
-from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.collision import CollisionWorld, Support
 from manipctl.planning.joint import JointPlanRequest, plan_joint
+from manipctl.planning.placement import (
+    TOUCH_ZONE,
+    PlaceTarget,
+    above,
+    place_point,
+    place_targets,
+    tcp_place_targets,
+)
 from manipctl.planning.targets import (
     pose_target,
     quat_matrix,
     rpy_matrix,
     top_down_grasps,
     top_down_rotation,
-    yaw_of,
+    wrap_angle,
 )
 from manipctl.planning.timing import time_parameterize
 from manipctl.planning.types import JointPath, PlanFailure, Trajectory
@@ -39,6 +49,9 @@ from manipctl.spec.conditions import Condition
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import SceneObject
 from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions, StepError, StepOutcome
+
+if TYPE_CHECKING:
+    from manipctl.steps.place import Place
 
 # Wall-clock IK timeouts would make runs depend on the machine's load; a run converts them into iteration
 # budgets instead (about 30 us per iteration here), so the same task and seed give the same motions.
@@ -54,16 +67,37 @@ class MotionResult:
     planning_s: float
     planner: str
     fraction: float = 1.0
+    notes: tuple[str, ...] = ()
+    """What the planner adjusted on the way (a start state clamped onto the joint limits)."""
 
     def outcome(self, what: str) -> StepOutcome:
         e = self.execution
         frac = f", {self.fraction:.0%} of the line" if self.fraction < 1.0 else ""
         error = f"TCP error {e.max_tcp_error * 1e3:.2f} mm"
+        notes = "".join(f"; {n}" for n in self.notes)
         return StepOutcome(
-            f"{what} ({self.planner}{frac}, {self.trajectory.duration:.2f} s, {error})",
+            f"{what} ({self.planner}{frac}, {self.trajectory.duration:.2f} s, {error}){notes}",
             self.planning_s,
             e.duration,
         )
+
+
+@dataclass(frozen=True)
+class PlacePlan:
+    """How `place` sets an object down: the chosen target, the support and the configuration above it."""
+
+    held: str
+    target: PlaceTarget
+    support: Support | None
+    """None for a TCP position given directly (no surface looked for)."""
+    q_above: np.ndarray
+    """Full configuration at the pose above the release pose."""
+    T_touch: pin.SE3 | None
+    """`T_world_tcp` where the touch zone begins (None: the whole descent is in it)."""
+    tried: int
+    rejected: tuple[str, ...]
+    """Why the yaws before the chosen one were rejected."""
+    planning_s: float
 
 
 @dataclass
@@ -94,6 +128,8 @@ class RunState:
     """Grasp candidates stored by `detect_grasps` under their `store` name, best first; `pick` reads them."""
     grasped_at: dict[str, np.ndarray] = field(default_factory=dict)
     """4x4 `T_tcp_object` of each object when it was attached: the `held` check measures slip against it."""
+    picked_at: dict[str, np.ndarray] = field(default_factory=dict)
+    """4x4 `T_world_object` of each object when it was attached: `place` sets it down in this orientation."""
 
 
 def se3(pose: RigidPose) -> pin.SE3:
@@ -232,20 +268,107 @@ class RunContext:
     def with_position(self, T_world_tcp: pin.SE3, xyz: Sequence[float]) -> pin.SE3:
         return pin.SE3(T_world_tcp.rotation, np.asarray(xyz, dtype=float))
 
-    def place_target(self, at: Sequence[float], geometry: GraspGeometry, name: str | None) -> pin.SE3:
-        """`T_world_tcp` that puts the held object's center at `at`, top-down at the current grasp yaw."""
-        yaw = geometry.yaw
-        if yaw is None:
-            yaw = yaw_of(self.tcp_world().rotation @ np.linalg.inv(self.top_down()))
-        R = self.top_down(yaw)
-        held = name or self.state.held
-        if held is not None:
-            # keep the object where it sits in the hand
-            T_tcp_obj = self.tcp_world().actInv(se3(self.sim.object_pose(held)))
-            p_tcp = np.asarray(at, dtype=float) - R @ T_tcp_obj.translation
+    def held_grasp(self, name: str) -> tuple[pin.SE3, np.ndarray]:
+        """(`T_tcp_object` measured when the grasp closed, the object's world rotation then) of a held object."""
+        T_now = se3(self.sim.object_pose(name))
+        grasped = self.state.grasped_at.get(name)
+        picked = self.state.picked_at.get(name)
+        T_tcp_obj = pin.SE3(grasped) if grasped is not None else self.tcp_world().actInv(T_now)
+        R_picked = np.asarray(picked, dtype=float)[:3, :3] if picked is not None else T_now.rotation
+        return T_tcp_obj, R_picked
+
+    def place_plan(self, step: Place, group: Group) -> PlacePlan:
+        """Where the held object is set down (the support under the target, `planning.placement`) and the first
+        of its yaws whose pose above (collision-free IK), descent and release are all feasible."""
+        t0 = time.perf_counter()
+        self.sync_world()
+        held = step.object or self.state.held
+        if held is None:
+            raise StepError("nothing is held: grasp an object first (`grasp: {object: ...}`) or name it in `object`")
+        objects = {**self.resolved.objects, **self._extra_objects}
+        if held not in objects or held in self._removed_objects:
+            raise StepError(f"unknown object '{held}'")
+        obj = objects[held]
+        T_tcp_obj, R_picked = self.held_grasp(held)
+        points = self.world.object_points(held) if held in self.world.object_names else None
+        support: Support | None = None
+        if step.tcp is not None:
+            targets = tcp_place_targets(obj, T_tcp_obj, R_picked, step.tcp, yaw=step.yaw,
+                                        R_top_down=self.top_down())
         else:
-            p_tcp = np.asarray(at, dtype=float) - R @ np.asarray(geometry.grasp_offset, dtype=float)
-        return pin.SE3(R, p_tcp + np.array([0.0, 0.0, geometry.height]))
+            region = self.resolved.regions[step.region] if step.region is not None else None
+            xy, z_max = place_point(step.at, region.center if region else None, region.size if region else None)
+            support = self.world.support_under(xy, z_max, exclude=(held,))
+            picked = self.state.picked_at.get(held)
+            prefer = self.azimuth_turn(np.asarray(picked)[:3, 3] if picked is not None else None, xy)
+            targets = place_targets(obj, T_tcp_obj, R_picked, xy, support.z, yaw=step.yaw,
+                                    clearance=step.clearance, points=points, prefer=prefer,
+                                    R_top_down=self.top_down())
+        touch = min(TOUCH_ZONE + self.world.padding, step.approach)
+        tolerance = self.settings(step, group).start_state_max_bounds_error
+        rejected: list[str] = []
+        for target in targets:
+            T_release = target.T_world_tcp
+            T_above = above(T_release, step.approach)
+            T_touch = above(T_release, touch) if step.approach - touch > 1e-6 else None
+            ik = self.solve_ik(T_above, group)
+            why = f"yaw {math.degrees(target.yaw):+.0f} deg"
+            if isinstance(ik, IkFailure):
+                rejected.append(f"{why}: no IK above the place pose ({ik.message})")
+                continue
+            try:
+                q = ik.q
+                if T_touch is not None:
+                    path = self.cartesian_to([T_touch], group, step, q_start=q,
+                                             start_state_max_bounds_error=tolerance)[0]
+                    q = self._full(path.goal, group, q)
+                with self.allow_support(held, support):
+                    self.cartesian_to([T_release], group, step, q_start=q, start_state_max_bounds_error=tolerance)
+            except StepError as exc:
+                rejected.append(f"{why}: descent: {exc}")
+                continue
+            return PlacePlan(held, target, support, ik.q, T_touch, len(rejected) + 1, tuple(rejected),
+                             time.perf_counter() - t0)
+        where = f"on '{support.name}' (top z {support.z:.3f})" if support is not None else "at the TCP position"
+        raise StepError(f"cannot set '{held}' down {where}: " + "; ".join(rejected))
+
+    def place_descent(self, label: str, plan: PlacePlan, group: Group, step: Place) -> list[MotionResult]:
+        """The straight descent of `place`: down to the touch zone, then (the object may touch its support) to the
+        release pose."""
+        out = []
+        if plan.T_touch is not None:
+            out.append(self.move_line(label, [plan.T_touch], group, step, step))
+        with self.allow_support(plan.held, plan.support):
+            out.append(self.move_line(label, [plan.target.T_world_tcp], group, step, step))
+        return out
+
+    @contextmanager
+    def allow_support(self, held: str, support: Support | None) -> Iterator[None]:
+        """The held object may touch the support it is set down on, for the last line of the descent only."""
+        name = support.name if support is not None and support.name in self.world.object_names else None
+        if name is None or held not in self.world.object_names or self.world.allowed(held, name):
+            yield
+            return
+        self.world.allow(held, name, True)
+        try:
+            yield
+        finally:
+            self.world.allow(held, name, False)
+
+    def azimuth_turn(self, picked_xyz: np.ndarray | None, xy: Sequence[float]) -> float:
+        """How far the target's azimuth about the robot base is from where the object was picked [rad]: the turn
+        that keeps a grasp the same relative to the robot (tried first for objects symmetric about z)."""
+        if picked_xyz is None:
+            return 0.0
+        base = self.T_world_base.translation
+        a0 = math.atan2(float(picked_xyz[1] - base[1]), float(picked_xyz[0] - base[0]))
+        a1 = math.atan2(float(xy[1] - base[1]), float(xy[0] - base[0]))
+        return wrap_angle(a1 - a0)
+
+    def _full(self, q_group: np.ndarray, group: Group, base: np.ndarray) -> np.ndarray:
+        q = np.array(base, dtype=float)
+        q[group.q_indices] = q_group
+        return q
 
     # --- kinematics -------------------------------------------------------------------------------------
     def ik_options(self, group: str, *, position_only: bool | None = None) -> IkOptions:
@@ -304,8 +427,10 @@ class RunContext:
     def settings(self, step: MotionOptions | None, group: Group) -> MotionSettings:
         return self.resolved.motion(step, group.name)
 
-    def plan_to(self, q_goal: np.ndarray, group: Group, settings: MotionSettings) -> tuple[JointPath, float, str]:
-        """A collision-free joint path from the current state to `q_goal` (full configuration)."""
+    def plan_to(self, q_goal: np.ndarray, group: Group, settings: MotionSettings
+                ) -> tuple[JointPath, float, str, tuple[str, ...]]:
+        """A collision-free joint path from the current state to `q_goal` (full configuration), and notes (a
+        start state clamped onto the joint limits)."""
         q_now = self.q()
         planner = settings.planner
         request = JointPlanRequest(
@@ -316,6 +441,7 @@ class RunContext:
             planning_time=settings.planning_time,
             planning_attempts=settings.planning_attempts,
             longest_valid_segment_fraction=settings.longest_valid_segment_fraction,
+            start_state_max_bounds_error=settings.start_state_max_bounds_error,
             seed=self.next_seed(),
         )
         start = time.perf_counter()
@@ -323,7 +449,7 @@ class RunContext:
         elapsed = time.perf_counter() - start
         if isinstance(result, PlanFailure):
             raise StepError(f"planning failed ({result.reason.value}): {result.message}")
-        return result.path, elapsed, planner.name
+        return result.path, elapsed, planner.name, _clamp_notes(result.start_clamp)
 
     def ik_solver(self, group: Group) -> IkSolver:
         """The run's IK solver of a group (kept: it caches its reach and seed table between queries)."""
@@ -334,15 +460,24 @@ class RunContext:
         return solver
 
     def cartesian_to(
-        self, waypoints: Sequence[pin.SE3], group: Group, options: CartesianOptions, *, avoid_collisions: bool = True
-    ) -> tuple[JointPath, float, float]:
-        """A straight-line path through `waypoints` (T_world_tcp); returns (path, fraction, planning time)."""
+        self,
+        waypoints: Sequence[pin.SE3],
+        group: Group,
+        options: CartesianOptions,
+        *,
+        avoid_collisions: bool = True,
+        q_start: np.ndarray | None = None,
+        start_state_max_bounds_error: float = DEFAULT_START_STATE_MAX_BOUNDS_ERROR,
+    ) -> tuple[JointPath, float, float, tuple[str, ...]]:
+        """A straight-line path through `waypoints` (T_world_tcp) from `q_start` (default: now); returns (path,
+        fraction, planning time, notes: a start state clamped onto the joint limits)."""
         start = time.perf_counter()
         ik_options = self.cartesian_ik_options(group.name)
+        q0 = self.q() if q_start is None else np.asarray(q_start, dtype=float)
         result = cartesian_path(
             self.robot,
             group,
-            self.q(),
+            q0,
             [self.T_world_base.actInv(T) for T in waypoints],
             eef_step=options.eef_step,
             jump_threshold=options.jump_threshold,
@@ -350,6 +485,7 @@ class RunContext:
             is_valid=(lambda q: not self.world.in_collision(q)) if avoid_collisions else None,
             ik=KinematicsLocalIk(self.robot, group, ik_options, solver=self.ik_solver(group)),
             ik_options=ik_options,
+            start_state_max_bounds_error=start_state_max_bounds_error,
         )
         elapsed = time.perf_counter() - start
         if isinstance(result, CartesianFailure):
@@ -357,7 +493,7 @@ class RunContext:
                 f"Cartesian path only {result.fraction:.0%} feasible (min_fraction {options.min_fraction:.0%}): "
                 f"{result.message}"
             )
-        return result.path, result.fraction, elapsed
+        return result.path, result.fraction, elapsed, _clamp_notes(result.start_clamp)
 
     def execute(
         self,
@@ -368,6 +504,7 @@ class RunContext:
         planning_s: float,
         planner: str,
         fraction: float = 1.0,
+        notes: tuple[str, ...] = (),
     ) -> MotionResult:
         """Time-parameterize `path`, log it, run it in the simulation and record unplanned contacts."""
         t0 = time.perf_counter()
@@ -383,7 +520,7 @@ class RunContext:
         self.note_contacts(label, outcome)
         self.state.planning_s += planning_s
         self.state.exec_s += outcome.duration
-        return MotionResult(traj, outcome, planning_s, planner, fraction)
+        return MotionResult(traj, outcome, planning_s, planner, fraction, notes)
 
     def note_contacts(self, label: str, outcome: ExecutionResult) -> None:
         """Keep robot-world contacts that no step allowed (the fingers may touch the held / released object)."""
@@ -408,10 +545,12 @@ class RunContext:
         self.sync_world()
         if settings.planner.type == "LIN":
             T_goal = self.tcp_world(q_goal)
-            path, fraction, planning_s = self.cartesian_to([T_goal], group, CartesianOptions(min_fraction=1.0))
-            return self.execute(label, path, group, settings, planning_s, "LIN", fraction)
-        path, planning_s, planner = self.plan_to(q_goal, group, settings)
-        return self.execute(label, path, group, settings, planning_s, planner)
+            path, fraction, planning_s, notes = self.cartesian_to(
+                [T_goal], group, CartesianOptions(min_fraction=1.0),
+                start_state_max_bounds_error=settings.start_state_max_bounds_error)
+            return self.execute(label, path, group, settings, planning_s, "LIN", fraction, notes)
+        path, planning_s, planner, notes = self.plan_to(q_goal, group, settings)
+        return self.execute(label, path, group, settings, planning_s, planner, notes=notes)
 
     def move_pose(
         self,
@@ -427,15 +566,17 @@ class RunContext:
         settings = self.settings(step, group)
         self.sync_world()
         if settings.planner.type == "LIN":
-            path, fraction, planning_s = self.cartesian_to([T_world_target], group, CartesianOptions(min_fraction=1.0))
-            return self.execute(label, path, group, settings, planning_s, "LIN", fraction)
+            path, fraction, planning_s, notes = self.cartesian_to(
+                [T_world_target], group, CartesianOptions(min_fraction=1.0),
+                start_state_max_bounds_error=settings.start_state_max_bounds_error)
+            return self.execute(label, path, group, settings, planning_s, "LIN", fraction, notes)
         t0 = time.perf_counter()
         ik = self.solve_ik(T_world_target, group, seed=seed, position_only=position_only)
         ik_s = time.perf_counter() - t0
         if isinstance(ik, IkFailure):
             raise StepError(f"IK has no solution: {ik.message}")
-        path, planning_s, planner = self.plan_to(ik.q, group, settings)
-        return self.execute(label, path, group, settings, planning_s + ik_s, planner)
+        path, planning_s, planner, notes = self.plan_to(ik.q, group, settings)
+        return self.execute(label, path, group, settings, planning_s + ik_s, planner, notes=notes)
 
     def move_line(
         self,
@@ -449,8 +590,10 @@ class RunContext:
     ) -> MotionResult:
         settings = self.settings(step, group)
         self.sync_world()
-        path, fraction, planning_s = self.cartesian_to(waypoints, group, options, avoid_collisions=avoid_collisions)
-        return self.execute(label, path, group, settings, planning_s, "cartesian", fraction)
+        path, fraction, planning_s, notes = self.cartesian_to(
+            waypoints, group, options, avoid_collisions=avoid_collisions,
+            start_state_max_bounds_error=settings.start_state_max_bounds_error)
+        return self.execute(label, path, group, settings, planning_s, "cartesian", fraction, notes)
 
     # --- gripper and attachments --------------------------------------------------------------------------
     def allow_fingers(self, name: str, allowed: bool = True) -> None:
@@ -464,7 +607,9 @@ class RunContext:
         self.sync_world()
         self.world.attach(name, cfg.tcp.link, q, touch_links=self.gripper_links)
         self.state.held = name
-        self.state.grasped_at[name] = np.asarray(self.tcp_world().actInv(se3(self.sim.object_pose(name))).homogeneous)
+        T_world_obj = se3(self.sim.object_pose(name))
+        self.state.grasped_at[name] = np.asarray(self.tcp_world().actInv(T_world_obj).homogeneous)
+        self.state.picked_at[name] = np.asarray(T_world_obj.homogeneous)
         for pair in self.world.check(q).pairs:
             if name in (pair.a, pair.b):
                 other = pair.b if pair.a == name else pair.a
@@ -577,6 +722,13 @@ class RunContext:
         R = se3(pose).rotation
         angle = math.acos(max(-1.0, min(1.0, float(R[2, 2]))))
         return (angle <= cond.angle_tolerance) == bool(cond.upright), f"tilted {angle:.3f} rad"
+
+
+def _clamp_notes(clamps: Sequence[JointClamp]) -> tuple[str, ...]:
+    """The step-message note of a start state clamped onto the joint limits (none when nothing moved)."""
+    if not clamps:
+        return ()
+    return ("start state clamped onto the joint limits: " + ", ".join(c.describe() for c in clamps),)
 
 
 def _fmt(v: np.ndarray) -> str:

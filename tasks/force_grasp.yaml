@@ -25,7 +25,7 @@ steps:
   - grasp: {object: cup, force: 5.0, max_effort: 20.0}
   - retreat: {distance: 0.1}
   - check: {object: cup, held: true}
-  - place: {at: [0.45, 0.1, 0.046], approach: 0.1, height: 0.02}
+  - place: {at: [0.45, 0.1, 0.045], approach: 0.1}
   - release: cup
   - retreat: {distance: 0.1}
   - move: {named: ready}

@@ -31,6 +31,12 @@ from typing import TYPE_CHECKING, Literal, NamedTuple, Protocol
 import numpy as np
 import pinocchio as pin
 
+from manipctl.planning.bounds import (
+    DEFAULT_START_STATE_MAX_BOUNDS_ERROR,
+    JointClamp,
+    StartOutOfBounds,
+    check_start_bounds,
+)
 from manipctl.planning.timing import (
     DEFAULT_PATH_TOLERANCE,
     DEFAULT_SAMPLE_DT,
@@ -295,6 +301,8 @@ class CartesianSuccess:
     """Largest TCP distance from the line measured at and between the states [m]."""
     max_rotation_error: float
     """Largest orientation error measured at and between the states [rad]."""
+    start_clamp: tuple[JointClamp, ...] = ()
+    """Start joints that were a little outside their limits and clamped onto them."""
 
 
 @dataclass(frozen=True)
@@ -478,6 +486,7 @@ def cartesian_path(
     ik_options: CartesianIkOptions | IkOptionsLike | None = None,
     precision: CartesianPrecision | None = None,
     collision_step: float = 0.01,
+    start_state_max_bounds_error: float = DEFAULT_START_STATE_MAX_BOUNDS_ERROR,
 ) -> CartesianResult:
     """Joint path moving the TCP along straight lines through `waypoints` (T_base_tcp poses).
 
@@ -488,7 +497,9 @@ def cartesian_path(
     collision free (see `collision_free(world)`); None checks joint limits only. ik: a local IK (default:
     `default_local_ik`); ik_options: the IK mode and tolerance (CartesianIkOptions or the project's IkOptions,
     of which position_only / free_axis / tolerance count). collision_step: joint-space step of the checks
-    between states [rad].
+    between states [rad]. A start at most `start_state_max_bounds_error` [rad] outside the joint limits is
+    clamped onto them first (MoveIt's CheckStartStateBounds; the path starts at the clamped state and
+    `start_clamp` says which joints moved); farther out the path fails.
     """
     if eef_step <= 0.0:
         raise ValueError(f"eef_step must be > 0 [m], got {eef_step}")
@@ -506,9 +517,10 @@ def cartesian_path(
     def joint_path(states: list[np.ndarray]) -> JointPath:
         return JointPath(names, np.array([s[qi] for s in states]))
 
-    if not group.within_limits(q0[qi], tol=1e-6):
-        return CartesianFailure(FailureReason.START_OUT_OF_BOUNDS, 0.0, "the start state violates joint limits",
-                                joint_path([q0]))
+    bounds = check_start_bounds(q0[qi], names, group.lower, group.upper, start_state_max_bounds_error)
+    if isinstance(bounds, StartOutOfBounds):
+        return CartesianFailure(FailureReason.START_OUT_OF_BOUNDS, 0.0, bounds.describe(), joint_path([q0]))
+    q0[qi] = bounds.q
     if is_valid is not None and not is_valid(q0):
         return CartesianFailure(FailureReason.START_IN_COLLISION, 0.0, "the start state is in collision",
                                 joint_path([q0]))
@@ -552,7 +564,7 @@ def cartesian_path(
         )
     message = "complete" if stop is None else f"stopped at {percent}: {stop.message}"
     return CartesianSuccess(path, fraction, None if stop is None else stop.reason, message,
-                            planner.max_trans, planner.max_rot)
+                            planner.max_trans, planner.max_rot, bounds.clamps)
 
 
 @dataclass(frozen=True)
@@ -590,6 +602,7 @@ def plan_lin(
     precision: CartesianPrecision | None = None,
     sample_dt: float = DEFAULT_SAMPLE_DT,
     path_tolerance: float = DEFAULT_PATH_TOLERANCE,
+    start_state_max_bounds_error: float = DEFAULT_START_STATE_MAX_BOUNDS_ERROR,
 ) -> LinSuccess | CartesianFailure | TimingFailure:
     """Pilz LIN: the TCP on a straight line from its current pose to `T_base_goal`, then timed with toppra.
 
@@ -597,7 +610,8 @@ def plan_lin(
     group's joint limits (Pilz's own Cartesian limits are not modelled).
     """
     result = cartesian_path(robot, group, q_start_full, [T_base_goal], eef_step=eef_step, min_fraction=1.0,
-                            is_valid=is_valid, ik=ik, ik_options=ik_options, precision=precision)
+                            is_valid=is_valid, ik=ik, ik_options=ik_options, precision=precision,
+                            start_state_max_bounds_error=start_state_max_bounds_error)
     if isinstance(result, CartesianFailure):
         return result
     timing = time_parameterize_report(result.path, group, velocity_scaling, acceleration_scaling,

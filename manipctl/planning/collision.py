@@ -104,6 +104,18 @@ class PathCheck:
 
 
 @dataclass(frozen=True)
+class Support:
+    """What an object set down at a point rests on: a world object's name (or `ground`) and its top [m]."""
+
+    name: str
+    z: float
+
+
+GROUND = "ground"
+"""The support under a point where no object is: the plane z = 0."""
+
+
+@dataclass(frozen=True)
 class GeometryInfo:
     """One collision geometry of the world, as the fast checker needs it."""
 
@@ -324,6 +336,48 @@ class CollisionWorld:
         data = self.robot.model.createData()
         pin.forwardKinematics(self.robot.model, data, np.asarray(q, dtype=float))
         return self.T_world_base * data.oMi[frame.parentJoint] * obj.placement
+
+    def object_points(self, name: str) -> Array | None:
+        """Vertices [m] of an object's collision geometry in its own frame, for shapes other than primitives
+        (a mesh's convex hull); None for boxes, cylinders and spheres, whose extents are exact."""
+        geometry = self._object(name).geometry
+        if isinstance(geometry, coal.ConvexBase):
+            return np.asarray(geometry.points(), dtype=float).reshape(-1, 3)
+        return None
+
+    def object_shape(self, name: str) -> SceneObject | None:
+        """The scene object an object was added as (None for a bare coal geometry)."""
+        return self._object(name).shape
+
+    def support_under(self, xy: tuple[float, float], z_max: float = np.inf,
+                      exclude: Iterable[str] = ()) -> Support:
+        """The highest surface at or below `z_max` [m] on the vertical line through `xy` (world) [m].
+
+        Looks at the world objects (attached ones and `exclude` left out): boxes, cylinders and spheres
+        exactly, other shapes by their bounding box; the plane z = 0 when nothing is there.
+        """
+        from manipctl.planning.placement import aabb_top, surface_top
+
+        skip = set(exclude)
+        best = Support(GROUND, 0.0)
+        found = False
+        for name, obj in self._objects.items():
+            if obj.link is not None or name in skip:
+                continue
+            T_world_obj = self.T_world_base * obj.placement
+            shape = obj.shape
+            top: float | None
+            if isinstance(shape, BoxObject | CylinderObject | SphereObject):
+                top = surface_top(shape, T_world_obj, xy)
+            else:
+                obj.geometry.computeLocalAABB()
+                box = obj.geometry.aabb_local
+                top = aabb_top(np.asarray(box.min_), np.asarray(box.max_), T_world_obj, xy)
+            if top is None or top > z_max + 1e-9:
+                continue
+            if not found or top > best.z:
+                best, found = Support(name, top), True
+        return best
 
     def attach(self, name: str, link: str, q: Array, touch_links: Iterable[str] = ()) -> None:
         """Attach world object `name` to robot `link`, keeping its current pose relative to the link at q.
@@ -646,12 +700,14 @@ def world_from_reference(robot: RobotModel, ref: str, padding: float | None = No
 
 
 __all__ = [
+    "GROUND",
     "CollisionReport",
     "CollisionWorld",
     "ContactPair",
     "DistanceReport",
     "GeometryInfo",
     "PathCheck",
+    "Support",
     "WorldSnapshot",
     "coal_geometry",
     "interpolate_path",

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from manipctl.planning.bounds import JointClamp, StartOutOfBounds, check_start_bounds
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.edges import edge_count, edge_states
 from manipctl.planning.types import FailureReason, JointPath, PlanFailure, PlanResult, PlanSuccess
@@ -426,6 +427,7 @@ class _Prepared:
     start: Array
     goal: Array
     q_base: Array
+    start_clamp: tuple[JointClamp, ...] = ()
 
 
 def _check_bounds(q: Array, group: Group, tolerance: float, what: str) -> tuple[Array, str | None]:
@@ -454,9 +456,11 @@ def prepare(world: CollisionWorld, group: Group, request: JointPlanRequest,
             raise ValueError(f"{name} must have {group.dof} values ({', '.join(group.joint_names)}), got {q.size}")
         if not np.all(np.isfinite(q)):
             raise ValueError(f"{name} has non-finite values")
-    start, message = _check_bounds(start, group, request.start_state_max_bounds_error, "start state")
-    if message is not None:
-        return PlanFailure(FailureReason.START_OUT_OF_BOUNDS, message)
+    bounds = check_start_bounds(start, group.joint_names, group.lower, group.upper,
+                                request.start_state_max_bounds_error)
+    if isinstance(bounds, StartOutOfBounds):
+        return PlanFailure(FailureReason.START_OUT_OF_BOUNDS, bounds.describe())
+    start = bounds.q
     goal, message = _check_bounds(goal, group, request.goal_tolerance, "goal state")
     if message is not None:
         return PlanFailure(FailureReason.GOAL_OUT_OF_BOUNDS, message)
@@ -469,7 +473,7 @@ def prepare(world: CollisionWorld, group: Group, request: JointPlanRequest,
                                         ("goal", FailureReason.GOAL_IN_COLLISION))):
         if not free[k]:
             return PlanFailure(reason, f"{name} state is in collision: {world.check(full[k]).describe()}")
-    return _Prepared(start, goal, base)
+    return _Prepared(start, goal, base, bounds.clamps)
 
 
 def _space_extent(group: Group) -> float:
@@ -668,7 +672,7 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
                                time.perf_counter() - t0)
         path = np.vstack([start, goal])
         return PlanSuccess(JointPath(group.joint_names, path), name, time.perf_counter() - t0,
-                           {"edge_checks": float(edges.calls), "attempts": 1.0})
+                           {"edge_checks": float(edges.calls), "attempts": 1.0}, prepared.start_clamp)
     best: Array | None = None
     raw_count = 0
     invalid = 0
@@ -723,7 +727,7 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
                            elapsed)
     details = {"edge_checks": float(edges.calls) + counts["compiled_edges"], "attempts": float(attempts),
                "raw_waypoints": float(raw_count), **counts, **spent}
-    return PlanSuccess(JointPath(group.joint_names, best), name, elapsed, details)
+    return PlanSuccess(JointPath(group.joint_names, best), name, elapsed, details, prepared.start_clamp)
 
 
 def _blocked_message(world: CollisionWorld, group: Group, prepared: _Prepared, edges: _Edges) -> str:
@@ -826,6 +830,12 @@ def plan_command(robot_ref: str, world_ref: str, start: str, goal: str, planner:
         longest_valid_segment_fraction=lvsf or 0.005, seed=seed,
         start_state_max_bounds_error=pipeline.start_state_max_bounds_error if pipeline else 0.05,
     )
+    bounds = check_start_bounds(request.start, group.joint_names, group.lower, group.upper,
+                                request.start_state_max_bounds_error)
+    if isinstance(bounds, StartOutOfBounds):
+        # the start state is the user's input: exit 2, as for any other bad argument
+        raise UserError(f"--start: {bounds.describe()}; give a state within the limits "
+                        "(or raise the pipeline's start_state_max_bounds_error)")
     result = plan_joint(world, group, request, q_base=q_start)
     if isinstance(result, PlanFailure):
         raise PlanningFailed(result)
@@ -845,6 +855,7 @@ def plan_command(robot_ref: str, world_ref: str, start: str, goal: str, planner:
     out["planner"] = planner_type
     out["planning_time"] = result.planning_time
     out["seed"] = seed
+    out["start_clamped"] = [{"joint": c.joint, "position": c.value, "limit": c.limit} for c in result.start_clamp]
     return out
 
 

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from manipctl.planning.bounds import JointClamp
 
 
 class FailureReason(StrEnum):
@@ -80,6 +84,8 @@ class PlanSuccess:
     planning_time: float
     """Wall time spent planning [s]."""
     details: dict[str, float] = field(default_factory=dict)
+    start_clamp: tuple[JointClamp, ...] = ()
+    """Start joints that were a little outside their limits and clamped onto them (MoveIt's CheckStartStateBounds)."""
 
 
 @dataclass(frozen=True)

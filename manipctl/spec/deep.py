@@ -43,7 +43,15 @@ import pinocchio as pin
 
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, CartesianResult, cartesian_path
 from manipctl.planning.collision import CollisionWorld
-from manipctl.planning.targets import pose_target, quat_matrix, rpy_matrix, top_down_grasps, top_down_rotation, yaw_of
+from manipctl.planning.placement import TOUCH_ZONE, above, place_point, place_targets, tcp_place_targets
+from manipctl.planning.targets import (
+    pose_target,
+    quat_matrix,
+    rpy_matrix,
+    top_down_grasps,
+    top_down_rotation,
+    wrap_angle,
+)
 from manipctl.planning.types import FailureReason
 from manipctl.resolve import ResolvedTask, resolve_task
 from manipctl.robot.description import RobotDescription
@@ -188,6 +196,8 @@ class _DryRun:
         self.lost: set[str] = set()
         """Objects whose pose now comes from the simulation: no longer in the dry run's world."""
         self.held: str | None = None
+        self.held_grasps: dict[str, tuple[pin.SE3, pin.SE3, FloatArray | None]] = {}
+        """(T_tcp_object, T_world_object, hull points) of objects grasped at a known configuration."""
         self.initial_poses: dict[str, pin.SE3] = {}
         self.finger_q: np.ndarray = (
             self.robot.group(cfg.gripper.group).q_indices if cfg.gripper is not None else np.zeros(0, dtype=int)
@@ -725,32 +735,62 @@ class _DryRun:
         self.follow([T_goal], group, body, (*at, "distance"))
 
     def place(self, at: FieldPath, body: Place) -> None:
+        """RunContext.place_plan and place_descent on the known configuration: the same targets
+        (`planning.placement`), the first yaw whose IK above and descent hold."""
         group = self.group_of(body)
-        if body.object is not None or self.held is not None:
-            # the TCP target keeps the object where it sits in the hand: a simulated quantity
+        name = body.object or self.held
+        grasp = self.held_grasps.get(name) if name is not None else None
+        if grasp is None or not self.arm_known(group):
             self.skip(group, "place pose depends on the grasp in the simulation")
             return
-        key = "at" if body.at is not None else "region"
-        if body.at is not None:
-            target = np.asarray(body.at, dtype=float)
-        else:
-            assert body.region is not None
-            target = np.asarray(self.resolved.regions[body.region].center, dtype=float)
-        yaw = body.yaw
-        if yaw is None:
-            if not self.arm_known(group):
-                self.skip(group, "place yaw of an unknown configuration")
-                return
-            yaw = yaw_of(self.tcp_world().rotation @ np.linalg.inv(self.top_down()))
-        R = self.top_down(yaw)
-        p = target - R @ np.asarray(body.grasp_offset, dtype=float) + np.array([0.0, 0.0, body.height])
-        T_place = pin.SE3(R, p)
-        T_above = self.offset_tcp((0.0, 0.0, body.approach), (0.0, 0.0, 0.0), "world", T_place)
-        message = self.move_pose(T_above, group, body)
-        if message is not None:
-            self.error((*at, key), f"above the place pose {_fmt(T_above.translation)}: {message}")
+        if any(o != name for o in self.lost):
+            self.skip(group, "the surface under the place may have been moved by the simulation")
             return
-        self.follow([T_place], group, body, (*at, key))
+        assert name is not None
+        T_tcp_obj, T_world_picked, points = grasp
+        obj = self.resolved.objects[name]
+        key = "tcp" if body.tcp is not None else "at" if body.at is not None else "region"
+        if body.tcp is not None:
+            targets = tcp_place_targets(obj, T_tcp_obj, T_world_picked.rotation, body.tcp, yaw=body.yaw,
+                                        R_top_down=self.top_down())
+        else:
+            region = self.resolved.regions[body.region] if body.region is not None else None
+            xy, z_max = place_point(body.at, region.center if region else None, region.size if region else None)
+            support = self.world.support_under(xy, z_max, exclude=(name,))
+            base = self.T_world_base.translation
+            p0 = T_world_picked.translation
+            prefer = wrap_angle(math.atan2(xy[1] - base[1], xy[0] - base[0])
+                                - math.atan2(p0[1] - base[1], p0[0] - base[0]))
+            targets = place_targets(obj, T_tcp_obj, T_world_picked.rotation, xy, support.z, yaw=body.yaw,
+                                    clearance=body.clearance, points=points, prefer=prefer,
+                                    R_top_down=self.top_down())
+        touch = min(TOUCH_ZONE + self.world.padding, body.approach)
+        q_now = self.q
+        errors: list[str] = []
+        for target in targets:
+            T_release = target.T_world_tcp
+            T_above = above(T_release, body.approach)
+            ik = self.solve_ik(T_above, group)
+            if isinstance(ik, IkFailure):
+                errors.append(f"above the place pose {_fmt(T_above.translation)}: {self.ik_message(ik)}")
+                continue
+            self.q = np.array(ik.q, dtype=float)
+            waypoints = [above(T_release, touch), T_release] if body.approach - touch > 1e-6 else [T_release]
+            result = self.line(waypoints, group, body)
+            if isinstance(result, CartesianFailure):
+                errors.append(f"descent to the place pose: {result.message}")
+                self.q = q_now
+                continue
+            self.record("ik", True)
+            self.record("line", True)
+            self.draw()  # the joint-space plan's seed
+            self.q = self.q.copy()
+            self.q[group.q_indices] = result.path.goal
+            return
+        self.record("ik", False)
+        self.forget(group)
+        tried = f" ({len(targets)} yaws tried)" if len(targets) > 1 else ""
+        self.error((*at, key), f"{errors[0]}{tried}")
 
     # --- gripper and world edits ----------------------------------------------------------------------------
     def allow_fingers(self, name: str) -> None:
@@ -782,6 +822,11 @@ class _DryRun:
         self.set_fingers(body.state or (gripper.closed_state if body.width is None else None), body.width, False)
         if body.object is not None:
             self.held = body.object
+            if self.arm_known(self.robot.group(self.cfg.arm_group)) and body.object in self.world.object_names:
+                # what the run measures when the grasp closes (RunContext.held_grasp)
+                T_obj = self.world.object_pose(body.object)
+                self.held_grasps[body.object] = (self.tcp_world().actInv(T_obj), T_obj,
+                                                 self.world.object_points(body.object))
             self.lose(body.object)
 
     def release(self, body: Release) -> None:
@@ -790,6 +835,8 @@ class _DryRun:
             return
         state = body.state or (gripper.open_state if body.width is None else None)
         self.set_fingers(state, body.width, True)
+        if self.held is not None:
+            self.held_grasps.pop(self.held, None)
         self.held = None
 
     def gripper(self, body: Gripper) -> None:
@@ -826,6 +873,7 @@ class _DryRun:
         if body.object is not None:
             self.lose(body.object)
             self.held = body.object
+            self.held_grasps.pop(body.object, None)
         else:
             for name, obj in self.resolved.objects.items():
                 if obj.movable:

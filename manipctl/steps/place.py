@@ -1,47 +1,88 @@
-"""`place`: carry the held object above a target and lower it there."""
+"""`place`: set the held object down on the surface under a target (MoveIt Task Constructor's place)."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import math
+from typing import TYPE_CHECKING, Any
 
 from pydantic import Field, model_validator
 
-from manipctl.spec.base import Name, PosFloat, Vec3
-from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions, StepOutcome, fmt_xyz
+from manipctl.spec.base import Float, Name, NonNegFloat, PosFloat, Vec3
+from manipctl.steps.base import CartesianOptions, MotionOptions, StepOutcome, fmt_xyz
 
 if TYPE_CHECKING:
     from manipctl.runtime import RunContext
 
+_GRASP_KEYS = ("height", "grasp_offset")
 
-class Place(MotionOptions, CartesianOptions, GraspGeometry):
-    """Move above a place position (joint-space plan), then descend in a straight line to it."""
 
-    at: Vec3 | None = Field(default=None, description="TCP position at the place pose (world) [m].")
-    region: Name | None = Field(default=None, description="Place at the center of this region instead.")
+class Place(MotionOptions, CartesianOptions):
+    """Set the held object down on the surface under a point or a region: from `approach` above, a straight descent."""
+
+    at: Vec3 | None = Field(
+        default=None,
+        description="The object's position (world) [m]: it is set down at this x, y, resting on the highest surface "
+        "(a table, a shelf board, another object; the ground z = 0 if none) whose top is at most 5 mm above z. "
+        "Its center then ends its own extent below the center (half its height when upright) above that surface.",
+    )
+    region: Name | None = Field(
+        default=None,
+        description="Set the object down at this region's center x, y, on the highest surface not above the "
+        "region's top; the region's z center and size are only the tolerance of `in_region`.",
+    )
+    tcp: Vec3 | None = Field(
+        default=None,
+        description="The TCP position at release instead (world) [m]: no surface is looked for; the orientation "
+        "still sets the object down as it was picked.",
+    )
     object: Name | None = Field(default=None, description="The held object (default: whatever is held).")
-    approach: PosFloat = Field(default=0.05, description="Height above the place pose to come from [m].")
+    approach: PosFloat = Field(
+        default=0.05, description="Height above the release pose where the straight descent starts [m]."
+    )
+    yaw: Float | None = Field(
+        default=None,
+        description="Turn the object about world z by this much from its orientation when picked [rad]; default: "
+        "the first reachable of its symmetric turns (0 first; boxes 90 deg, cylinders and spheres 45 deg).",
+    )
+    clearance: NonNegFloat = Field(
+        default=0.002, description="Gap between the object's lowest point and the surface at release [m]."
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_grasp_geometry(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            given = [k for k in _GRASP_KEYS if k in data]
+            if given:
+                raise ValueError(
+                    f"place takes no {' or '.join(given)}: the TCP follows from the grasp actually held; give the "
+                    "object's position in `at` (or the TCP's in `tcp`)"
+                )
+        return data
 
     @model_validator(mode="after")
     def _target(self) -> Place:
-        if (self.at is None) == (self.region is None):
-            raise ValueError("give exactly one of at, region")
+        given = [k for k in ("at", "region", "tcp") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(f"give exactly one of at, region, tcp (got {', '.join(given) or 'none'})")
         return self
 
 
 def run(step: Place, ctx: RunContext, label: str) -> StepOutcome:
-    """Move above the place position (IK + joint-space plan), then lower the held object in a straight line."""
+    """Choose a yaw whose pose above, descent and release are feasible, move above, then descend in two lines
+    (the last `TOUCH_ZONE` with the object allowed to touch its support)."""
     group = ctx.group(step.group)
-    if step.at is not None:
-        target = step.at
-    else:
-        assert step.region is not None
-        target = ctx.resolved.regions[step.region].center
-    T_place = ctx.place_target(target, step, step.object)
-    T_above = ctx.offset_tcp((0.0, 0.0, step.approach), (0.0, 0.0, 0.0), "world", T_place)
-    above = ctx.move_pose(label, T_above, group, step)
-    down = ctx.move_line(label, [T_place], group, step, step)
+    plan = ctx.place_plan(step, group)
+    above = ctx.move_joints(label, plan.q_above, group, step)
+    down = ctx.place_descent(label, plan, group, step)
+    T_obj = plan.target.T_world_object
+    on = f" on '{plan.support.name}' (top z {plan.support.z:.3f})" if plan.support is not None else ""
+    turned = f", turned {math.degrees(plan.target.yaw):+.0f} deg" if abs(plan.target.yaw) > 1e-9 else ""
+    tried = f" ({plan.tried} yaws tried: {'; '.join(plan.rejected)})" if plan.rejected else ""
+    notes = "".join(f"; {n}" for n in (*above.notes, *(n for m in down for n in m.notes)))
     return StepOutcome(
-        f"placed at {fmt_xyz(target)} (TCP {fmt_xyz(T_place.translation)})",
-        above.planning_s + down.planning_s,
-        above.execution.duration + down.execution.duration,
+        f"set '{plan.held}' down at {fmt_xyz(T_obj.translation)}{on}{turned}{tried} "
+        f"(TCP {fmt_xyz(plan.target.T_world_tcp.translation)}){notes}",
+        plan.planning_s + above.planning_s + sum(m.planning_s for m in down),
+        above.execution.duration + sum(m.execution.duration for m in down),
     )

@@ -1,0 +1,271 @@
+"""Where a held object is set down, and where the TCP must be for that (MoveIt Task Constructor's place).
+
+The object rests on the support under the target: its lowest point `clearance` above the support's top, in the
+world orientation it had when it was picked, turned by a yaw about world z. The TCP pose follows from the grasp
+actually held (`T_tcp_object`). Pure functions of plain geometry, shared by the run (`manipctl.runtime`) and the
+kinematic dry run (`manipctl.spec.deep`), so that both aim at the same poses.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from manipctl.spec.scene import BoxObject, CylinderObject, SceneObject, SphereObject
+
+DEFAULT_CLEARANCE = 0.002
+"""Gap [m] between the object's lowest point and the support's top when the object is released."""
+TOUCH_ZONE = 0.005
+"""The last part of the descent [m] in which the held object may touch its support."""
+SUPPORT_MARGIN = 0.005
+"""A surface at most this far [m] above `place.at`'s z still counts as under it."""
+SNAP_TOLERANCE = math.radians(1.0)
+"""A TCP orientation this close [rad] to top-down is made exactly top-down (`snap_top_down`)."""
+UPRIGHT_COS = math.cos(math.radians(5.0))
+"""An axis within 5 degrees of world z counts as vertical (for the symmetry yaws of boxes and cylinders)."""
+
+
+@dataclass(frozen=True)
+class PlaceTarget:
+    """One way to set the object down: the object's pose at release and the TCP pose that holds it there."""
+
+    T_world_object: pin.SE3
+    T_world_tcp: pin.SE3
+    yaw: float
+    """Rotation about world z [rad] added to the orientation the object had when it was picked."""
+
+
+def support_extent(obj: SceneObject, R_world_object: np.ndarray, direction: np.ndarray,
+                   points: np.ndarray | None = None) -> float:
+    """How far [m] `obj` reaches from its origin along the unit world vector `direction` (its support function).
+
+    Boxes, cylinders and spheres are exact; any other shape uses `points` (its vertices in the object frame,
+    e.g. a mesh's convex hull), and has extent 0 without them.
+    """
+    d = np.asarray(R_world_object, dtype=float).T @ np.asarray(direction, dtype=float)
+    if isinstance(obj, BoxObject):
+        return float(0.5 * np.sum(np.abs(d) * np.asarray(obj.size, dtype=float)))
+    if isinstance(obj, CylinderObject):
+        return float(obj.radius * math.hypot(float(d[0]), float(d[1])) + 0.5 * obj.length * abs(float(d[2])))
+    if isinstance(obj, SphereObject):
+        return float(obj.radius)
+    if points is None or len(points) == 0:
+        return 0.0
+    return float(np.max(np.asarray(points, dtype=float) @ d))
+
+
+def extent_below(obj: SceneObject, R_world_object: np.ndarray, points: np.ndarray | None = None) -> float:
+    """Height [m] of the object's origin above its lowest point in orientation `R_world_object`."""
+    return support_extent(obj, R_world_object, np.array([0.0, 0.0, -1.0]), points)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _by_closeness(yaws: list[float], prefer: float) -> list[float]:
+    return sorted(yaws, key=lambda y: (round(abs(_wrap(y - prefer)), 9), y))
+
+
+def symmetry_yaws(obj: SceneObject, R_world_object: np.ndarray, prefer: float = 0.0) -> list[float]:
+    """Yaws [rad] about world z to try when none is given, in order of preference.
+
+    The turns that map the object onto itself come first, the one closest to `prefer` first (a sphere and a
+    cylinder standing on an end take `prefer` itself; a box with a vertical axis takes half turns, and quarter
+    turns when its footprint is square; a lying cylinder half turns); then the remaining quarter turns (boxes,
+    lying cylinders) or eighth turns (spheres, standing cylinders) by closeness to `prefer`. Other shapes: 0 only.
+    """
+    R = np.asarray(R_world_object, dtype=float)
+    quarter = [0.0, math.pi / 2, -math.pi / 2, math.pi]
+    eighth = [k * math.pi / 4 for k in range(-3, 5)]
+    if isinstance(obj, SphereObject) or (isinstance(obj, CylinderObject) and abs(float(R[2, 2])) >= UPRIGHT_COS):
+        exact, rest = [_wrap(prefer)], eighth
+    elif isinstance(obj, CylinderObject):
+        exact, rest = [0.0, math.pi], quarter
+    elif isinstance(obj, BoxObject):
+        vertical = [i for i in range(3) if abs(float(R[2, i])) >= UPRIGHT_COS]
+        if vertical:
+            others = [float(obj.size[i]) for i in range(3) if i != vertical[0]]
+            exact = quarter if abs(others[0] - others[1]) <= 1e-6 else [0.0, math.pi]
+        else:
+            exact = [0.0]
+        rest = quarter
+    else:
+        return [0.0]
+    out: list[float] = []
+    for y in [*_by_closeness(exact, prefer), *_by_closeness(rest, prefer)]:
+        if all(abs(_wrap(y - o)) > 1e-6 for o in out):
+            out.append(y)
+    return out
+
+
+def place_point(at: Sequence[float] | None, region_center: Sequence[float] | None = None,
+                region_size: Sequence[float] | None = None) -> tuple[tuple[float, float], float]:
+    """(x, y) [m] where the object is set down, and the highest support top [m] to accept there.
+
+    `at` is the object's position: x, y exact, z selects the surface (the highest one at most
+    `SUPPORT_MARGIN` above z). A region: its center's x, y, and surfaces up to the region's top.
+    """
+    if at is not None:
+        return (float(at[0]), float(at[1])), float(at[2]) + SUPPORT_MARGIN
+    if region_center is None or region_size is None:
+        raise ValueError("give `at` or a region's center and size")
+    return (float(region_center[0]), float(region_center[1])), float(region_center[2]) + 0.5 * float(region_size[2])
+
+
+def _slab(o: float, d: float, h: float, lo: float, hi: float) -> tuple[float, float]:
+    """Clip the interval [lo, hi] of t to where |o + t d| <= h."""
+    if abs(d) < 1e-12:
+        return (lo, hi) if abs(o) <= h else (1.0, 0.0)
+    t1, t2 = (-h - o) / d, (h - o) / d
+    return max(lo, min(t1, t2)), min(hi, max(t1, t2))
+
+
+def surface_top(obj: SceneObject, T_world_object: pin.SE3, xy: tuple[float, float]) -> float | None:
+    """World z [m] of the highest point of `obj` on the vertical line through `xy`, or None if the line misses it.
+
+    Exact for boxes, cylinders and spheres in any pose; other shapes have no answer here (see `aabb_top`).
+    """
+    R = T_world_object.rotation
+    c = T_world_object.translation
+    # the line (x, y, t) in the object frame: o + t d
+    o = R.T @ (np.array([float(xy[0]), float(xy[1]), 0.0]) - c)
+    d = R.T @ np.array([0.0, 0.0, 1.0])
+    lo, hi = -math.inf, math.inf
+    if isinstance(obj, SphereObject):
+        r2 = obj.radius**2 - float((xy[0] - c[0]) ** 2 + (xy[1] - c[1]) ** 2)
+        return float(c[2] + math.sqrt(r2)) if r2 >= 0 else None
+    if isinstance(obj, BoxObject):
+        for i in range(3):
+            lo, hi = _slab(float(o[i]), float(d[i]), 0.5 * float(obj.size[i]), lo, hi)
+    elif isinstance(obj, CylinderObject):
+        lo, hi = _slab(float(o[2]), float(d[2]), 0.5 * obj.length, lo, hi)
+        a = float(d[0] ** 2 + d[1] ** 2)
+        b = float(o[0] * d[0] + o[1] * d[1])
+        cc = float(o[0] ** 2 + o[1] ** 2) - obj.radius**2
+        if a < 1e-12:
+            if cc > 0:
+                return None
+        else:
+            disc = b * b - a * cc
+            if disc < 0:
+                return None
+            root = math.sqrt(disc)
+            lo, hi = max(lo, (-b - root) / a), min(hi, (-b + root) / a)
+    else:
+        return None
+    return float(hi) if lo <= hi else None
+
+
+def aabb_top(lower: np.ndarray, upper: np.ndarray, T_world_object: pin.SE3, xy: tuple[float, float]) -> float | None:
+    """World z [m] of the top of a local bounding box [lower, upper] at `T_world_object`, if `xy` is over it."""
+    corners = np.array([[x, y, z] for x in (lower[0], upper[0]) for y in (lower[1], upper[1])
+                        for z in (lower[2], upper[2])], dtype=float)
+    world = corners @ T_world_object.rotation.T + T_world_object.translation
+    lo, hi = world.min(axis=0), world.max(axis=0)
+    if lo[0] <= xy[0] <= hi[0] and lo[1] <= xy[1] <= hi[1]:
+        return float(hi[2])
+    return None
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def snap_top_down(R_world_tcp: np.ndarray, R_top_down: np.ndarray, tolerance: float = SNAP_TOLERANCE) -> np.ndarray:
+    """`R_world_tcp` made exactly top-down (`R_top_down` turned about world z) when its approach is within
+    `tolerance` [rad] of it, else unchanged: a grasp measured a hair off top-down stays reachable for 5-DoF arms,
+    which reach top-down orientations at every yaw but not their neighbours."""
+    R_rel = np.asarray(R_world_tcp, dtype=float) @ np.asarray(R_top_down, dtype=float).T
+    if math.acos(max(-1.0, min(1.0, float(R_rel[2, 2])))) > tolerance:
+        return np.asarray(R_world_tcp, dtype=float)
+    return np.asarray(rot_z(math.atan2(float(R_rel[1, 0]), float(R_rel[0, 0]))) @ R_top_down, dtype=float)
+
+
+def place_targets(
+    obj: SceneObject,
+    T_tcp_object: pin.SE3,
+    R_world_object_picked: np.ndarray,
+    xy: tuple[float, float],
+    support_z: float,
+    *,
+    yaw: float | None = None,
+    clearance: float = DEFAULT_CLEARANCE,
+    points: np.ndarray | None = None,
+    prefer: float = 0.0,
+    R_top_down: np.ndarray | None = None,
+) -> list[PlaceTarget]:
+    """The ways to set `obj` down at `xy` [m] on a support whose top is at `support_z` [m], preferred first.
+
+    The object keeps the world orientation it had when it was picked (`R_world_object_picked`), turned about
+    world z by `yaw` [rad], or, without one, by each of its symmetry yaws (`symmetry_yaws`, `prefer` [rad]
+    first among equals). The TCP orientation is the one the held grasp `T_tcp_object` gives, made exactly
+    top-down when it is within `SNAP_TOLERANCE` of `R_top_down` (the robot's top-down TCP orientation, if
+    given). The object's center is at `xy` and its lowest point `clearance` [m] above the support.
+    """
+    R0 = np.asarray(R_world_object_picked, dtype=float)
+    R_tcp_object = T_tcp_object.rotation
+    p_tcp_object = T_tcp_object.translation
+    out = []
+    for y in [float(yaw)] if yaw is not None else symmetry_yaws(obj, R0, prefer):
+        R_tcp = rot_z(y) @ R0 @ R_tcp_object.T
+        if R_top_down is not None:
+            R_tcp = snap_top_down(R_tcp, R_top_down)
+        R_obj = R_tcp @ R_tcp_object
+        z = float(support_z) + extent_below(obj, R_obj, points) + float(clearance)
+        p_obj = np.array([float(xy[0]), float(xy[1]), z])
+        T_tcp = pin.SE3(R_tcp, p_obj - R_tcp @ p_tcp_object)
+        out.append(PlaceTarget(T_tcp * T_tcp_object, T_tcp, y))
+    return out
+
+
+def tcp_place_targets(
+    obj: SceneObject,
+    T_tcp_object: pin.SE3,
+    R_world_object_picked: np.ndarray,
+    tcp_xyz: tuple[float, float, float],
+    *,
+    yaw: float | None = None,
+    R_top_down: np.ndarray | None = None,
+) -> list[PlaceTarget]:
+    """As `place_targets`, for a TCP position given directly: the orientation still sets the object down as it
+    was picked (turned by `yaw`), and the object goes wherever the held grasp puts it."""
+    R0 = np.asarray(R_world_object_picked, dtype=float)
+    p = np.asarray(tcp_xyz, dtype=float)
+    out = []
+    for y in [float(yaw)] if yaw is not None else symmetry_yaws(obj, R0):
+        R_tcp = rot_z(y) @ R0 @ T_tcp_object.rotation.T
+        if R_top_down is not None:
+            R_tcp = snap_top_down(R_tcp, R_top_down)
+        T_tcp = pin.SE3(R_tcp, p)
+        out.append(PlaceTarget(T_tcp * T_tcp_object, T_tcp, y))
+    return out
+
+
+def above(T_world: pin.SE3, height: float) -> pin.SE3:
+    """`T_world` moved up by `height` [m] along world z."""
+    return pin.SE3(T_world.rotation, T_world.translation + np.array([0.0, 0.0, float(height)]))
+
+
+__all__ = [
+    "DEFAULT_CLEARANCE",
+    "SNAP_TOLERANCE",
+    "SUPPORT_MARGIN",
+    "TOUCH_ZONE",
+    "PlaceTarget",
+    "aabb_top",
+    "above",
+    "extent_below",
+    "place_point",
+    "place_targets",
+    "snap_top_down",
+    "support_extent",
+    "surface_top",
+    "symmetry_yaws",
+    "tcp_place_targets",
+]
