@@ -178,10 +178,10 @@ def test_the_pick_and_place_tasks_are_really_checked() -> None:
         assert checks[("steps[2].approach", "ik")] == "passed"
         assert checks[("steps[3].descend", "line")] == "passed"  # from the solved pre-grasp
         assert checks[("steps[5].retreat", "line")] == "passed"  # the arm did not move during the grasp
-        # where the held object sits in the hand is simulated: placing it and what follows is skipped ...
-        assert checks[("steps[6].place", "place pose depends on the grasp in the simulation")] == "skipped"
-        assert checks[("steps[8].retreat", "line from an unknown configuration")] == "skipped"
-        # ... until a fixed goal makes the configuration known again
+        # the grasp closed at a known configuration: the place target is the run's (planning.placement), checked
+        assert checks[("steps[6].place", "ik")] == "passed"
+        assert checks[("steps[6].place", "line")] == "passed"
+        assert checks[("steps[8].retreat", "line")] == "passed"
         assert checks[("steps[9].move", "joint_goal")] == "passed"
 
 

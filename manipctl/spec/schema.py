@@ -180,7 +180,7 @@ VALIDATOR_RULES: dict[type[BaseModel], list[Rule]] = {
     Move: [exactly_one("named", "joints", "pose")],
     Approach: [exactly_one("object", "pose")],
     Descend: [exactly_one("object", "to", "distance")],
-    Place: [exactly_one("at", "region")],
+    Place: [exactly_one("at", "region", "tcp")],
     Gripper: [exactly_one("state", "width")],
     Grasp: [at_most_one("width", "state", "force")],
     Release: [at_most_one("state", "width")],
