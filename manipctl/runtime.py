@@ -288,6 +288,9 @@ class RunContext:
         objects = {**self.resolved.objects, **self._extra_objects}
         if held not in objects or held in self._removed_objects:
             raise StepError(f"unknown object '{held}'")
+        if held != self.state.held and held not in self.world.attached_objects():
+            what = f"'{self.state.held}' is" if self.state.held is not None else "nothing is"
+            raise StepError(f"'{held}' is not held ({what} held): grasp it first")
         obj = objects[held]
         T_tcp_obj, R_picked = self.held_grasp(held)
         points = self.world.object_points(held) if held in self.world.object_names else None

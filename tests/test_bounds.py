@@ -143,3 +143,20 @@ def test_a_run_step_reports_the_clamp_and_fails_clearly_beyond_it(tmp_path: Path
         ctx.move_joints("move", home, group, step)
     with pytest.raises(StepError, match=re.escape("beyond the 0.05 rad tolerance")):
         ctx.move_line("down", [T_down], group, step, CartesianOptions())
+
+
+def test_the_tolerance_is_the_pipelines_start_state_max_bounds_error(tmp_path: Path) -> None:
+    from manipctl.resolve import resolve_task
+    from manipctl.steps.move import Move
+
+    task = tmp_path / "tolerance.yaml"
+    task.write_text("name: tolerance\nrobot: panda\nworld: tabletop\n"
+                    "planning:\n  ompl: {start_state_max_bounds_error: 0.2}\n"
+                    "  pilz: {start_state_max_bounds_error: 0.01}\n"
+                    "steps:\n  - move: ready\n")
+    resolved = resolve_task(task)
+    assert resolved.motion(None, "arm").start_state_max_bounds_error == 0.2
+    assert resolved.motion(Move(named="home", planner="PTP"), "arm").start_state_max_bounds_error == 0.01
+    plain = tmp_path / "plain.yaml"
+    plain.write_text("name: plain\nrobot: panda\nworld: tabletop\nsteps:\n  - move: ready\n")
+    assert resolve_task(plain).motion(None, "arm").start_state_max_bounds_error == 0.05

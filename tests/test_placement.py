@@ -114,6 +114,14 @@ def test_support_under_finds_the_highest_surface_below_the_ceiling(panda: RobotM
     assert world.support_under((0.5, 0.3), z_max=0.4).name == "low_board"
     assert world.support_under((0.5, 0.3), z_max=0.4).z == pytest.approx(0.21)
     assert world.support_under((0.5, 0.3), z_max=0.1).name == "table"
+    # a bare geometry counts by its bounding box: a 0.1 m cube turned 45 deg about z reaches 0.0707 m out
+    import coal
+
+    turned = pin.SE3(_rpy(0.0, 0.0, math.pi / 4), np.array([0.0, 0.6, 0.3]))
+    world.add_geometry("crate", coal.Box(0.1, 0.1, 0.1), turned)
+    assert world.support_under((0.065, 0.6)).name == "crate"
+    assert world.support_under((0.065, 0.6)).z == pytest.approx(0.35)
+    assert world.support_under((0.075, 0.6)).name == "table"
     # nothing under the point: the ground
     off = world.support_under((3.0, 3.0))
     assert (off.name, off.z) == (GROUND, 0.0)

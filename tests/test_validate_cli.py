@@ -98,6 +98,8 @@ CASES: dict[str, list[Expected]] = {
     "move_relative_zero": [(5, 20, "steps[0].move_relative", "translation and rotation are both zero")],
     "pick_without_object": [(5, 11, "steps[0].pick", "candidates: planner needs an 'object'")],
     "place_two_targets": [(5, 12, "steps[0].place", "give exactly one of at, region, tcp (got at, region)")],
+    "place_grasp_geometry": [(5, 12, "steps[0].place", "place takes no height: the TCP follows from the grasp "
+                              "actually held; give the object's position in `at` (or the TCP's in `tcp`)")],
     "grasp_two_targets": [(5, 12, "steps[0].grasp", "give at most one of width, state, force (got width, force)")],
     # a union (`world: name | {moveit_scene} | World`): only the branch the user meant is reported
     "world_inline_invalid": [(5, 29, "world.objects.box.size", "expected 3 numbers [x, y, z], got 2")],
