@@ -283,12 +283,15 @@ class RunContext:
         t0 = time.perf_counter()
         self.sync_world()
         held = step.object or self.state.held
+        between = sorted(self.sim.held_objects())
+        if held is None and len(between) == 1:
+            held = between[0]  # closed without naming it: what is between the fingers
         if held is None:
             raise StepError("nothing is held: grasp an object first (`grasp: {object: ...}`) or name it in `object`")
         objects = {**self.resolved.objects, **self._extra_objects}
         if held not in objects or held in self._removed_objects:
             raise StepError(f"unknown object '{held}'")
-        if held != self.state.held and held not in self.world.attached_objects():
+        if held != self.state.held and held not in self.world.attached_objects() and held not in between:
             what = f"'{self.state.held}' is" if self.state.held is not None else "nothing is"
             raise StepError(f"'{held}' is not held ({what} held): grasp it first")
         obj = objects[held]

@@ -4,6 +4,7 @@ stacked, after a side grasp, on the Panda and the SO-101; and the dry run's plac
 from __future__ import annotations
 
 import math
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +30,19 @@ def _pick(name: str, approach: float = 0.08, height: float = 0.0) -> str:
             f"  - {{descend: {{object: {name}{h}}}}}\n"
             f"  - {{grasp: {{object: {name}, max_effort: 40.0}}}}\n"
             f"  - {{retreat: {{distance: 0.1}}}}\n")
+
+
+def _box_stl(path: Path, size: tuple[float, float, float], offset: tuple[float, float, float]) -> None:
+    """A binary STL of a box of `size` [m] whose center is at `offset` from the mesh origin."""
+    v = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * 0.5 * np.asarray(size)
+    v = v + np.asarray(offset)
+    faces = [(0, 1, 3), (0, 3, 2), (4, 6, 7), (4, 7, 5), (0, 4, 5), (0, 5, 1), (2, 3, 7), (2, 7, 6), (0, 2, 6),
+             (0, 6, 4), (1, 5, 7), (1, 7, 3)]
+    out = bytearray(b"\0" * 80) + struct.pack("<I", len(faces))
+    for a, b, c in faces:
+        n = np.cross(v[b] - v[a], v[c] - v[a])
+        out += struct.pack("<12fH", *(n / np.linalg.norm(n)), *v[a], *v[b], *v[c], 0)
+    path.write_bytes(bytes(out))
 
 
 def _run(tmp_path: Path, name: str, text: str) -> tuple[RunReport, RunContext]:
@@ -108,6 +122,8 @@ def test_panda_stacks_a_cube_and_sets_a_side_grasped_post_down_upright(tmp_path:
   base: {{shape: box, size: [0.05, 0.05, 0.05], pose: {{xyz: [0.5, 0.2, 0.025]}}, mass: 0.2, {FRICTION}}}
   top: {{shape: box, size: [0.04, 0.04, 0.04], pose: {{xyz: [0.5, -0.2, 0.02]}}, mass: 0.05, {FRICTION}}}
   post: {{shape: box, size: [0.04, 0.04, 0.12], pose: {{xyz: [0.45, 0.0, 0.06]}}, mass: 0.05, {FRICTION}}}
+  # a mesh whose origin is 3 cm above its lowest point (its hull says how far)
+  block: {{shape: mesh, file: block.stl, pose: {{xyz: [0.62, 0.0, 0.03]}}, mass: 0.05, {FRICTION}}}
 steps:
   - move: ready
   - gripper: open
@@ -122,7 +138,11 @@ steps:
   - {{place: {{at: [0.4, -0.2, 0.06], approach: 0.05}}}}
   - {{release: post}}
   - {{retreat: {{distance: 0.08, direction: back}}}}
+{_pick("block", height=0.01)}  - {{place: {{at: [0.3, 0.2, 0.0], approach: 0.08}}}}
+  - {{release: block}}
+  - {{retreat: {{distance: 0.08}}}}
 """
+    _box_stl(tmp_path / "block.stl", (0.04, 0.04, 0.08), (0.0, 0.0, 0.01))
     report, ctx = _run(tmp_path, "stack_side", text)
     top = _resting(ctx, "top", 0.02, support_top=0.05)  # on the base cube, not pushed into it
     np.testing.assert_allclose(top[:2], [0.5, 0.2], atol=0.004)
@@ -130,9 +150,11 @@ steps:
     assert "on 'base' (top z 0.050)" in place
     post = _resting(ctx, "post", 0.06)
     np.testing.assert_allclose(post[:2], [0.4, -0.2], atol=0.004)
-    # the TCP stayed horizontal through the place: the object, not top-down, set the orientation
-    T_tcp = ctx.tcp_world()
-    assert abs(float(T_tcp.rotation[2, 2])) < 0.1
+    # the grasp held, not top-down, set the TCP pose: upright post, TCP where the side grasp holds it
+    post_place = [s for s in report.steps if s.type == "place"][1]
+    assert "TCP (0.400, -0.200, 0.072)" in post_place.message, post_place.message  # 1 cm above, as grasped
+    block = _resting(ctx, "block", 0.03)
+    np.testing.assert_allclose(block[:2], [0.3, 0.2], atol=0.004)
 
 
 @pytest.mark.slow

@@ -134,7 +134,8 @@ def test_support_under_finds_the_highest_surface_below_the_ceiling(panda: RobotM
 def test_place_point_at_and_region() -> None:
     assert place_point((0.4, 0.1, 0.06)) == ((0.4, 0.1), pytest.approx(0.06 + SUPPORT_MARGIN))
     # a region: its center's x, y; surfaces up to its top
-    assert place_point(None, (0.5, 0.25, 0.02), (0.12, 0.12, 0.06)) == ((0.5, 0.25), pytest.approx(0.05))
+    region = place_point(None, (0.5, 0.25, 0.02), (0.12, 0.12, 0.06))
+    assert region == ((0.5, 0.25), pytest.approx(0.05 + SUPPORT_MARGIN))
 
 
 def _side_grasp() -> tuple[pin.SE3, pin.SE3]:

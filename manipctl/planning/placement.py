@@ -108,13 +108,15 @@ def place_point(at: Sequence[float] | None, region_center: Sequence[float] | Non
     """(x, y) [m] where the object is set down, and the highest support top [m] to accept there.
 
     `at` is the object's position: x, y exact, z selects the surface (the highest one at most
-    `SUPPORT_MARGIN` above z). A region: its center's x, y, and surfaces up to the region's top.
+    `SUPPORT_MARGIN` above z). A region: its center's x, y, and surfaces up to the region's top (and as far
+    above it).
     """
     if at is not None:
         return (float(at[0]), float(at[1])), float(at[2]) + SUPPORT_MARGIN
     if region_center is None or region_size is None:
         raise ValueError("give `at` or a region's center and size")
-    return (float(region_center[0]), float(region_center[1])), float(region_center[2]) + 0.5 * float(region_size[2])
+    top = float(region_center[2]) + 0.5 * float(region_size[2])
+    return (float(region_center[0]), float(region_center[1])), top + SUPPORT_MARGIN
 
 
 def _slab(o: float, d: float, h: float, lo: float, hi: float) -> tuple[float, float]:

@@ -27,8 +27,8 @@ class Place(MotionOptions, CartesianOptions):
     )
     region: Name | None = Field(
         default=None,
-        description="Set the object down at this region's center x, y, on the highest surface not above the "
-        "region's top; the region's z center and size are only the tolerance of `in_region`.",
+        description="Set the object down at this region's center x, y, on the highest surface whose top is at most "
+        "5 mm above the region's top; the region's z center and size are only the tolerance of `in_region`.",
     )
     tcp: Vec3 | None = Field(
         default=None,
