@@ -336,7 +336,13 @@ class RunContext:
             return PlacePlan(held, target, support, ik.q, T_touch, len(rejected) + 1, tuple(rejected),
                              time.perf_counter() - t0)
         where = f"on '{support.name}' (top z {support.z:.3f})" if support is not None else "at the TCP position"
-        raise StepError(f"cannot set '{held}' down {where}: " + "; ".join(rejected))
+        hint = ""
+        if support is not None:
+            over = self.world.support_under(xy, exclude=(held,))
+            if over.z > support.z + 1e-6:
+                key = "`at`'s z" if step.at is not None else f"region '{step.region}''s top"
+                hint = f" ('{over.name}', top z {over.z:.3f}, is above {key}: raise it to set the object down on top)"
+        raise StepError(f"cannot set '{held}' down {where}{hint}: " + "; ".join(rejected))
 
     def place_descent(self, label: str, plan: PlacePlan, group: Group, step: Place) -> list[MotionResult]:
         """The straight descent of `place`: down to the touch zone, then (the object may touch its support) to the

@@ -226,3 +226,44 @@ steps:
     checks, findings = report_of("[1.4, 0.0, 0.06]")
     assert [where for where, _ in findings] == ["steps[6].place.at"]
     assert "above the place pose" in findings[0][1] and "yaws tried" in findings[0][1]
+
+
+def test_the_support_may_touch_the_held_object_only_inside_the_allowance(tmp_path: Path) -> None:
+    from manipctl.planning.collision import GROUND, Support
+    from manipctl.resolve import resolve_task
+
+    path = tmp_path / "allow.yaml"
+    path.write_text(PANDA_HEADER.format(name="allow") + f"""objects:
+  cube: {{shape: box, size: [0.04, 0.04, 0.04], pose: {{xyz: [0.5, 0.0, 0.02]}}, mass: 0.05, {FRICTION}}}
+steps:
+  - move: ready
+""")
+    ctx = RunContext(resolve_task(path), np.random.default_rng(0))
+    assert not ctx.world.allowed("cube", "table")
+    with ctx.allow_support("cube", Support("table", 0.0)):
+        assert ctx.world.allowed("cube", "table")
+    assert not ctx.world.allowed("cube", "table")
+    with ctx.allow_support("cube", Support(GROUND, 0.0)):  # nothing to allow: the ground is no object
+        assert not ctx.world.allowed("cube", "table")
+    ctx.world.allow("cube", "table")  # already allowed (the lift after a grasp): left as it was
+    with ctx.allow_support("cube", Support("table", 0.0)):
+        pass
+    assert ctx.world.allowed("cube", "table")
+
+
+@pytest.mark.slow
+def test_a_place_below_the_surface_under_it_says_which_surface_is_in_the_way(tmp_path: Path) -> None:
+    path = tmp_path / "below.yaml"
+    path.write_text(PANDA_HEADER.format(name="below") + f"""objects:
+  base: {{shape: box, size: [0.05, 0.05, 0.05], pose: {{xyz: [0.5, 0.2, 0.025]}}, mass: 0.2, {FRICTION}}}
+  top: {{shape: box, size: [0.04, 0.04, 0.04], pose: {{xyz: [0.5, -0.2, 0.02]}}, mass: 0.05, {FRICTION}}}
+steps:
+  - move: ready
+  - gripper: open
+{_pick("top")}  - {{place: {{at: [0.5, 0.2, 0.02], approach: 0.08}}}}
+""")
+    report, _ = run_task(path)
+    assert report.aborted_at == "place#6"
+    assert report.abort_message.startswith(
+        "cannot set 'top' down on 'table' (top z 0.000) ('base', top z 0.050, is above `at`'s z: raise it to set "
+        "the object down on top): yaw +0 deg: ")
