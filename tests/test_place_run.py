@@ -201,14 +201,14 @@ def test_the_dry_run_checks_the_place_the_run_will_make(tmp_path: Path) -> None:
     from manipctl.resolve import resolve_task
     from manipctl.spec.deep import DeepSession, dry_run
 
-    def report_of(at: str) -> tuple[dict[tuple[str, str], str], list[tuple[str, str]]]:
+    def report_of(target: str) -> tuple[dict[tuple[str, str], str], list[tuple[str, str]]]:
         path = tmp_path / "dry.yaml"
         path.write_text(PANDA_HEADER.format(name="dry") + f"""objects:
   tall: {{shape: box, size: [0.04, 0.04, 0.12], pose: {{xyz: [0.45, -0.25, 0.06]}}, mass: 0.05}}
 steps:
   - move: ready
   - gripper: open
-{_pick("tall", height=0.03)}  - {{place: {{at: {at}, approach: 0.08}}}}
+{_pick("tall", height=0.03)}  - {{place: {{{target}, approach: 0.08}}}}
   - {{release: tall}}
   - {{retreat: {{distance: 0.08}}}}
 """)
@@ -218,12 +218,13 @@ steps:
         return ({(c.at, c.check): c.status for c in report.checks},
                 [(format_path(f.path), f.message) for f in report.findings])
 
-    checks, findings = report_of("[0.45, 0.25, 0.06]")
-    assert findings == []
-    assert checks[("steps[6].place", "ik")] == "passed"
-    assert checks[("steps[6].place", "line")] == "passed"
-    assert checks[("steps[8].retreat", "line")] == "passed"  # the arm is known after the place
-    checks, findings = report_of("[1.4, 0.0, 0.06]")
+    for target in ("at: [0.45, 0.25, 0.06]", "tcp: [0.45, 0.25, 0.095]"):
+        checks, findings = report_of(target)
+        assert findings == []
+        assert checks[("steps[6].place", "ik")] == "passed"
+        assert checks[("steps[6].place", "line")] == "passed"
+        assert checks[("steps[8].retreat", "line")] == "passed"  # the arm is known after the place
+    checks, findings = report_of("at: [1.4, 0.0, 0.06]")
     assert [where for where, _ in findings] == ["steps[6].place.at"]
     assert "above the place pose" in findings[0][1] and "yaws tried" in findings[0][1]
 
