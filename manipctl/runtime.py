@@ -26,6 +26,7 @@ from manipctl.planning.placement import (
     TOUCH_ZONE,
     PlaceTarget,
     above,
+    azimuth_turn,
     place_point,
     place_targets,
     tcp_place_targets,
@@ -36,7 +37,6 @@ from manipctl.planning.targets import (
     rpy_matrix,
     top_down_grasps,
     top_down_rotation,
-    wrap_angle,
 )
 from manipctl.planning.timing import time_parameterize
 from manipctl.planning.types import JointPath, PlanFailure, Trajectory
@@ -306,7 +306,7 @@ class RunContext:
             xy, z_max = place_point(step.at, region.center if region else None, region.size if region else None)
             support = self.world.support_under(xy, z_max, exclude=(held,))
             picked = self.state.picked_at.get(held)
-            prefer = self.azimuth_turn(np.asarray(picked)[:3, 3] if picked is not None else None, xy)
+            prefer = 0.0 if picked is None else azimuth_turn(self.T_world_base.translation, picked[:3, 3], xy)
             targets = place_targets(obj, T_tcp_obj, R_picked, xy, support.z, yaw=step.yaw,
                                     clearance=step.clearance, points=points, prefer=prefer,
                                     R_top_down=self.top_down())
@@ -366,16 +366,6 @@ class RunContext:
             yield
         finally:
             self.world.allow(held, name, False)
-
-    def azimuth_turn(self, picked_xyz: np.ndarray | None, xy: Sequence[float]) -> float:
-        """How far the target's azimuth about the robot base is from where the object was picked [rad]: the turn
-        that keeps a grasp the same relative to the robot (tried first for objects symmetric about z)."""
-        if picked_xyz is None:
-            return 0.0
-        base = self.T_world_base.translation
-        a0 = math.atan2(float(picked_xyz[1] - base[1]), float(picked_xyz[0] - base[0]))
-        a1 = math.atan2(float(xy[1] - base[1]), float(xy[0] - base[0]))
-        return wrap_angle(a1 - a0)
 
     def _full(self, q_group: np.ndarray, group: Group, base: np.ndarray) -> np.ndarray:
         q = np.array(base, dtype=float)

@@ -206,3 +206,11 @@ def test_symmetry_yaws_follow_the_shape() -> None:
     assert sorted(round(y, 6) for y in lying[:2]) == [0.0, round(math.pi, 6)]
     mesh = MeshObject(shape="mesh", file="x.stl", pose=Pose(xyz=(0.0, 0.0, 0.0)), static=True)
     assert symmetry_yaws(mesh, np.eye(3), prefer) == [0.0]
+
+
+def test_azimuth_turn_is_the_turn_about_the_base_from_pick_to_place() -> None:
+    from manipctl.planning.placement import azimuth_turn
+
+    assert azimuth_turn((0.0, 0.0), (0.3, 0.0), (0.0, 0.3)) == pytest.approx(math.pi / 2)
+    assert azimuth_turn((0.0, 0.0), (0.0, 0.3), (0.3, 0.0)) == pytest.approx(-math.pi / 2)
+    assert azimuth_turn((0.1, 0.0), (0.2, 0.1), (0.2, -0.1)) == pytest.approx(-math.pi / 2)

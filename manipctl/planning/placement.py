@@ -103,6 +103,15 @@ def symmetry_yaws(obj: SceneObject, R_world_object: np.ndarray, prefer: float = 
     return out
 
 
+def azimuth_turn(base_xy: Sequence[float] | np.ndarray, picked_xy: Sequence[float] | np.ndarray,
+                 xy: Sequence[float] | np.ndarray) -> float:
+    """How far [rad] the azimuth of `xy` about the robot base at `base_xy` is from that of `picked_xy`: the yaw
+    that keeps a grasp the same relative to the robot (preferred for objects symmetric about z)."""
+    a0 = math.atan2(float(picked_xy[1]) - float(base_xy[1]), float(picked_xy[0]) - float(base_xy[0]))
+    a1 = math.atan2(float(xy[1]) - float(base_xy[1]), float(xy[0]) - float(base_xy[0]))
+    return _wrap(a1 - a0)
+
+
 def place_point(at: Sequence[float] | None, region_center: Sequence[float] | None = None,
                 region_size: Sequence[float] | None = None) -> tuple[tuple[float, float], float]:
     """(x, y) [m] where the object is set down, and the highest support top [m] to accept there.
@@ -262,6 +271,7 @@ __all__ = [
     "PlaceTarget",
     "aabb_top",
     "above",
+    "azimuth_turn",
     "extent_below",
     "place_point",
     "place_targets",

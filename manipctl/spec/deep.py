@@ -43,14 +43,20 @@ import pinocchio as pin
 
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions, CartesianResult, cartesian_path
 from manipctl.planning.collision import CollisionWorld
-from manipctl.planning.placement import TOUCH_ZONE, above, place_point, place_targets, tcp_place_targets
+from manipctl.planning.placement import (
+    TOUCH_ZONE,
+    above,
+    azimuth_turn,
+    place_point,
+    place_targets,
+    tcp_place_targets,
+)
 from manipctl.planning.targets import (
     pose_target,
     quat_matrix,
     rpy_matrix,
     top_down_grasps,
     top_down_rotation,
-    wrap_angle,
 )
 from manipctl.planning.types import FailureReason
 from manipctl.resolve import ResolvedTask, resolve_task
@@ -757,10 +763,7 @@ class _DryRun:
             region = self.resolved.regions[body.region] if body.region is not None else None
             xy, z_max = place_point(body.at, region.center if region else None, region.size if region else None)
             support = self.world.support_under(xy, z_max, exclude=(name,))
-            base = self.T_world_base.translation
-            p0 = T_world_picked.translation
-            prefer = wrap_angle(math.atan2(xy[1] - base[1], xy[0] - base[0])
-                                - math.atan2(p0[1] - base[1], p0[0] - base[0]))
+            prefer = azimuth_turn(self.T_world_base.translation, T_world_picked.translation, xy)
             targets = place_targets(obj, T_tcp_obj, T_world_picked.rotation, xy, support.z, yaw=body.yaw,
                                     clearance=body.clearance, points=points, prefer=prefer,
                                     R_top_down=self.top_down())
