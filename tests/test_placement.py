@@ -195,17 +195,18 @@ def test_symmetry_yaws_follow_the_shape() -> None:
     prefer = 1.2
     square = symmetry_yaws(_box((0.04, 0.04, 0.04)), np.eye(3), prefer)
     assert square[0] == pytest.approx(math.pi / 2)  # the quarter turn closest to the preference
-    assert len(square) == 4
+    assert len(square) == 5 and square[-1] == pytest.approx(prefer)  # the preference itself as the last resort
     oblong = symmetry_yaws(_box((0.04, 0.08, 0.02)), np.eye(3), prefer)
     assert sorted(round(y, 6) for y in oblong[:2]) == [0.0, round(math.pi, 6)]  # half turns first
-    assert len(oblong) == 4
+    assert len(oblong) == 5
     standing = symmetry_yaws(_cyl(0.03, 0.1), np.eye(3), prefer)
     assert standing[0] == pytest.approx(prefer)
     assert len(standing) == 9
     lying = symmetry_yaws(_cyl(0.03, 0.1), _rpy(0, math.pi / 2, 0), prefer)
     assert sorted(round(y, 6) for y in lying[:2]) == [0.0, round(math.pi, 6)]
     mesh = MeshObject(shape="mesh", file="x.stl", pose=Pose(xyz=(0.0, 0.0, 0.0)), static=True)
-    assert symmetry_yaws(mesh, np.eye(3), prefer) == [0.0]
+    assert symmetry_yaws(mesh, np.eye(3), prefer) == [0.0, pytest.approx(prefer)]
+    assert symmetry_yaws(mesh, np.eye(3), 0.0) == [0.0]
 
 
 def test_azimuth_turn_is_the_turn_about_the_base_from_pick_to_place() -> None:

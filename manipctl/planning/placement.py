@@ -77,7 +77,9 @@ def symmetry_yaws(obj: SceneObject, R_world_object: np.ndarray, prefer: float = 
     The turns that map the object onto itself come first, the one closest to `prefer` first (a sphere and a
     cylinder standing on an end take `prefer` itself; a box with a vertical axis takes half turns, and quarter
     turns when its footprint is square; a lying cylinder half turns); then the remaining quarter turns (boxes,
-    lying cylinders) or eighth turns (spheres, standing cylinders) by closeness to `prefer`. Other shapes: 0 only.
+    lying cylinders) or eighth turns (spheres, standing cylinders) by closeness to `prefer`; other shapes: 0.
+    Last, `prefer` itself: the object ends turned, but an arm that can hold the grasp only in the same relation
+    to its base (a 5-DoF arm after a side grasp) can still set it down.
     """
     R = np.asarray(R_world_object, dtype=float)
     quarter = [0.0, math.pi / 2, -math.pi / 2, math.pi]
@@ -95,9 +97,9 @@ def symmetry_yaws(obj: SceneObject, R_world_object: np.ndarray, prefer: float = 
             exact = [0.0]
         rest = quarter
     else:
-        return [0.0]
+        exact, rest = [0.0], []
     out: list[float] = []
-    for y in [*_by_closeness(exact, prefer), *_by_closeness(rest, prefer)]:
+    for y in [*_by_closeness(exact, prefer), *_by_closeness(rest, prefer), _wrap(prefer)]:
         if all(abs(_wrap(y - o)) > 1e-6 for o in out):
             out.append(y)
     return out

@@ -23,7 +23,8 @@ class Place(MotionOptions, CartesianOptions):
         default=None,
         description="The object's position (world) [m]: it is set down at this x, y, resting on the highest surface "
         "(a table, a shelf board, another object; the ground z = 0 if none) whose top is at most 5 mm above z. "
-        "Its center then ends its own extent below the center (half its height when upright) above that surface.",
+        "It is released with its lowest point `clearance` above that surface (so an upright box's center ends "
+        "half its height plus `clearance` above it).",
     )
     region: Name | None = Field(
         default=None,
