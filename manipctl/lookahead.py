@@ -28,7 +28,7 @@ from manipctl.planning.sequence import (
     Line,
     LineSettings,
     PlaceDown,
-    PlaceTarget,
+    PlaceFunction,
     PreGrasp,
     SequenceFailure,
     SequencePlan,
@@ -50,8 +50,9 @@ LOOKAHEAD_STREAM = 0x10CA
 PASSIVE = ("gripper", "wait", "check")
 """Steps inside a sequence that do not move the arm."""
 
-PlaceTargets = Callable[[Place], PlaceTarget]
-"""The place pose function of a `place` step (the run's and the dry run's `place_target`)."""
+PlaceTargets = Callable[[Place], PlaceFunction]
+"""The place alternatives of a `place` step as a function of a look-ahead's state (the run's and the dry run's
+`place_function`, both `planning.placement.place_setup`)."""
 PoseTarget = Callable[[Approach], pin.SE3 | None]
 """`T_world_tcp` of an `approach` to a pose (None: not known here)."""
 
@@ -76,8 +77,10 @@ def draws(seed: Sequence[int]) -> Callable[[], int]:
     return lambda: int(rng.integers(0, 2**31 - 1))
 
 
-def _line(options: CartesianOptions) -> LineSettings:
-    return LineSettings(options.eef_step, options.jump_threshold, options.min_fraction)
+def _line(resolved: ResolvedTask, step: CartesianOptions, group: str) -> LineSettings:
+    tolerance = resolved.motion(step, group).start_state_max_bounds_error if isinstance(step, MotionOptions) else (
+        LineSettings().start_state_max_bounds_error)
+    return LineSettings(step.eef_step, step.jump_threshold, step.min_fraction, tolerance)
 
 
 def _lin(resolved: ResolvedTask, step: MotionOptions, group: str) -> bool:
@@ -125,22 +128,23 @@ def sequence_stages(
         elif isinstance(body, Descend):
             group = body.group or arm
             if body.object is not None:
-                stage = Line(label, group, "grasp", _line(body), object=body.object,
+                stage = Line(label, group, "grasp", _line(resolved, body, group), object=body.object,
                              shape=resolved.objects[body.object], geometry=body)
             elif body.to is not None:
-                stage = Line(label, group, "to", _line(body), to=body.to)
+                stage = Line(label, group, "to", _line(resolved, body, group), to=body.to)
             else:
                 assert body.distance is not None
-                stage = Line(label, group, "down", _line(body), distance=body.distance)
+                stage = Line(label, group, "down", _line(resolved, body, group), distance=body.distance)
         elif isinstance(body, Grasp):
             if body.object is None:
                 continue
             stage = Hold(label, body.object)
         elif isinstance(body, Retreat):
-            stage = Line(label, body.group or arm, body.direction, _line(body), distance=body.distance)
+            group = body.group or arm
+            stage = Line(label, group, body.direction, _line(resolved, body, group), distance=body.distance)
         elif isinstance(body, Place):
             group = body.group or arm
-            stage = PlaceDown(label, group, place_target(body), body.approach, _line(body),
+            stage = PlaceDown(label, group, place_target(body), body.approach, _line(resolved, body, group),
                               lin=_lin(resolved, body, group))
         elif isinstance(body, Release):
             stage = Let(label, body.object)

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -17,20 +18,35 @@ import numpy as np
 import pinocchio as pin
 
 from manipctl.grasping.types import GraspCandidate
+from manipctl.planning.bounds import DEFAULT_START_STATE_MAX_BOUNDS_ERROR, JointClamp
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions
-from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.collision import CollisionWorld, Support
 from manipctl.planning.joint import JointPlanRequest, plan_joint
+from manipctl.planning.placement import (
+    PlaceRequest,
+    PlaceSetup,
+    PlaceTarget,
+    above,
+    place_setup,
+    same_place,
+    touch_zone,
+    yaw_key,
+)
 from manipctl.planning.sequence import (
     Candidates,
     Kinematics,
     KinState,
     LineSettings,
-    PlaceTarget,
+    PlaceFunction,
+    PlaceOption,
+    PlaceQuery,
+    PlaceUnknown,
     SequenceFailure,
     SequencePlan,
     StageChoice,
+    place_options,
 )
-from manipctl.planning.targets import place_pose, pose_target, quat_matrix, rpy_matrix
+from manipctl.planning.targets import pose_target, quat_matrix, rpy_matrix
 from manipctl.planning.timing import time_parameterize
 from manipctl.planning.types import JointPath, PlanFailure, Trajectory
 from manipctl.resolve import MotionSettings, ResolvedTask
@@ -58,16 +74,37 @@ class MotionResult:
     planning_s: float
     planner: str
     fraction: float = 1.0
+    notes: tuple[str, ...] = ()
+    """What the planner adjusted on the way (a start state clamped onto the joint limits)."""
 
     def outcome(self, what: str) -> StepOutcome:
         e = self.execution
         frac = f", {self.fraction:.0%} of the line" if self.fraction < 1.0 else ""
         error = f"TCP error {e.max_tcp_error * 1e3:.2f} mm"
+        notes = "".join(f"; {n}" for n in self.notes)
         return StepOutcome(
-            f"{what} ({self.planner}{frac}, {self.trajectory.duration:.2f} s, {error})",
+            f"{what} ({self.planner}{frac}, {self.trajectory.duration:.2f} s, {error}){notes}",
             self.planning_s,
             e.duration,
         )
+
+
+@dataclass(frozen=True)
+class PlacePlan:
+    """How `place` sets an object down: the chosen target, the support and the configuration above it."""
+
+    held: str
+    target: PlaceTarget
+    support: Support | None
+    """None for a TCP position given directly (no surface looked for)."""
+    q_above: np.ndarray
+    """Full configuration at the pose above the release pose."""
+    T_touch: pin.SE3 | None
+    """`T_world_tcp` where the touch zone begins (None: the whole descent is in it)."""
+    tried: int
+    rejected: tuple[str, ...]
+    """Why the yaws before the chosen one were rejected."""
+    planning_s: float
 
 
 @dataclass
@@ -109,6 +146,9 @@ class RunState:
     pending_planning_s: float = 0.0
     """Planning time [s] spent outside the motions of the current step (its look-ahead, candidate evaluation):
     the interpreter adds it to the step's reported planning time."""
+    picked_at: dict[str, np.ndarray] = field(default_factory=dict)
+    """4x4 `T_world_object` of each object when it was attached: `place` sets it down in this orientation."""
+
 
 
 class RunContext:
@@ -240,43 +280,159 @@ class RunContext:
     def with_position(self, T_world_tcp: pin.SE3, xyz: Sequence[float]) -> pin.SE3:
         return pin.SE3(T_world_tcp.rotation, np.asarray(xyz, dtype=float))
 
-    def place_target(
-        self,
-        at: Sequence[float],
-        geometry: GraspGeometry,
-        name: str | None,
-        *,
-        T_world_tcp: pin.SE3 | None = None,
-        T_tcp_object: pin.SE3 | None = None,
-        held: str | None = None,
-    ) -> pin.SE3:
-        """`T_world_tcp` that puts the held object's center at `at`, top-down at the current grasp yaw.
+    # --- place ----------------------------------------------------------------------------------------
+    def held_grasp(self, name: str) -> tuple[pin.SE3, pin.SE3]:
+        """(`T_tcp_object` measured when the grasp closed, the object's world pose then) of a held object."""
+        T_now = se3(self.sim.object_pose(name))
+        grasped = self.state.grasped_at.get(name)
+        picked = self.state.picked_at.get(name)
+        T_tcp_obj = pin.SE3(grasped) if grasped is not None else self.tcp_world().actInv(T_now)
+        T_picked = pin.SE3(np.asarray(picked, dtype=float)) if picked is not None else T_now
+        return T_tcp_obj, T_picked
 
-        By default of the simulated state; a look-ahead passes its own TCP pose, held object and `T_tcp_object`.
-        """
-        T_now = self.tcp_world() if T_world_tcp is None else T_world_tcp
-        if T_world_tcp is None:
-            held = name or self.state.held
-            if held is not None:
-                # keep the object where it sits in the hand
-                T_tcp_object = T_now.actInv(se3(self.sim.object_pose(held)))
-        return place_pose(
-            self.resolved.robot.config, self.T_world_base.rotation, at, geometry, T_now.rotation, T_tcp_object
+    def place_request(self, step: Place) -> PlaceRequest:
+        """A `place` step's target as plain parameters (`planning.placement`)."""
+        region = self.resolved.regions[step.region] if step.region is not None else None
+        return PlaceRequest(
+            at=_vec3(step.at),
+            region=step.region,
+            region_center=_vec3(region.center) if region is not None else None,
+            region_size=_vec3(region.size) if region is not None else None,
+            tcp=_vec3(step.tcp),
+            yaw=step.yaw,
+            clearance=step.clearance,
         )
 
-    def place_at(self, step: Place) -> Sequence[float]:
-        """Where a `place` step puts the object: its `at`, or its region's center."""
-        if step.at is not None:
-            return step.at
-        assert step.region is not None
-        return self.resolved.regions[step.region].center
+    def place_setup(self, step: Place, held: str, T_tcp_obj: pin.SE3, T_picked: pin.SE3,
+                    world: CollisionWorld | None = None) -> PlaceSetup:
+        """The place targets of `step` for object `held` held by `T_tcp_obj` and picked at `T_picked`, the
+        support looked up in `world` (default: the run's, as it is now)."""
+        objects = {**self.resolved.objects, **self._extra_objects}
+        return place_setup(world or self.world, held, objects[held], T_tcp_obj, T_picked, self.place_request(step),
+                           self.T_world_base.translation, self.top_down())
 
-    def place_function(self, step: Place) -> PlaceTarget:
-        """The place pose of `step` as a function of a look-ahead's state."""
-        at = self.place_at(step)
-        return lambda T_tcp, held, T_tcp_obj: self.place_target(
-            at, step, step.object, T_world_tcp=T_tcp, T_tcp_object=T_tcp_obj, held=held
-        )
+    def place_held(self, step: Place) -> str:
+        """The object a `place` step sets down: named, held, or what is between the fingers (a StepError if
+        nothing or something else is held)."""
+        held = step.object or self.state.held
+        between = sorted(self.sim.held_objects())
+        if held is None and len(between) == 1:
+            held = between[0]  # closed without naming it: what is between the fingers
+        if held is None:
+            raise StepError("nothing is held: grasp an object first (`grasp: {object: ...}`) or name it in `object`")
+        objects = {**self.resolved.objects, **self._extra_objects}
+        if held not in objects or held in self._removed_objects:
+            raise StepError(f"unknown object '{held}'")
+        if held != self.state.held and held not in self.world.attached_objects() and held not in between:
+            what = f"'{self.state.held}' is" if self.state.held is not None else "nothing is"
+            raise StepError(f"'{held}' is not held ({what} held): grasp it first")
+        return held
+
+    def place_function(self, step: Place) -> PlaceFunction:
+        """The place alternatives of `step` (its yaws, preferred first) as a function of a look-ahead's state:
+        the same targets as `place_plan`, the support looked up in the look-ahead's world."""
+        objects = {**self.resolved.objects, **self._extra_objects}
+
+        def options(query: PlaceQuery) -> tuple[PlaceOption, ...] | PlaceUnknown:
+            held = step.object or query.held
+            if held is None or held != query.held or held not in objects or query.T_tcp_object is None:
+                # what is held is known only when the gripper closes: the run plans this place then
+                return PlaceUnknown("the held object is not known ahead")
+            T_picked = query.T_world_object_picked
+            if T_picked is None:  # the sequence starts with the object held: as the run measured the grasp
+                picked = self.state.picked_at.get(held)
+                if picked is None:
+                    return PlaceUnknown(f"where '{held}' was picked is not known")
+                T_picked = pin.SE3(np.asarray(picked, dtype=float))
+            setup = self.place_setup(step, held, query.T_tcp_object, T_picked, query.world)
+            return place_options(setup, step.approach, query.world.padding)
+
+        return options
+
+    def planned_place(self, step: Place, group: Group) -> tuple[PlacePlan, str] | None:
+        """The look-ahead's place (its IK goal above, its yaw) and its explanation, if it still holds: no object
+        moved since it planned and its place pose is one of the targets of the grasp the run measured."""
+        choice = self.planned()
+        if choice is None or choice.q_goal is None or choice.target is None:
+            return None
+        t0 = time.perf_counter()
+        self.sync_world()
+        held = self.place_held(step)
+        T_tcp_obj, T_picked = self.held_grasp(held)
+        setup = self.place_setup(step, held, T_tcp_obj, T_picked)
+        for target in setup.targets:
+            if same_place(target.T_world_tcp, choice.target):
+                touch = touch_zone(self.world.padding, step.approach)
+                T_touch = above(target.T_world_tcp, touch) if step.approach - touch > 1e-6 else None
+                plan = PlacePlan(held, target, setup.support, np.array(choice.q_goal, dtype=float), T_touch, 1, (),
+                                 time.perf_counter() - t0)
+                return plan, choice.describe()
+        return None
+
+    def place_plan(self, step: Place, group: Group) -> PlacePlan:
+        """Where the held object is set down (the support under the target, `planning.placement`) and the first
+        of its yaws whose pose above (collision-free IK), descent and release are all feasible."""
+        t0 = time.perf_counter()
+        self.sync_world()
+        held = self.place_held(step)
+        T_tcp_obj, T_picked = self.held_grasp(held)
+        setup = self.place_setup(step, held, T_tcp_obj, T_picked)
+        support = setup.support
+        touch = touch_zone(self.world.padding, step.approach)
+        tolerance = self.settings(step, group).start_state_max_bounds_error
+        rejected: list[str] = []
+        for target in setup.targets:
+            T_release = target.T_world_tcp
+            T_above = above(T_release, step.approach)
+            T_touch = above(T_release, touch) if step.approach - touch > 1e-6 else None
+            ik = self.solve_ik(T_above, group)
+            why = yaw_key(target.yaw)
+            if isinstance(ik, IkFailure):
+                rejected.append(f"{why}: no IK above the place pose ({ik.message})")
+                continue
+            try:
+                q = ik.q
+                if T_touch is not None:
+                    path = self.cartesian_to([T_touch], group, step, q_start=q,
+                                             start_state_max_bounds_error=tolerance)[0]
+                    q = self._full(path.goal, group, q)
+                with self.allow_support(held, support):
+                    self.cartesian_to([T_release], group, step, q_start=q, start_state_max_bounds_error=tolerance)
+            except StepError as exc:
+                rejected.append(f"{why}: descent: {exc}")
+                continue
+            return PlacePlan(held, target, support, ik.q, T_touch, len(rejected) + 1, tuple(rejected),
+                             time.perf_counter() - t0)
+        where = f"on '{support.name}' (top z {support.z:.3f})" if support is not None else "at the TCP position"
+        raise StepError(f"cannot set '{held}' down {where}{setup.hint}: " + "; ".join(rejected))
+
+    def place_descent(self, label: str, plan: PlacePlan, group: Group, step: Place) -> list[MotionResult]:
+        """The straight descent of `place`: down to the touch zone, then (the object may touch its support) to the
+        release pose."""
+        out = []
+        if plan.T_touch is not None:
+            out.append(self.move_line(label, [plan.T_touch], group, step, step))
+        with self.allow_support(plan.held, plan.support):
+            out.append(self.move_line(label, [plan.target.T_world_tcp], group, step, step))
+        return out
+
+    @contextmanager
+    def allow_support(self, held: str, support: Support | None) -> Iterator[None]:
+        """The held object may touch the support it is set down on, for the last line of the descent only."""
+        name = support.name if support is not None and support.name in self.world.object_names else None
+        if name is None or held not in self.world.object_names or self.world.allowed(held, name):
+            yield
+            return
+        self.world.allow(held, name, True)
+        try:
+            yield
+        finally:
+            self.world.allow(held, name, False)
+
+    def _full(self, q_group: np.ndarray, group: Group, base: np.ndarray) -> np.ndarray:
+        q = np.array(base, dtype=float)
+        q[group.q_indices] = q_group
+        return q
 
     # --- look-ahead -----------------------------------------------------------------------------------
     def look_ahead(self, *, pick: Candidates | None = None, lift: float = 0.0) -> SequencePlan | SequenceFailure:
@@ -373,8 +529,10 @@ class RunContext:
     def settings(self, step: MotionOptions | None, group: Group) -> MotionSettings:
         return self.resolved.motion(step, group.name)
 
-    def plan_to(self, q_goal: np.ndarray, group: Group, settings: MotionSettings) -> tuple[JointPath, float, str]:
-        """A collision-free joint path from the current state to `q_goal` (full configuration)."""
+    def plan_to(self, q_goal: np.ndarray, group: Group, settings: MotionSettings
+                ) -> tuple[JointPath, float, str, tuple[str, ...]]:
+        """A collision-free joint path from the current state to `q_goal` (full configuration), and notes (a
+        start state clamped onto the joint limits)."""
         q_now = self.q()
         planner = settings.planner
         request = JointPlanRequest(
@@ -385,6 +543,7 @@ class RunContext:
             planning_time=settings.planning_time,
             planning_attempts=settings.planning_attempts,
             longest_valid_segment_fraction=settings.longest_valid_segment_fraction,
+            start_state_max_bounds_error=settings.start_state_max_bounds_error,
             seed=self.next_seed(),
         )
         start = time.perf_counter()
@@ -392,7 +551,7 @@ class RunContext:
         elapsed = time.perf_counter() - start
         if isinstance(result, PlanFailure):
             raise StepError(f"planning failed ({result.reason.value}): {result.message}")
-        return result.path, elapsed, planner.name
+        return result.path, elapsed, planner.name, _clamp_notes(result.start_clamp)
 
     def ik_solver(self, group: Group) -> IkSolver:
         """The run's IK solver of a group (kept: it caches its reach and seed table between queries)."""
@@ -403,19 +562,29 @@ class RunContext:
         return solver
 
     def cartesian_to(
-        self, waypoints: Sequence[pin.SE3], group: Group, options: CartesianOptions, *, avoid_collisions: bool = True
-    ) -> tuple[JointPath, float, float]:
-        """A straight-line path through `waypoints` (T_world_tcp); returns (path, fraction, planning time)."""
+        self,
+        waypoints: Sequence[pin.SE3],
+        group: Group,
+        options: CartesianOptions,
+        *,
+        avoid_collisions: bool = True,
+        q_start: np.ndarray | None = None,
+        start_state_max_bounds_error: float = DEFAULT_START_STATE_MAX_BOUNDS_ERROR,
+    ) -> tuple[JointPath, float, float, tuple[str, ...]]:
+        """A straight-line path through `waypoints` (T_world_tcp) from `q_start` (default: now); returns (path,
+        fraction, planning time, notes: a start state clamped onto the joint limits)."""
         start = time.perf_counter()
-        settings = LineSettings(options.eef_step, options.jump_threshold, options.min_fraction)
-        result = self.kin.line(self.q(), waypoints, group, settings, avoid_collisions=avoid_collisions)
+        settings = LineSettings(options.eef_step, options.jump_threshold, options.min_fraction,
+                                start_state_max_bounds_error)
+        q0 = self.q() if q_start is None else np.asarray(q_start, dtype=float)
+        result = self.kin.line(q0, waypoints, group, settings, avoid_collisions=avoid_collisions)
         elapsed = time.perf_counter() - start
         if isinstance(result, CartesianFailure):
             raise StepError(
                 f"Cartesian path only {result.fraction:.0%} feasible (min_fraction {options.min_fraction:.0%}): "
                 f"{result.message}"
             )
-        return result.path, result.fraction, elapsed
+        return result.path, result.fraction, elapsed, _clamp_notes(result.start_clamp)
 
     def execute(
         self,
@@ -426,6 +595,7 @@ class RunContext:
         planning_s: float,
         planner: str,
         fraction: float = 1.0,
+        notes: tuple[str, ...] = (),
     ) -> MotionResult:
         """Time-parameterize `path`, log it, run it in the simulation and record unplanned contacts."""
         t0 = time.perf_counter()
@@ -441,7 +611,7 @@ class RunContext:
         self.note_contacts(label, outcome)
         self.state.planning_s += planning_s
         self.state.exec_s += outcome.duration
-        return MotionResult(traj, outcome, planning_s, planner, fraction)
+        return MotionResult(traj, outcome, planning_s, planner, fraction, notes)
 
     def note_contacts(self, label: str, outcome: ExecutionResult) -> None:
         """Keep robot-world contacts that no step allowed (the fingers may touch the held / released object)."""
@@ -466,10 +636,12 @@ class RunContext:
         self.sync_world()
         if settings.planner.type == "LIN":
             T_goal = self.tcp_world(q_goal)
-            path, fraction, planning_s = self.cartesian_to([T_goal], group, CartesianOptions(min_fraction=1.0))
-            return self.execute(label, path, group, settings, planning_s, "LIN", fraction)
-        path, planning_s, planner = self.plan_to(q_goal, group, settings)
-        return self.execute(label, path, group, settings, planning_s, planner)
+            path, fraction, planning_s, notes = self.cartesian_to(
+                [T_goal], group, CartesianOptions(min_fraction=1.0),
+                start_state_max_bounds_error=settings.start_state_max_bounds_error)
+            return self.execute(label, path, group, settings, planning_s, "LIN", fraction, notes)
+        path, planning_s, planner, notes = self.plan_to(q_goal, group, settings)
+        return self.execute(label, path, group, settings, planning_s, planner, notes=notes)
 
     def move_pose(
         self,
@@ -485,15 +657,17 @@ class RunContext:
         settings = self.settings(step, group)
         self.sync_world()
         if settings.planner.type == "LIN":
-            path, fraction, planning_s = self.cartesian_to([T_world_target], group, CartesianOptions(min_fraction=1.0))
-            return self.execute(label, path, group, settings, planning_s, "LIN", fraction)
+            path, fraction, planning_s, notes = self.cartesian_to(
+                [T_world_target], group, CartesianOptions(min_fraction=1.0),
+                start_state_max_bounds_error=settings.start_state_max_bounds_error)
+            return self.execute(label, path, group, settings, planning_s, "LIN", fraction, notes)
         t0 = time.perf_counter()
         ik = self.solve_ik(T_world_target, group, seed=seed, position_only=position_only)
         ik_s = time.perf_counter() - t0
         if isinstance(ik, IkFailure):
             raise StepError(f"IK has no solution: {ik.message}")
-        path, planning_s, planner = self.plan_to(ik.q, group, settings)
-        return self.execute(label, path, group, settings, planning_s + ik_s, planner)
+        path, planning_s, planner, notes = self.plan_to(ik.q, group, settings)
+        return self.execute(label, path, group, settings, planning_s + ik_s, planner, notes=notes)
 
     def move_line(
         self,
@@ -507,8 +681,10 @@ class RunContext:
     ) -> MotionResult:
         settings = self.settings(step, group)
         self.sync_world()
-        path, fraction, planning_s = self.cartesian_to(waypoints, group, options, avoid_collisions=avoid_collisions)
-        return self.execute(label, path, group, settings, planning_s, "cartesian", fraction)
+        path, fraction, planning_s, notes = self.cartesian_to(
+            waypoints, group, options, avoid_collisions=avoid_collisions,
+            start_state_max_bounds_error=settings.start_state_max_bounds_error)
+        return self.execute(label, path, group, settings, planning_s, "cartesian", fraction, notes)
 
     # --- gripper and attachments --------------------------------------------------------------------------
     def allow_fingers(self, name: str, allowed: bool = True) -> None:
@@ -522,7 +698,9 @@ class RunContext:
         self.sync_world()
         self.world.attach(name, cfg.tcp.link, q, touch_links=self.gripper_links)
         self.state.held = name
-        self.state.grasped_at[name] = np.asarray(self.tcp_world().actInv(se3(self.sim.object_pose(name))).homogeneous)
+        T_world_obj = se3(self.sim.object_pose(name))
+        self.state.grasped_at[name] = np.asarray(self.tcp_world().actInv(T_world_obj).homogeneous)
+        self.state.picked_at[name] = np.asarray(T_world_obj.homogeneous)
         for pair in self.world.check(q).pairs:
             if name in (pair.a, pair.b):
                 other = pair.b if pair.a == name else pair.a
@@ -635,6 +813,17 @@ class RunContext:
         R = se3(pose).rotation
         angle = math.acos(max(-1.0, min(1.0, float(R[2, 2]))))
         return (angle <= cond.angle_tolerance) == bool(cond.upright), f"tilted {angle:.3f} rad"
+
+
+def _clamp_notes(clamps: Sequence[JointClamp]) -> tuple[str, ...]:
+    """The step-message note of a start state clamped onto the joint limits (none when nothing moved)."""
+    if not clamps:
+        return ()
+    return ("start state clamped onto the joint limits: " + ", ".join(c.describe() for c in clamps),)
+
+
+def _vec3(v: Sequence[float] | None) -> tuple[float, float, float] | None:
+    return None if v is None else (float(v[0]), float(v[1]), float(v[2]))
 
 
 def _fmt(v: np.ndarray) -> str:

@@ -176,7 +176,8 @@ def test_the_pick_and_place_tasks_are_really_checked() -> None:
         assert "failed" not in checks.values()
         assert checks[("steps[0].move", "joint_goal")] == "passed"
         # the look-ahead plans the whole sequence, as a run does: approach, descend, grasp (the cube attached
-        # to the hand), retreat, place (where the cube sits in the planned grasp), release, retreat
+        # to the hand), retreat, place (the targets of planning.placement for the planned grasp, on the table),
+        # release, retreat
         for step in ("2].approach", "3].descend", "5].retreat", "6].place", "8].retreat"):
             assert checks[(f"steps[{step}", "sequence")] == "passed"
         assert report.choices[0][0] == "steps[2].approach"

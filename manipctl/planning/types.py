@@ -6,9 +6,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from manipctl.failures import FailureReason
 from manipctl.trajectory import JointPath, Trajectory
+
+if TYPE_CHECKING:
+    from manipctl.planning.bounds import JointClamp
 
 
 @dataclass(frozen=True)
@@ -20,6 +24,8 @@ class PlanSuccess:
     planning_time: float
     """Wall time spent planning [s]."""
     details: dict[str, float] = field(default_factory=dict)
+    start_clamp: tuple[JointClamp, ...] = ()
+    """Start joints that were a little outside their limits and clamped onto them (MoveIt's CheckStartStateBounds)."""
 
 
 @dataclass(frozen=True)
