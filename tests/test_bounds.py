@@ -160,3 +160,32 @@ def test_the_tolerance_is_the_pipelines_start_state_max_bounds_error(tmp_path: P
     plain = tmp_path / "plain.yaml"
     plain.write_text("name: plain\nrobot: panda\nworld: tabletop\nsteps:\n  - move: ready\n")
     assert resolve_task(plain).motion(None, "arm").start_state_max_bounds_error == 0.05
+
+
+def test_the_look_ahead_lines_take_the_pipelines_tolerance(tmp_path: Path) -> None:
+    """Kinematics.line (the look-ahead's and the run's straight lines) clamps within the tolerance its settings
+    carry, and the look-ahead's stages carry the step's pipeline tolerance."""
+    from manipctl.lookahead import sequence_stages
+    from manipctl.planning.sequence import Line, LineSettings
+    from manipctl.resolve import resolve_task
+    from manipctl.runtime import RunContext
+
+    task = tmp_path / "tol.yaml"
+    task.write_text("name: tol\nrobot: panda\nworld: tabletop\nplanning:\n  ompl: {start_state_max_bounds_error: 0.2}\n"
+                    "objects:\n  cube: {shape: box, size: [0.04, 0.04, 0.04], pose: {xyz: [0.5, 0.0, 0.02]}}\n"
+                    "steps:\n  - approach: {object: cube}\n  - descend: {object: cube}\n"
+                    "  - retreat: {distance: 0.05}\n")
+    resolved = resolve_task(task)
+    ctx = RunContext(resolved, np.random.default_rng(0))
+    group = ctx.group(None)
+    _, far, k = _start(ctx.robot, 0.1)
+    T_down = ctx.offset_tcp((0.0, 0.0, -0.03), (0.0, 0.0, 0.0), "world", ctx.tcp_world(far))
+    beyond = ctx.kin.line(far, [T_down], group, LineSettings())
+    assert isinstance(beyond, CartesianFailure) and beyond.reason is FailureReason.START_OUT_OF_BOUNDS
+    clamped = ctx.kin.line(far, [T_down], group, LineSettings(start_state_max_bounds_error=0.2))
+    assert isinstance(clamped, CartesianSuccess), clamped
+    assert clamped.path.start[k] == group.upper[k]
+    stages = sequence_stages(resolved, resolved.task.steps, 0, ctx.place_function, lambda step: None)
+    lines = [s for s in stages.stages if isinstance(s, Line)]
+    assert [s.kind for s in lines] == ["grasp", "up"]
+    assert all(s.settings.start_state_max_bounds_error == 0.2 for s in lines)

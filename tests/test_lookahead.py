@@ -160,6 +160,58 @@ def test_pick_skips_a_candidate_that_cannot_be_placed(monkeypatch: pytest.Monkey
     assert len(spent) == 1 and pick.planning_s >= spent[0]
 
 
+@pytest.mark.slow
+def test_the_place_yaw_is_a_choice_of_the_look_ahead(tmp_path: Path) -> None:
+    """Without `yaw`, the can between the walls is set down turned: the look-ahead backtracks over the place's
+    yaws (planning.placement's order), keeps the best-ranked grasp, and place executes its choice."""
+    from manipctl.interpreter import run_task
+
+    text = (FIXTURES / "place_between_walls.yaml").read_text(encoding="utf-8")
+    text = text.replace("yaw: 0.0, ", "")
+    path = tmp_path / "walls_free.yaml"
+    path.write_text(text, encoding="utf-8")
+    report, _ = run_task(path)
+    assert report.status == "succeeded", report.abort_message
+    pick, place = report.steps[1], report.steps[2]
+    assert pick.message.startswith("picked 'can' with #1 "), pick.message
+    chosen = re.search(r"; (yaw [+-]\d+ deg) chosen; .*yaw \+0 deg.*: place#2: descent to the place pose: in "
+                       r"collision \(", place.message)
+    assert chosen is not None, place.message
+    assert chosen[1] != "yaw +0 deg"
+    turned = re.search(r"turned ([+-]\d+) deg", place.message)
+    assert turned is not None and f"yaw {turned[1]} deg" == chosen[1], place.message
+
+
+def test_a_place_whose_object_is_known_only_at_the_grasp_is_left_to_the_run(tmp_path: Path) -> None:
+    """`grasp` without `object`: what is held is known only when the gripper closes, so the look-ahead plans
+    up to the place (approach, descend, retreat) and leaves the place, and what follows it, to the run; run and
+    dry run alike. With the object named, the place and the retreat after it are planned too."""
+    from manipctl.planning.sequence import SequencePlan
+
+    text = (FIXTURES / "narrow_gap.yaml").read_text(encoding="utf-8")
+    steps = text[text.index("steps:"):text.index("success:")]
+    named = steps.split("\n")[0] + "\n" + "\n".join([
+        "  - move: {named: ready}",
+        "  - gripper: open",
+        "  - approach: {object: cube, distance: 0.08}",
+        "  - descend: {object: cube}",
+        "  - grasp: {object: cube}",
+        "  - retreat: {distance: 0.08}",
+        "  - place: {at: [0.4, 0.3, 0.02]}",
+        "  - release: cube",
+        "  - retreat: {distance: 0.05}",
+    ]) + "\n"
+    for grasp, planned in (("  - grasp: {object: cube}", set(range(2, 9))), ("  - grasp: {}", {2, 3, 5})):
+        path = tmp_path / "unnamed.yaml"
+        path.write_text(text.replace(steps, named.replace("  - grasp: {object: cube}", grasp)), encoding="utf-8")
+        _, ctx, dry = _at_ready(path)
+        result = ctx.look_ahead()
+        assert isinstance(result, SequencePlan)
+        assert set(ctx.state.plan) == planned
+        assert isinstance(dry.look_ahead(2), SequencePlan)
+        assert set(dry.planned) == planned
+
+
 def test_hand_alone_rejections_are_exact() -> None:
     """A candidate rejected because the hand alone collides has no collision-free configuration at all:
     every IK solution of its pose (found without collision checks) is in collision."""
