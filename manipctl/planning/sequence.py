@@ -26,6 +26,7 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
+from manipctl.planning.bounds import DEFAULT_START_STATE_MAX_BOUNDS_ERROR
 from manipctl.planning.cartesian import (
     CartesianFailure,
     CartesianIkOptions,
@@ -34,6 +35,7 @@ from manipctl.planning.cartesian import (
     cartesian_path,
 )
 from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.placement import PlaceSetup, touch_zone, yaw_key
 from manipctl.planning.targets import GraspParams, GraspShape, rpy_matrix, top_down_grasps, top_down_rotation, yaw_of
 from manipctl.planning.types import FailureReason
 from manipctl.robot.kinematics import IkFailure, IkOptions, IkSolver, IkSuccess, solver_kind
@@ -60,6 +62,8 @@ class LineSettings:
     eef_step: float = 0.005
     jump_threshold: float = 0.0
     min_fraction: float = 1.0
+    start_state_max_bounds_error: float = DEFAULT_START_STATE_MAX_BOUNDS_ERROR
+    """A start this far [rad] outside the joint limits is clamped onto them (MoveIt's CheckStartStateBounds)."""
 
 
 class Kinematics:
@@ -219,6 +223,7 @@ class Kinematics:
             is_valid=self._valid_noting if avoid_collisions else None,
             ik=KinematicsLocalIk(self.robot, group, ik_options, solver=self.solver(group)),
             ik_options=ik_options,
+            start_state_max_bounds_error=settings.start_state_max_bounds_error,
         )
 
     def _valid_noting(self, q: FloatArray) -> bool:
@@ -303,17 +308,63 @@ class Hold:
     object: str
 
 
-PlaceTarget = Callable[[pin.SE3, str | None, pin.SE3 | None], pin.SE3]
-"""(T_world_tcp now, held object, T_tcp_object held) -> T_world_tcp at the place pose."""
+@dataclass(frozen=True)
+class PlaceQuery:
+    """What a look-ahead knows at a place: the TCP, the held object, how it sits in the hand and how it stood
+    when it was picked (None where the state does not know: a sequence that starts with the object held), and
+    the collision world in the state's configuration (the support under the target is looked up in it)."""
+
+    T_world_tcp: pin.SE3
+    held: str | None
+    T_tcp_object: pin.SE3 | None
+    T_world_object_picked: pin.SE3 | None
+    world: CollisionWorld
+
+
+@dataclass(frozen=True)
+class PlaceOption:
+    """One way to set the held object down: the TCP pose at release, and the support that may touch the
+    object in the last `touch` [m] of the descent (None: nothing may)."""
+
+    key: str
+    """Which alternative (`yaw +90 deg`), empty when it is the only one."""
+    T_place: pin.SE3
+    support: str | None = None
+    touch: float = 0.0
+    hint: str = ""
+    """Added to why this place failed (a higher surface where the object was meant to go, say)."""
+
+
+@dataclass(frozen=True)
+class PlaceUnknown:
+    """The place poses cannot be known ahead in this state (which object is held is known only when the
+    gripper closes, say): the sequence is planned up to this place, and the run plans the place itself."""
+
+    reason: str
+
+
+PlaceFunction = Callable[[PlaceQuery], tuple[PlaceOption, ...] | PlaceUnknown]
+"""The place alternatives of a `place` step in a look-ahead's state, preferred first."""
+
+
+def place_options(setup: PlaceSetup, approach: float, padding: float) -> tuple[PlaceOption, ...]:
+    """The look-ahead's alternatives of a place: each of the setup's targets (named by its yaw when there are
+    several), the support allowed in the last `touch_zone` of the descent, as in a run."""
+    support = setup.support.name if setup.support is not None else None
+    touch = touch_zone(padding, approach)
+    many = len(setup.targets) > 1
+    return tuple(PlaceOption(yaw_key(t.yaw) if many else "", t.T_world_tcp, support, touch, setup.hint)
+                 for t in setup.targets)
 
 
 @dataclass(frozen=True)
 class PlaceDown:
-    """Reach the pose `approach` above the place pose (IK, or a line with `lin`), then lower in a straight line."""
+    """Reach the pose `approach` above one of the place poses (IK, or a line with `lin`), then lower in a
+    straight line, the last `touch` of it with the object allowed to touch its support."""
 
     label: str
     group: str
-    target: PlaceTarget
+    target: PlaceFunction
     approach: float
     settings: LineSettings = LineSettings()
     lin: bool = False
@@ -416,6 +467,13 @@ class _Reject:
 
 
 @dataclass(frozen=True)
+class _Stop:
+    """The sequence cannot be planned further ahead than this stage: what came before is the plan."""
+
+    reason: str
+
+
+@dataclass(frozen=True)
 class _Dead:
     reason: str
     stage: int
@@ -461,6 +519,8 @@ class SequencePlanner:
         rejected: dict[str, str] = {}
         deepest: _Dead | None = None
         for item in self._alternatives(stage, state):
+            if isinstance(item, _Stop):
+                return ()
             if isinstance(item, _Reject):
                 rejected.setdefault(item.key, item.reason)
                 continue
@@ -479,7 +539,7 @@ class SequencePlanner:
             return _Dead(summarize(rejected), deepest.stage)
         return _Dead(summarize(rejected), k)
 
-    def _alternatives(self, stage: Stage, state: KinState) -> Iterator[_Alt | _Reject]:
+    def _alternatives(self, stage: Stage, state: KinState) -> Iterator[_Alt | _Reject | _Stop]:
         self._apply(state)
         if isinstance(stage, PreGrasp):
             yield from self._pre_grasp(stage, state)
@@ -650,28 +710,69 @@ class SequencePlanner:
         )
         return _Alt("", replace(attached, supports=supports))
 
-    def _place(self, stage: PlaceDown, state: KinState) -> Iterator[_Alt | _Reject]:
+    def _place(self, stage: PlaceDown, state: KinState) -> Iterator[_Alt | _Reject | _Stop]:
         group = self.kin.robot.group(stage.group)
+        world = self.kin.world
         T_now = self.kin.tcp_world(state.q)
         T_tcp_obj = self._held_in_tcp(state)
-        T_place = stage.target(T_now, state.held, T_tcp_obj)
-        T_above = self.kin.offset_tcp(T_place, (0.0, 0.0, stage.approach), (0.0, 0.0, 0.0), "world")
-        n = 0
-        # what the held object rested on may still touch it if this is the first motion after the grasp
-        for q, why in self._reach(T_above, group, state, stage.lin):
-            n += 1
-            key = "" if n == 1 else f"{_MORE_SOLUTIONS}{n}"
-            if why is not None:
-                yield _Reject(key, f"{stage.label}: above the place pose {_fmt(T_above.translation)}: {why}")
-                continue
-            down = self.kin.line(q, [T_place], group, stage.settings)
-            if isinstance(down, CartesianFailure):
-                yield _Reject(key, f"{stage.label}: descent to the place pose: {self.kin.line_message(down)}")
-                continue
-            end = _end(q, group, down.path.goal)
-            yield _Alt(key, replace(state, q=end, grasp=None, supports=(), released=None),
-                       None if stage.lin else q.copy(), T_place)
-            self._apply(state)  # the next IK solution is tried in this stage's world
+        T_picked = None
+        if T_tcp_obj is not None and state.held is not None and state.attached_at is not None:
+            T_picked = world.object_pose(state.held, state.attached_at)
+        options = stage.target(PlaceQuery(T_now, state.held, T_tcp_obj, T_picked, world))
+        if isinstance(options, PlaceUnknown):
+            yield _Stop(options.reason)
+            return
+        for option in options:
+            T_place = option.T_place
+            T_above = self.kin.offset_tcp(T_place, (0.0, 0.0, stage.approach), (0.0, 0.0, 0.0), "world")
+            n = 0
+            # what the held object rested on may still touch it if this is the first motion after the grasp
+            for q, why in self._reach(T_above, group, state, stage.lin):
+                n += 1
+                key = option.key if n == 1 else f"{_MORE_SOLUTIONS}{n} of {option.key or 'the place pose'}"
+                if why is not None:
+                    yield _Reject(key, f"{stage.label}{option.hint}: above the place pose {_fmt(T_above.translation)}: "
+                                       f"{why}")
+                    continue
+                end = self._descent(q, option, stage, state, group)
+                if isinstance(end, str):
+                    yield _Reject(key, f"{stage.label}{option.hint}: descent to the place pose: {end}")
+                    continue
+                yield _Alt(key, replace(state, q=end, grasp=None, supports=(), released=None),
+                           None if stage.lin else q.copy(), T_place)
+                self._apply(state)  # the next IK solution is tried in this stage's world
+
+    def _descent(self, q: FloatArray, option: PlaceOption, stage: PlaceDown, state: KinState, group: Group
+                 ) -> FloatArray | str:
+        """The place descent from `q` (the configuration above): down to the touch zone, then (the support
+        allowed to touch the held object) to the release pose. The end configuration, or why it failed."""
+        world = self.kin.world
+        T_place = option.T_place
+        if stage.approach - option.touch > 1e-6:
+            T_touch = self.kin.offset_tcp(T_place, (0.0, 0.0, option.touch), (0.0, 0.0, 0.0), "world")
+            first = self.kin.line(q, [T_touch], group, stage.settings)
+            if isinstance(first, CartesianFailure):
+                return self.kin.line_message(first)
+            q = _end(q, group, first.path.goal)
+        support, held = option.support, state.held
+        allow = (
+            support is not None and held is not None and support in world.object_names
+            and held in world.object_names and not world.allowed(held, support)
+        )
+        if allow:
+            assert support is not None and held is not None
+            world.allow(held, support, True)
+        try:
+            last = self.kin.line(q, [T_place], group, stage.settings)
+            message = self.kin.line_message(last) if isinstance(last, CartesianFailure) else None
+        finally:
+            if allow:
+                assert support is not None and held is not None
+                world.allow(held, support, False)
+        if isinstance(last, CartesianFailure):
+            assert message is not None
+            return message
+        return _end(q, group, last.path.goal)
 
     def _held_in_tcp(self, state: KinState) -> pin.SE3 | None:
         """`T_tcp_object` of the held object in the state's world (None when nothing is held)."""
@@ -701,11 +802,15 @@ __all__ = [
     "Line",
     "LineSettings",
     "PlaceDown",
-    "PlaceTarget",
+    "PlaceFunction",
+    "PlaceOption",
+    "PlaceQuery",
+    "PlaceUnknown",
     "PreGrasp",
     "SequenceFailure",
     "SequencePlan",
     "SequencePlanner",
     "Stage",
     "StageChoice",
+    "place_options",
 ]

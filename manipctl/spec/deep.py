@@ -50,15 +50,20 @@ import pinocchio as pin
 from manipctl.lookahead import lookahead_seed, plan_steps, sequence_stages
 from manipctl.planning.cartesian import CartesianFailure, CartesianResult
 from manipctl.planning.collision import OVERLAP_DEPTH, CollisionWorld, overlap_message
+from manipctl.planning.placement import PlaceRequest, above, place_setup, touch_zone
 from manipctl.planning.sequence import (
     Kinematics,
     KinState,
     LineSettings,
-    PlaceTarget,
+    PlaceFunction,
+    PlaceOption,
+    PlaceQuery,
+    PlaceUnknown,
     SequencePlan,
     StageChoice,
+    place_options,
 )
-from manipctl.planning.targets import place_pose, pose_target, quat_matrix, rpy_matrix, yaw_of
+from manipctl.planning.targets import pose_target, quat_matrix, rpy_matrix
 from manipctl.resolve import ResolvedTask, resolve_task
 from manipctl.robot.description import RobotDescription
 from manipctl.robot.kinematics import IkFailure, IkSolver, IkSuccess
@@ -167,6 +172,10 @@ def dry_run(resolved: ResolvedTask, session: DeepSession | None = None) -> DryRu
     return DryRunReport(tuple(run.findings), tuple(run.checks), tuple(run.choices))
 
 
+def _vec3(v: Sequence[float] | None) -> tuple[float, float, float] | None:
+    return None if v is None else (float(v[0]), float(v[1]), float(v[2]))
+
+
 def _fmt(v: FloatArray) -> str:
     return "(" + ", ".join(f"{float(x):.3f}" for x in v) + ")"
 
@@ -210,6 +219,8 @@ class _DryRun:
         self.lost: set[str] = set()
         """Objects whose pose now comes from the simulation: no longer in the dry run's world."""
         self.held: str | None = None
+        self.held_grasps: dict[str, tuple[pin.SE3, pin.SE3, FloatArray | None]] = {}
+        """(T_tcp_object, T_world_object, hull points) of objects grasped at a known configuration."""
         self.initial_poses: dict[str, pin.SE3] = {}
         self.finger_q: np.ndarray = (
             self.robot.group(cfg.gripper.group).q_indices if cfg.gripper is not None else np.zeros(0, dtype=int)
@@ -364,15 +375,37 @@ class _DryRun:
         return self.kin.line(self.q, targets, group, settings, avoid_collisions=avoid_collisions)
 
     # --- look-ahead (RunContext.look_ahead) --------------------------------------------------------------
-    def place_function(self, step: Place) -> PlaceTarget:
-        """RunContext.place_function: the place pose of `step` for a look-ahead's state."""
-        if step.at is not None:
-            at: Sequence[float] = step.at
-        else:
-            assert step.region is not None
-            at = self.resolved.regions[step.region].center
-        cfg, R_base = self.cfg, self.T_world_base.rotation
-        return lambda T_tcp, held, T_tcp_obj: place_pose(cfg, R_base, at, step, T_tcp.rotation, T_tcp_obj)
+    def place_request(self, step: Place) -> PlaceRequest:
+        """RunContext.place_request: the step's target as plain parameters."""
+        region = self.resolved.regions[step.region] if step.region is not None else None
+        return PlaceRequest(
+            at=_vec3(step.at),
+            region=step.region,
+            region_center=_vec3(region.center) if region is not None else None,
+            region_size=_vec3(region.size) if region is not None else None,
+            tcp=_vec3(step.tcp),
+            yaw=step.yaw,
+            clearance=step.clearance,
+        )
+
+    def place_function(self, step: Place) -> PlaceFunction:
+        """RunContext.place_function: the place alternatives of `step` for a look-ahead's state."""
+
+        def options(query: PlaceQuery) -> tuple[PlaceOption, ...] | PlaceUnknown:
+            held = step.object or query.held
+            if held is None or held != query.held or held not in self.resolved.objects or query.T_tcp_object is None:
+                return PlaceUnknown("the held object is not known ahead")
+            T_picked = query.T_world_object_picked
+            if T_picked is None:
+                grasp = self.held_grasps.get(held)
+                if grasp is None:
+                    return PlaceUnknown(f"where '{held}' was picked is not known")
+                T_picked = grasp[1]
+            setup = place_setup(query.world, held, self.resolved.objects[held], query.T_tcp_object, T_picked,
+                                self.place_request(step), self.T_world_base.translation, self.top_down())
+            return place_options(setup, step.approach, query.world.padding)
+
+        return options
 
     def look_ahead(self, index: int) -> SequencePlan | str:
         """The run's look-ahead of the sequence starting at step `index`, on the dry run's state."""
@@ -767,6 +800,8 @@ class _DryRun:
         self.follow([T_goal], group, body, (*at, "distance"))
 
     def place(self, at: FieldPath, body: Place) -> None:
+        """RunContext.place_plan and place_descent on the known configuration: the same targets
+        (`planning.placement`), the first yaw whose IK above and descent hold."""
         group = self.group_of(body)
         choice = self.planned.get(int(at[1]))
         if choice is not None:
@@ -774,31 +809,48 @@ class _DryRun:
                 self.draw()  # the joint-space plan above the place
             self.adopt(int(at[1]), group)
             return
-        if body.object is not None or self.held is not None:
-            # the TCP target keeps the object where it sits in the hand: a simulated quantity
+        name = body.object or self.held
+        grasp = self.held_grasps.get(name) if name is not None else None
+        if grasp is None or not self.arm_known(group):
             self.skip(group, "place pose depends on the grasp in the simulation")
             return
-        key = "at" if body.at is not None else "region"
-        if body.at is not None:
-            target = np.asarray(body.at, dtype=float)
-        else:
-            assert body.region is not None
-            target = np.asarray(self.resolved.regions[body.region].center, dtype=float)
-        yaw = body.yaw
-        if yaw is None:
-            if not self.arm_known(group):
-                self.skip(group, "place yaw of an unknown configuration")
-                return
-            yaw = yaw_of(self.tcp_world().rotation @ np.linalg.inv(self.top_down()))
-        R = self.top_down(yaw)
-        p = target - R @ np.asarray(body.grasp_offset, dtype=float) + np.array([0.0, 0.0, body.height])
-        T_place = pin.SE3(R, p)
-        T_above = self.offset_tcp((0.0, 0.0, body.approach), (0.0, 0.0, 0.0), "world", T_place)
-        message = self.move_pose(T_above, group, body)
-        if message is not None:
-            self.error((*at, key), f"above the place pose {_fmt(T_above.translation)}: {message}")
+        if any(o != name for o in self.lost):
+            self.skip(group, "the surface under the place may have been moved by the simulation")
             return
-        self.follow([T_place], group, body, (*at, key))
+        assert name is not None
+        T_tcp_obj, T_world_picked, points = grasp
+        obj = self.resolved.objects[name]
+        key = "tcp" if body.tcp is not None else "at" if body.at is not None else "region"
+        setup = place_setup(self.world, name, obj, T_tcp_obj, T_world_picked, self.place_request(body),
+                            self.T_world_base.translation, self.top_down(), points)
+        targets = setup.targets
+        touch = touch_zone(self.world.padding, body.approach)
+        q_now = self.q
+        errors: list[str] = []
+        for target in targets:
+            T_release = target.T_world_tcp
+            T_above = above(T_release, body.approach)
+            ik = self.solve_ik(T_above, group)
+            if isinstance(ik, IkFailure):
+                errors.append(f"above the place pose {_fmt(T_above.translation)}: {self.ik_message(ik)}")
+                continue
+            self.q = np.array(ik.q, dtype=float)
+            waypoints = [above(T_release, touch), T_release] if body.approach - touch > 1e-6 else [T_release]
+            result = self.line(waypoints, group, body)
+            if isinstance(result, CartesianFailure):
+                errors.append(f"descent to the place pose: {result.message}")
+                self.q = q_now
+                continue
+            self.record("ik", True)
+            self.record("line", True)
+            self.draw()  # the joint-space plan's seed
+            self.q = self.q.copy()
+            self.q[group.q_indices] = result.path.goal
+            return
+        self.record("ik", False)
+        self.forget(group)
+        tried = f" ({len(targets)} yaws tried)" if len(targets) > 1 else ""
+        self.error((*at, key), f"{errors[0]}{tried}")
 
     # --- gripper and world edits ----------------------------------------------------------------------------
     def allow_fingers(self, name: str) -> None:
@@ -830,6 +882,11 @@ class _DryRun:
         self.set_fingers(body.state or (gripper.closed_state if body.width is None else None), body.width, False)
         if body.object is not None:
             self.held = body.object
+            if self.arm_known(self.robot.group(self.cfg.arm_group)) and body.object in self.world.object_names:
+                # what the run measures when the grasp closes (RunContext.held_grasp)
+                T_obj = self.world.object_pose(body.object)
+                self.held_grasps[body.object] = (self.tcp_world().actInv(T_obj), T_obj,
+                                                 self.world.object_points(body.object))
             self.lose(body.object)
 
     def release(self, body: Release) -> None:
@@ -838,6 +895,8 @@ class _DryRun:
             return
         state = body.state or (gripper.open_state if body.width is None else None)
         self.set_fingers(state, body.width, True)
+        if self.held is not None:
+            self.held_grasps.pop(self.held, None)
         self.held = None
 
     def gripper(self, body: Gripper) -> None:
@@ -874,6 +933,7 @@ class _DryRun:
         if body.object is not None:
             self.lose(body.object)
             self.held = body.object
+            self.held_grasps.pop(body.object, None)
         else:
             for name, obj in self.resolved.objects.items():
                 if obj.movable:
