@@ -3,15 +3,16 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Annotated, Any, Literal, TypeVar
 
 import typer
 
 from manipctl.errors import DiagnosticError, ExitCode, UserError
-from manipctl.spec.diagnostics import render
+from manipctl.spec.diagnostics import Diagnostic, printable, render
 
 app = typer.Typer(
     name="manipctl",
@@ -23,6 +24,9 @@ app = typer.Typer(
 )
 bench_app = typer.Typer(help="Benchmarks (JSON with --format json).", no_args_is_help=True)
 app.add_typer(bench_app, name="bench")
+robot_app = typer.Typer(help="Write a robot.yaml: from a MoveIt config package, or from a bare URDF.",
+                        no_args_is_help=True)
+app.add_typer(robot_app, name="robot")
 
 Format = Literal["text", "json"]
 F = TypeVar("F", bound=Callable[..., Any])
@@ -34,18 +38,36 @@ def fail(message: str, code: ExitCode = ExitCode.INVALID_INPUT) -> typer.Exit:
     return typer.Exit(int(code))
 
 
-def guarded(fn: Callable[[], int]) -> int:
-    """Run a command body, mapping user errors to exit 2 (no traceback) and interrupts to 130."""
+def error_json(code: int, kind: str, message: str, diagnostics: Sequence[Diagnostic] = ()) -> dict[str, object]:
+    """The one JSON shape of an error, for every command's `--format json`:
+    `{"error": {"exit_code", "kind", "message", "diagnostics": [{file, line, column, path, message}, ...]}}`."""
+    return {"error": {"exit_code": int(code), "kind": kind, "message": message,
+                      "diagnostics": [d.as_dict() for d in diagnostics]}}
+
+
+def guarded(fn: Callable[[], int], fmt: str = "text") -> int:
+    """Run a command body, mapping user errors to exit 2 (no traceback) and interrupts to 130.
+
+    The message goes to stderr; with `fmt` json, stdout also gets it as `error_json`."""
     try:
         return fn()
     except DiagnosticError as exc:
         typer.echo(render(exc.diagnostics, "text"), err=True)
+        if fmt == "json":
+            first = exc.diagnostics[0]
+            print_json(error_json(ExitCode.INVALID_INPUT, "invalid_input",
+                                  f"{len(exc.diagnostics)} error(s), first: {first.file}:{first.line}:{first.column}: "
+                                  f"{first.message}", exc.diagnostics))
         return int(ExitCode.INVALID_INPUT)
     except UserError as exc:
         typer.secho(f"error: {exc}", fg=typer.colors.RED, err=True)
+        if fmt == "json":
+            print_json(error_json(ExitCode.INVALID_INPUT, "invalid_input", str(exc)))
         return int(ExitCode.INVALID_INPUT)
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
+        if fmt == "json":
+            print_json(error_json(ExitCode.INTERRUPTED, "interrupted", "interrupted"))
         return int(ExitCode.INTERRUPTED)
 
 
@@ -81,9 +103,11 @@ def validate(
     def body() -> int:
         report = validate_paths(paths or [], deep=deep)
         if fmt == "json":
-            print_json([d.as_dict() for d in report.diagnostics])
-        elif report.diagnostics:
-            typer.echo(render(report.diagnostics, "github" if fmt == "github" else "text"), err=fmt == "text")
+            print_json([d.as_dict() for d in [*report.diagnostics, *report.warnings]])
+        else:
+            shown = [*report.diagnostics, *report.warnings]
+            if shown:
+                typer.echo(render(shown, "github" if fmt == "github" else "text"), err=fmt == "text")
         if fmt == "text":
             n = len(report.files)
             if report.diagnostics:
@@ -174,7 +198,7 @@ def robots(
             typer.echo(f"  tcp: {d.config.tcp.link}")
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("timing")
@@ -200,7 +224,7 @@ def bench_timing(
             typer.echo(format_timing_bench(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("tracking")
@@ -235,7 +259,7 @@ def bench_tracking(
             typer.echo(result.format())
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @app.command()
@@ -252,22 +276,48 @@ def plan(
         str | None, typer.Option("--planner", help="Planner config name, OMPL type (RRTConnect, ...) or PTP.")
     ] = None,
     seed: Annotated[int, typer.Option("--seed", help="Seed: same seed, same trajectory.")] = 0,
+    fmt: Annotated[str, typer.Option("--format", help="json (the trajectory) or text (a summary).")] = "json",
 ) -> None:
-    """Plan a collision-free, time-parameterized joint trajectory of the arm; print it as JSON.
+    """Plan a collision-free, time-parameterized joint trajectory of the arm; print it as JSON (or a summary).
+
+    A JSON start or goal may be a ROS / MoveIt joint state: mimic joints (the Panda's panda_finger_joint2) are
+    accepted when they agree with the joints they follow.
 
     Example: manipctl plan --robot panda --world tabletop --start home --goal ready --seed 1
     """
     from manipctl.planning.joint import PlanningFailed, plan_command
 
+    if fmt not in ("text", "json"):
+        raise fail(f"unknown format '{fmt}': use json or text")
+
     def body() -> int:
         try:
-            print_json(plan_command(robot, world, start, goal, planner, seed))
+            result = plan_command(robot, world, start, goal, planner, seed)
         except PlanningFailed as exc:
             typer.secho(f"error: {exc}", fg=typer.colors.RED, err=True)
+            if fmt == "json":
+                print_json(error_json(ExitCode.TASK_FAILED, f"planning_failed:{exc.failure.reason.value}", str(exc)))
             return int(ExitCode.TASK_FAILED)
+        if fmt == "json":
+            print_json(result)
+        else:
+            typer.echo(_plan_summary(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
+
+
+def _plan_summary(result: dict[str, Any]) -> str:
+    """`manipctl plan --format text`: planner, duration, waypoints, start and goal."""
+    names = result["joint_names"]
+    points = result["points"]
+    lines = [
+        f"planner {result['planner']}, seed {result['seed']}, planning {result['planning_time']:.3f} s",
+        f"trajectory {points[-1]['t']:.3f} s, {len(points)} points, joints {', '.join(names)}",
+        "start: [" + ", ".join(f"{v:.4f}" for v in points[0]["q"]) + "]",
+        "goal:  [" + ", ".join(f"{v:.4f}" for v in points[-1]["q"]) + "]",
+    ]
+    return "\n".join(lines)
 
 
 def _param_value(text: str) -> float | int | bool | str:
@@ -280,6 +330,68 @@ def _param_value(text: str) -> float | int | bool | str:
         except ValueError:
             pass
     return text
+
+
+@robot_app.command("import")
+def robot_import(
+    config_dir: Annotated[Path, typer.Argument(help="A MoveIt config package (with .setup_assistant or config/).")],
+    package_path: Annotated[
+        list[Path] | None,
+        typer.Option("--package-path", help="A directory that is, or holds, the packages it refers to (repeatable)."),
+    ] = None,
+    output: Annotated[Path | None, typer.Option("--output", "-o", help="Where to write (default robots/NAME).")] = None,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Write a robot.yaml from a MoveIt config package: URDF, SRDF, kinematics, joint limits, pipelines.
+
+    Example: manipctl robot import ~/ws/src/fanuc_moveit_config --package-path ~/ws/src --output robots/fanuc
+    """
+    from manipctl.authoring.moveit_import import import_moveit_config
+
+    if fmt not in ("text", "json"):
+        raise fail(f"unknown format '{fmt}': use text or json")
+
+    def body() -> int:
+        written = import_moveit_config(config_dir, package_path, output)
+        if fmt == "json":
+            print_json(written.to_json())
+        else:
+            typer.echo(written.summary())
+        return 0
+
+    raise typer.Exit(guarded(body, fmt))
+
+
+@robot_app.command("init")
+def robot_init(
+    urdf: Annotated[str, typer.Argument(help="The URDF: a path or a package:// URI.")],
+    output: Annotated[Path | None, typer.Option("--output", "-o", help="Where to write (default robots/NAME).")] = None,
+    base: Annotated[str | None, typer.Option("--base", help="Base link of the arm (default: the URDF's root).")] = None,
+    tip: Annotated[str | None, typer.Option("--tip", help="Tip link of the arm (default: from the chain).")] = None,
+    name: Annotated[str | None, typer.Option("--name", help="Robot name (default: the URDF's).")] = None,
+    samples: Annotated[int, typer.Option("--samples", min=10, help="Random configurations sampled.")] = 2000,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the self-collision sampling.")] = 0,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Set up a robot from a bare URDF (MoveIt Setup Assistant's core): arm group, disabled collision pairs,
+    TCP, gripper, home state, servos; writes robot.yaml and an SRDF, then validates them.
+
+    Example: manipctl robot init package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf
+    """
+    from manipctl.authoring.urdf_init import init_robot
+
+    if fmt not in ("text", "json"):
+        raise fail(f"unknown format '{fmt}': use text or json")
+
+    def body() -> int:
+        written = init_robot(urdf, output, base=base, tip=tip, name=name, samples=samples, seed=seed)
+        if fmt == "json":
+            print_json(written.to_json())
+        else:
+            typer.echo(written.summary())
+        return 0
+
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("mbm")
@@ -329,7 +441,7 @@ def bench_mbm(
             typer.echo(format_mbm(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @app.command()
@@ -380,7 +492,7 @@ def ik(
             typer.echo(format_pose_report(report))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("ik")
@@ -422,13 +534,13 @@ def bench_ik(
             typer.echo(format_ik_bench(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @app.command()
 def run(
     task: Annotated[Path, typer.Argument(help="The task file.")],
-    seed: Annotated[int | None, typer.Option("--seed", help="Override the task's seed.")] = None,
+    seed: Annotated[int | None, typer.Option("--seed", min=0, help="Override the task's seed (>= 0).")] = None,
     log: Annotated[
         Path | None, typer.Option("--log", help="Where to write the MCAP log (default: runs/<task>-<time>.mcap).")
     ] = None,
@@ -443,6 +555,10 @@ def run(
         str, typer.Option("--log-perception", help="What detections and picks log: none, clouds (calibration, "
                           "downsampled cloud, ranked grasps) or all (also depth and color images).")
     ] = "clouds",
+    max_sim_time: Annotated[
+        float,
+        typer.Option("--max-sim-time", min=0.001, help="Simulated seconds the run may take; the step past it fails."),
+    ] = 3600.0,  # runtime.DEFAULT_MAX_SIM_TIME (not imported: it loads the simulator)
 ) -> None:
     """Plan every step with the real planners and execute it in the MuJoCo simulation; log it to MCAP.
 
@@ -465,7 +581,12 @@ def run(
 
         from manipctl.interpreter import RunOptions, run_task
         from manipctl.report import StepReport
+        from manipctl.spec.validate import check_file
 
+        warnings: list[Diagnostic] = []
+        check_file(task, warnings=warnings)  # what validate would warn about (errors: the run reports them)
+        if warnings:
+            typer.echo(render(warnings, "text"), err=True)
         console = Console(stderr=True, highlight=False)
         live: list[Any] = []
 
@@ -487,20 +608,27 @@ def run(
             console.print(f"{mark} [bold]{label}[/] ({kind}): {report.message}", markup=True)
 
         if no_log:
-            report, _ = run_task(task, RunOptions(seed=seed), progress=None if no_progress else progress)
+            report, _ = run_task(task, RunOptions(seed=seed, max_sim_time=max_sim_time),
+                                 progress=None if no_progress else progress)
         else:
             from manipctl.record.commands import default_log_path
             from manipctl.record.recorder import RecordOptions, record_run
+            from manipctl.record.writer import log_target_problem
 
-            log_path = log or default_log_path(task)
+            log_path = log if log is not None else default_log_path(task)
+            problem = log_target_problem(log_path, protect=(task,))
+            if problem is not None:  # before the run: a refused target must not cost a whole run
+                raise UserError(f"--log {printable(str(log_path))}: {problem}")
             try:
-                report, _ = record_run(task, log_path, RunOptions(seed=seed),
+                report, _ = record_run(task, log_path, RunOptions(seed=seed, max_sim_time=max_sim_time),
                                        RecordOptions(wall_clock=log_timing, command_line=tuple(sys.argv),
                                                      perception=perception),
                                        progress=None if no_progress else progress)
             finally:
-                if log_path.exists():
-                    typer.echo(f"log: {log_path}", err=True)
+                part = log_path.with_name(log_path.name + ".part")
+                shown = part if os.path.exists(part) else log_path if os.path.exists(log_path) else None
+                if shown is not None:
+                    typer.echo(f"log: {printable(str(shown))}", err=True)
             if video is not None:
                 from manipctl.record.commands import ReplayRequest, replay_log
 
@@ -515,7 +643,7 @@ def run(
                 typer.echo(line)
         return int(ExitCode.OK if report.status == "succeeded" else ExitCode.TASK_FAILED)
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("validate")
@@ -546,7 +674,7 @@ def bench_validate(
             typer.echo(format_validate_bench(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @app.command()
@@ -596,6 +724,9 @@ def replay(
             typer.secho(f"warning: {line}", fg=typer.colors.YELLOW, err=True)
         if outcome.error is not None:
             typer.secho(f"error: {outcome.error}", fg=typer.colors.RED, err=True)
+            if fmt == "json" and not outcome.json:
+                kind = "invalid_input" if outcome.code == ExitCode.INVALID_INPUT else "replay_failed"
+                print_json(error_json(outcome.code, kind, outcome.error))
         if outcome.json or outcome.lines:
             if fmt == "json":
                 print_json(outcome.json)
@@ -604,7 +735,7 @@ def replay(
                     typer.echo(line)
         return outcome.code
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("record")
@@ -625,6 +756,40 @@ def bench_record(
             print_json(result)
         else:
             typer.echo(format_record_bench(result))
+        return 0
+
+    raise typer.Exit(guarded(body, fmt))
+
+
+@bench_app.command("fuzz")
+def bench_fuzz(
+    validate_cases: Annotated[int, typer.Option("--validate", min=0, help="Mutated files to validate.")] = 1400,
+    runs: Annotated[int, typer.Option("--runs", min=0, help="Runs of tasks with extreme but legal values.")] = 50,
+    logs: Annotated[int, typer.Option("--logs", min=0, help="Damaged logs to replay.")] = 200,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of every mutation.")] = 0,
+    timeout: Annotated[float, typer.Option("--timeout", min=0.1, help="Per validate / replay case [s].")] = 20.0,
+    run_timeout: Annotated[float, typer.Option("--run-timeout", min=1.0, help="Per run [s].")] = 300.0,
+    max_sim_time: Annotated[
+        float, typer.Option("--max-sim-time", min=0.001, help="--max-sim-time of each run [s].")
+    ] = 120.0,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Hostile inputs: mutated task / world / robot / MoveIt files and file-system oddities against validate,
+    extreme but legal tasks against run, damaged logs against replay. Counts exit codes, tracebacks and hangs.
+
+    Example: manipctl bench fuzz --validate 1400 --runs 50 --logs 200 --seed 0 --format json
+    """
+    from manipctl.bench.fuzz import format_fuzz, run_fuzz_bench
+
+    def body() -> int:
+        if fmt not in ("text", "json"):
+            raise UserError(f"unknown format '{fmt}': use text or json")
+        result = run_fuzz_bench(validate_cases, runs, logs, seed, timeout, run_timeout, max_sim_time,
+                                progress=None if fmt == "json" else (lambda line: typer.echo(line, err=True)))
+        if fmt == "json":
+            print_json(result)
+        else:
+            typer.echo(format_fuzz(result))
         return 0
 
     raise typer.Exit(guarded(body))
@@ -659,7 +824,7 @@ def bench_grasp(
             typer.echo(format_grasp_bench(result))
         return 0
 
-    raise typer.Exit(guarded(body))
+    raise typer.Exit(guarded(body, fmt))
 
 
 @bench_app.command("pick")
@@ -683,6 +848,44 @@ def bench_pick(
             print_json(result)
         else:
             typer.echo(format_pick_bench(result))
+        return 0
+
+    raise typer.Exit(guarded(body))
+
+
+@bench_app.command("tasks")
+def bench_tasks(
+    generate: Annotated[int, typer.Option("--generate", min=1, help="How many tasks to generate and run.")] = 200,
+    seed: Annotated[int, typer.Option("--seed", help="Seed: task i is drawn from (seed, i).")] = 0,
+    robot: Annotated[
+        str | None, typer.Option("--robot", help="Generate for this robot only: panda or so101 (default: both).")
+    ] = None,
+    workers: Annotated[
+        int, typer.Option("--workers", min=1, help="Worker processes (the results do not depend on it).")
+    ] = 1,
+    keep: Annotated[
+        Path | None, typer.Option("--keep", help="Write the generated task files into this directory.")
+    ] = None,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Generate feasible tasks (both robots, shapes, regions, obstacles, narrow gaps, side grasps, task frames,
+    planner overrides, several objects) and run each: success rate per category, failures by cause, times.
+
+    Example: manipctl bench tasks --generate 200 --seed 0 --workers 2 --format json
+    """
+    from manipctl.bench.taskgen import ROBOTS
+    from manipctl.bench.tasks import format_tasks_bench, run_tasks_bench
+
+    def body() -> int:
+        if fmt not in ("text", "json"):
+            raise UserError(f"unknown format '{fmt}': use text or json")
+        if robot is not None and robot not in ROBOTS:
+            raise UserError(f"unknown robot '{robot}' for generated tasks: use {' or '.join(ROBOTS)}")
+        result = run_tasks_bench(generate, seed, robot=robot, workers=workers, keep=keep)
+        if fmt == "json":
+            print_json(result)
+        else:
+            typer.echo(format_tasks_bench(result))
         return 0
 
     raise typer.Exit(guarded(body))

@@ -15,7 +15,6 @@ from manipctl.spec.planning import (
     PlannerConfig,
     PlanningConfig,
     PlanRequestParams,
-    merge_planning,
     planner_type,
 )
 from manipctl.spec.poses import Pose
@@ -51,6 +50,8 @@ class MotionSettings:
     velocity_scaling: float
     acceleration_scaling: float
     longest_valid_segment_fraction: float
+    start_state_max_bounds_error: float = 0.05
+    """How far outside its limits the start state may be and still be clamped onto them [rad]."""
 
 
 @dataclass(frozen=True)
@@ -75,18 +76,26 @@ class ResolvedTask:
         return self.planning.kinematics.get(group, KinematicsConfig())
 
     def planner(self, name: str | None, group: str) -> PlannerChoice:
-        """Resolve a planner name: a planner config, a Pilz id, an OMPL type or its short name."""
+        """Resolve a planner name: a planner config, a Pilz id, an OMPL type or its short name.
+
+        No name: `planner_id`, else the group's `default_planner_config`, else the planning-wide one, else
+        RRTConnect (MoveIt's OMPL interface does the same; it never takes the first of a group's list).
+        """
         if name is None:
             settings = self.planning.groups.get(group)
             name = self.request_params.planner_id
             if name is None and settings is not None:
-                configs = settings.planner_configs
-                name = settings.default_planner_config or (configs[0] if configs else None)
+                name = settings.default_planner_config
+            if name is None:
+                name = self.planning.default_planner_config
             if name is None:
                 name = "geometric::RRTConnect"
-        if name in self.planning.planner_configs:
-            cfg: PlannerConfig = self.planning.planner_configs[name]
-            return PlannerChoice(name, cfg.type, dict(cfg.params))
+        configs = self.planning.all_planner_configs
+        if name in configs:
+            cfg: PlannerConfig = configs[name]
+            if cfg.unavailable is not None:
+                raise ValueError(f"planner config '{name}' cannot run here (validation should have caught this)")
+            return PlannerChoice(name, cfg.type, cfg.settable_params())
         if name in PILZ_PLANNERS:
             return PlannerChoice(name, name, {})
         full = planner_type(name)
@@ -94,14 +103,28 @@ class ResolvedTask:
             raise ValueError(f"unknown planner '{name}' (validation should have caught this)")
         return PlannerChoice(name, full, {})
 
+    def start_state_max_bounds_error(self, pilz: bool) -> float:
+        """The pipeline's `start_state_max_bounds_error` [rad] (MoveIt's CheckStartStateBounds), from the `ompl:` /
+        `pilz:` block or `planning_pipelines`; the other pipeline's value when only that one is given; 0.05."""
+        names = ("pilz", "ompl") if pilz else ("ompl", "pilz")
+        pipelines = self.planning.planning_pipelines
+        for name in names:
+            block = getattr(self.planning, name)
+            if block is None and isinstance(pipelines, dict):
+                block = pipelines.get(name)
+            if block is not None:
+                return float(block.start_state_max_bounds_error)
+        return 0.05
+
     def motion(self, step: MotionOptions | None, group: str) -> MotionSettings:
         params = self.request_params
         settings = self.planning.groups.get(group)
         lvsf = (settings.longest_valid_segment_fraction if settings is not None else None) or (
             self.planning.longest_valid_segment_fraction or 0.005
         )
+        planner = self.planner(step.planner if step is not None else None, group)
         return MotionSettings(
-            planner=self.planner(step.planner if step is not None else None, group),
+            planner=planner,
             planning_time=(step.planning_time if step is not None and step.planning_time else None)
             or params.planning_time,
             planning_attempts=params.planning_attempts,
@@ -110,6 +133,7 @@ class ResolvedTask:
             acceleration_scaling=(step.max_acceleration_scaling_factor if step is not None else None)
             or params.max_acceleration_scaling_factor,
             longest_valid_segment_fraction=lvsf,
+            start_state_max_bounds_error=self.start_state_max_bounds_error(planner.is_pilz),
         )
 
     def collision_objects(self) -> dict[str, SceneObject]:
@@ -163,7 +187,7 @@ def resolve_task(path: Path) -> ResolvedTask:
     base_dir = path.resolve().parent
     robot = load_description(task.robot, relative_to=base_dir)
     world = _load_world(task, loaded, base_dir)
-    planning = PlanningConfig.model_validate(merge_planning(robot.config.planning, loaded.data.get("planning") or {}))
+    planning = PlanningConfig.model_validate(robot.task_planning(loaded.data.get("planning")))
     return ResolvedTask(
         path=path,
         task=task,

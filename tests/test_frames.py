@@ -394,8 +394,9 @@ def test_the_look_ahead_plans_framed_points_in_the_world_in_the_run_and_the_dry_
     """descend.to, place.at and a region given in frames reach the look-ahead's stages as world points, the
     same in the run and in validate --deep (both resolve them through the one frame walk)."""
     from manipctl.lookahead import sequence_stages
-    from manipctl.planning.sequence import Line, PlaceDown
+    from manipctl.planning.sequence import Line, PlaceDown, PlaceOption, PlaceQuery
     from manipctl.resolve import resolve_task
+    from manipctl.robot.se3 import se3
     from manipctl.runtime import RunContext
     from manipctl.spec.deep import DeepSession, _DryRun
 
@@ -414,21 +415,28 @@ def test_the_look_ahead_plans_framed_points_in_the_world_in_the_run_and_the_dry_
     ctx = RunContext(resolved, np.random.default_rng(0))
     dry = _DryRun(resolved, DeepSession())
     T_tcp = pin.SE3(ctx.top_down(), np.array([0.1, 0.1, 0.2]))
+    T_tcp_obj = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.03]))  # the cube 3 cm beyond the TCP
+    T_picked = se3(ctx.object_pose("cube"))
+    query = PlaceQuery(T_tcp, "cube", T_tcp_obj, T_picked, ctx.world)
     steps = resolved.task.steps
     run_stages = sequence_stages(resolved, steps, 1, ctx.place_function, lambda s: None, ctx.point_world).stages
     dry_stages = sequence_stages(resolved, steps, 1, dry.place_function, lambda s: None, dry.point_world).stages
     assert [type(s).__name__ for s in run_stages] == ["PreGrasp", "Line", "Hold", "PlaceDown", "PlaceDown"]
+    placed: list[list[PlaceOption]] = []
     for stages in (run_stages, dry_stages):
         line = stages[1]
         assert isinstance(line, Line) and line.to is not None
         # the tray is 0.21 m along world x, so its origin plus 3 cm up
         np.testing.assert_allclose(line.to, [0.21, 0.0, 0.03], atol=1e-12)
-        # place at the zone's origin (world (0, 0.2)) and at the drop region's center in the zone
-        for stage, z in ((stages[3], 0.02), (stages[4], 0.01)):
+        # the cube is set down at the zone's origin (world (0, 0.2)) and at the drop region's center in the zone
+        for stage in (stages[3], stages[4]):
             assert isinstance(stage, PlaceDown)
-            T_place = stage.target(T_tcp, None, None)
-            np.testing.assert_allclose(T_place.translation[:2], [0.0, 0.2], atol=1e-9)
-            assert T_place.translation[2] == pytest.approx(z + steps[4].body.height, abs=1e-9)  # type: ignore[union-attr]
-    for a, b in zip(run_stages[3:], dry_stages[3:], strict=True):
-        assert isinstance(a, PlaceDown) and isinstance(b, PlaceDown)
-        assert a.target(T_tcp, None, None).isApprox(b.target(T_tcp, None, None), 1e-12)
+            options = stage.target(query)
+            assert isinstance(options, tuple) and options
+            for option in options:
+                np.testing.assert_allclose((option.T_place * T_tcp_obj).translation[:2], [0.0, 0.2], atol=1e-9)
+            placed.append(list(options))
+    for a, b in zip(placed[:2], placed[2:], strict=True):
+        assert [o.key for o in a] == [o.key for o in b]
+        for x, y in zip(a, b, strict=True):
+            assert x.T_place.isApprox(y.T_place, 1e-12)

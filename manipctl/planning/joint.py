@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from manipctl.planning.bounds import JointClamp, StartOutOfBounds, check_start_bounds
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.edges import edge_count, edge_states
 from manipctl.planning.types import FailureReason, JointPath, PlanFailure, PlanResult, PlanSuccess
@@ -426,6 +427,7 @@ class _Prepared:
     start: Array
     goal: Array
     q_base: Array
+    start_clamp: tuple[JointClamp, ...] = ()
 
 
 def _check_bounds(q: Array, group: Group, tolerance: float, what: str) -> tuple[Array, str | None]:
@@ -454,9 +456,11 @@ def prepare(world: CollisionWorld, group: Group, request: JointPlanRequest,
             raise ValueError(f"{name} must have {group.dof} values ({', '.join(group.joint_names)}), got {q.size}")
         if not np.all(np.isfinite(q)):
             raise ValueError(f"{name} has non-finite values")
-    start, message = _check_bounds(start, group, request.start_state_max_bounds_error, "start state")
-    if message is not None:
-        return PlanFailure(FailureReason.START_OUT_OF_BOUNDS, message)
+    bounds = check_start_bounds(start, group.joint_names, group.lower, group.upper,
+                                request.start_state_max_bounds_error)
+    if isinstance(bounds, StartOutOfBounds):
+        return PlanFailure(FailureReason.START_OUT_OF_BOUNDS, bounds.describe())
+    start = bounds.q
     goal, message = _check_bounds(goal, group, request.goal_tolerance, "goal state")
     if message is not None:
         return PlanFailure(FailureReason.GOAL_OUT_OF_BOUNDS, message)
@@ -469,7 +473,7 @@ def prepare(world: CollisionWorld, group: Group, request: JointPlanRequest,
                                         ("goal", FailureReason.GOAL_IN_COLLISION))):
         if not free[k]:
             return PlanFailure(reason, f"{name} state is in collision: {world.check(full[k]).describe()}")
-    return _Prepared(start, goal, base)
+    return _Prepared(start, goal, base, bounds.clamps)
 
 
 def _space_extent(group: Group) -> float:
@@ -668,7 +672,7 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
                                time.perf_counter() - t0)
         path = np.vstack([start, goal])
         return PlanSuccess(JointPath(group.joint_names, path), name, time.perf_counter() - t0,
-                           {"edge_checks": float(edges.calls), "attempts": 1.0})
+                           {"edge_checks": float(edges.calls), "attempts": 1.0}, prepared.start_clamp)
     best: Array | None = None
     raw_count = 0
     invalid = 0
@@ -723,7 +727,7 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
                            elapsed)
     details = {"edge_checks": float(edges.calls) + counts["compiled_edges"], "attempts": float(attempts),
                "raw_waypoints": float(raw_count), **counts, **spent}
-    return PlanSuccess(JointPath(group.joint_names, best), name, elapsed, details)
+    return PlanSuccess(JointPath(group.joint_names, best), name, elapsed, details, prepared.start_clamp)
 
 
 def _blocked_message(world: CollisionWorld, group: Group, prepared: _Prepared, edges: _Edges) -> str:
@@ -767,6 +771,12 @@ def parse_joint_state(text: str, robot: RobotModel, group: Group, base: Array) -
             if not isinstance(n, str) or isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise UserError(f"bad joint state entry {n!r}: {v!r}")
             values[n] = float(v)
+        from manipctl.robot.description import fold_mimic_joints
+
+        try:  # a ROS / MoveIt joint state lists mimic joints too (the Panda's panda_finger_joint2)
+            values, _ = fold_mimic_joints(robot.description.joints, values)
+        except ValueError as exc:
+            raise UserError(f"joint state: {exc}") from None
         missing = [j for j in group.joint_names if j not in values]
         if missing:
             raise UserError(f"joint state lacks {', '.join(missing)} (group {group.name})")
@@ -806,17 +816,26 @@ def plan_command(robot_ref: str, world_ref: str, start: str, goal: str, planner:
     base = robot.neutral()
     q_start = parse_joint_state(start, robot, group, base)
     q_goal = parse_joint_state(goal, robot, group, q_start)
-    config = PlanningConfig.model_validate(description.config.planning)
+    config = PlanningConfig.model_validate(description.planning)
     params = config.plan_request_params or PlanRequestParams()
     settings = config.groups.get(group.name)
-    name = planner or params.planner_id or (settings.default_planner_config if settings else None) or "RRTConnect"
-    if name in config.planner_configs:
-        planner_type, planner_params = config.planner_configs[name].type, dict(config.planner_configs[name].params)
+    name = (planner or params.planner_id or (settings.default_planner_config if settings else None)
+            or config.default_planner_config or "RRTConnect")
+    configs = config.all_planner_configs
+    if name in configs and configs[name].unavailable is not None:
+        raise UserError(f"planner config '{name}' cannot run in this build: {configs[name].unavailable}; "
+                        f"planners: {', '.join(config.available_planners())}")
+    if name in configs:
+        planner_type, planner_params = configs[name].type, configs[name].settable_params()
     else:
         try:
             planner_type, planner_params = resolve_planner_type(name), {}
         except ValueError as exc:
-            known = ", ".join([*config.planner_configs, *(t.removeprefix("geometric::") for t in OMPL_CLASSES), PTP])
+            from manipctl.spec.planning import unavailable_type
+
+            known = ", ".join(config.available_planners())
+            if unavailable_type(name) is not None:
+                raise UserError(f"planner type '{name}' is not in this build's OMPL; planners: {known}") from None
             raise UserError(f"{exc.args[0].split(';')[0]}; planners: {known}") from None
     lvsf = (settings.longest_valid_segment_fraction if settings else None) or config.longest_valid_segment_fraction
     pipeline = config.ompl
@@ -826,6 +845,12 @@ def plan_command(robot_ref: str, world_ref: str, start: str, goal: str, planner:
         longest_valid_segment_fraction=lvsf or 0.005, seed=seed,
         start_state_max_bounds_error=pipeline.start_state_max_bounds_error if pipeline else 0.05,
     )
+    bounds = check_start_bounds(request.start, group.joint_names, group.lower, group.upper,
+                                request.start_state_max_bounds_error)
+    if isinstance(bounds, StartOutOfBounds):
+        # the start state is the user's input: exit 2, as for any other bad argument
+        raise UserError(f"--start: {bounds.describe()}; give a state within the limits "
+                        "(or raise the pipeline's start_state_max_bounds_error)")
     # the timed path blends corners (within 1e-3 rad): what will actually be executed is checked, repaired where
     # a blend leaves the checked path into an obstacle, and planned again (another seed) if it still collides
     check = sample_checker(world, group, q_start)
@@ -846,6 +871,7 @@ def plan_command(robot_ref: str, world_ref: str, start: str, goal: str, planner:
     out["planner"] = planner_type
     out["planning_time"] = result.planning_time
     out["seed"] = seed + attempt
+    out["start_clamped"] = [{"joint": c.joint, "position": c.value, "limit": c.limit} for c in result.start_clamp]
     return out
 
 

@@ -32,19 +32,24 @@ class Diagnostic:
     path: str
     message: str
     source_line: str = ""
+    severity: Literal["error", "warning"] = "error"
 
     def as_dict(self) -> dict[str, object]:
-        return {
+        out: dict[str, object] = {
             "file": self.file,
             "line": self.line,
             "column": self.column,
             "path": self.path,
             "message": self.message,
         }
+        if self.severity != "error":
+            out["severity"] = self.severity  # an entry without one is an error
+        return out
 
     def format_text(self) -> str:
         where = f"{self.file}:{self.line}:{self.column}"
-        head = f"{where}: {self.path}: {self.message}" if self.path else f"{where}: {self.message}"
+        message = f"warning: {self.message}" if self.severity == "warning" else self.message
+        head = f"{where}: {self.path}: {message}" if self.path else f"{where}: {message}"
         if not self.source_line:
             return head
         shown, col = _window(self.source_line, self.column)
@@ -59,7 +64,7 @@ class Diagnostic:
         message = message.replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
         file = self.file.replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
         file = file.replace(":", "%3A").replace(",", "%2C")
-        return f"::error file={file},line={self.line},col={self.column}::{message}"
+        return f"::{self.severity} file={file},line={self.line},col={self.column}::{message}"
 
 
 MAX_SHOWN = 160
@@ -127,9 +132,26 @@ class SourceText:
 def display_name(path: Path) -> str:
     """A path as the user sees it: relative to the working directory when it is below it."""
     try:
-        return str(path.resolve().relative_to(Path.cwd().resolve()))
-    except ValueError:
-        return str(path)
+        shown = str(path.resolve().relative_to(Path.cwd().resolve()))
+    except (ValueError, OSError, RuntimeError):  # not below the cwd, a NUL, a name too long, a symlink loop
+        shown = str(path)
+    return printable(shown)
+
+
+def printable(text: str) -> str:
+    """`text` with what cannot be written as UTF-8 (undecodable file-name bytes, lone surrogates) escaped."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return text.encode("utf-8", "surrogateescape" if _only_escapes(text) else "backslashreplace").decode(
+            "utf-8", "backslashreplace"
+        )
+    return text.replace("\x00", "\\x00")
+
+
+def _only_escapes(text: str) -> bool:
+    """Whether every surrogate in `text` is a surrogateescape'd byte (U+DC80..U+DCFF)."""
+    return all(not 0xD800 <= ord(c) <= 0xDFFF or 0xDC80 <= ord(c) <= 0xDCFF for c in text)
 
 
 def render(diagnostics: Iterable[Diagnostic], fmt: OutputFormat) -> str:

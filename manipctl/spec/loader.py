@@ -18,6 +18,7 @@ from typing import Any
 import yaml
 
 from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath, Mark, SourceText, display_name
+from manipctl.spec.files import UnreadableFile, read_regular
 
 MAX_BYTES = 1 << 20
 MAX_DEPTH = 64
@@ -127,6 +128,17 @@ class _Builder:
         if explicit:
             raise self._error(mark, path, f"YAML tags are not supported ({tag}): remove the tag")
 
+    def _check_text(self, text: str, mark: Mark, path: FieldPath) -> None:
+        """A `\\ud800` escape gives a lone surrogate, which no file, terminal or log can hold: reject it here."""
+        if any(0xD800 <= ord(c) <= 0xDFFF for c in text):
+            at = next(i for i, c in enumerate(text) if 0xD800 <= ord(c) <= 0xDFFF)
+            raise self._error(
+                mark,
+                path,
+                f"string has a lone surrogate (U+{ord(text[at]):04X}, a \\u escape of half a character pair):"
+                " write the character itself or its \\U escape",
+            )
+
     def node(self, event: yaml.Event, path: FieldPath, depth: int, key_mark: Mark | None) -> Any:
         self._check_node_event(event, path)
         mark = _mark(event.start_mark)
@@ -137,6 +149,7 @@ class _Builder:
             mark = key_mark
         self.positions[path] = NodePosition(mark, key_mark)
         if isinstance(event, yaml.ScalarEvent):
+            self._check_text(event.value, mark, path)
             if event.style is None:
                 return resolve_plain_scalar(event.value)
             return event.value
@@ -159,6 +172,7 @@ class _Builder:
                 if not isinstance(ev, yaml.ScalarEvent):
                     raise self._error(kmark, path, "mapping keys must be plain strings")
                 key = ev.value
+                self._check_text(key, kmark, path)
                 if key == "<<" and ev.style is None:
                     raise self._error(kmark, path, "YAML merge keys (<<) are not supported: write the keys out")
                 if key in seen:
@@ -308,19 +322,14 @@ def loads(text: str, name: str = "<string>") -> LoadedYaml:
 
 
 def load_file(path: Path) -> LoadedYaml:
-    """Read and parse `path` strictly. Raises DiagnosticError (naming the file) on any problem."""
+    """Read and parse `path` strictly. Raises DiagnosticError (naming the file) on any problem.
+
+    Only regular files are read, and at most MAX_BYTES + 1 bytes of them (see `manipctl.spec.files`).
+    """
     name = display_name(path)
     try:
-        if path.is_dir():
-            raise DiagnosticError([Diagnostic(name, 1, 1, "", "is a directory, expected a YAML file")])
-        size = path.stat().st_size
-        if size > MAX_BYTES:
-            raise DiagnosticError([Diagnostic(name, 1, 1, "", f"file is larger than {MAX_BYTES // 1024} KiB")])
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise DiagnosticError([Diagnostic(name, 1, 1, "", "file not found")]) from None
-    except PermissionError:
-        raise DiagnosticError([Diagnostic(name, 1, 1, "", "permission denied")]) from None
-    except IsADirectoryError:
-        raise DiagnosticError([Diagnostic(name, 1, 1, "", "is a directory, expected a YAML file")]) from None
+        raw = read_regular(path, MAX_BYTES)
+    except UnreadableFile as exc:
+        reason = exc.reason.replace("expected a file", "expected a YAML file")
+        raise DiagnosticError([Diagnostic(name, 1, 1, "", reason)]) from None
     return loads(_decode(raw, name), name)

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import itertools
+import math
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, model_validator
 
-from manipctl.spec.base import Float, Model, Name, NonNegFloat, PosFloat, Str, Vec3
+from manipctl.spec.base import Bool, Float, Model, Name, NonNegFloat, PosFloat, Str, Vec3
 from manipctl.spec.poses import Transform
 from manipctl.spec.scene import Friction
 
@@ -29,6 +30,24 @@ class Tcp(Model):
         "the approach axis along world -z.",
     )
 
+    @model_validator(mode="after")
+    def _axes(self) -> Tcp:
+        """Both axes are directions: normalized here (a length would scale every approach distance); a zero
+        axis, or jaws that close within 5 degrees of the approach direction, are errors."""
+        unit: dict[str, Vec3] = {}
+        for key in ("approach_axis", "closing_axis"):
+            v = getattr(self, key)
+            norm = math.sqrt(sum(c * c for c in v))
+            if norm < 1e-9:
+                raise ValueError(f"{key} is the zero vector: give a direction in the TCP frame, e.g. [0, 0, 1]")
+            unit[key] = (v[0] / norm, v[1] / norm, v[2] / norm)
+        a, c = unit["approach_axis"], unit["closing_axis"]
+        if abs(sum(x * y for x, y in zip(a, c, strict=True))) > math.sin(math.radians(5.0)):
+            raise ValueError("closing_axis must be perpendicular to approach_axis (the jaws close across the approach)")
+        object.__setattr__(self, "approach_axis", a)
+        object.__setattr__(self, "closing_axis", c)
+        return self
+
 
 class WidthMap(Model):
     """Jaw gap as a function of the gripper joint: a piecewise-linear table of (joint [rad or m], width [m])."""
@@ -46,6 +65,8 @@ class WidthMap(Model):
             raise ValueError("table joint values must be strictly increasing")
         if not (all(b > a for a, b in itertools.pairwise(ws)) or all(b < a for a, b in itertools.pairwise(ws))):
             raise ValueError("table widths must be strictly monotonic")
+        if min(ws) < 0.0:
+            raise ValueError(f"table widths are jaw gaps and cannot be negative (got {min(ws)})")
         return self
 
 
@@ -69,13 +90,26 @@ class Gripper(Model):
 class JointLimit(Model):
     """A joint_limits.yaml entry."""
 
-    has_velocity_limits: bool | None = None
+    has_position_limits: Bool | None = Field(default=None, description="Accepted; the URDF's limits apply.")
+    min_position: Float | None = Field(default=None, description="Accepted; the URDF's limits apply [rad or m].")
+    max_position: Float | None = Field(default=None, description="Accepted; the URDF's limits apply [rad or m].")
+    has_velocity_limits: Bool | None = None
     max_velocity: PosFloat | None = Field(default=None, description="[rad/s] or [m/s].")
-    has_acceleration_limits: bool | None = None
+    has_acceleration_limits: Bool | None = None
     max_acceleration: PosFloat | None = Field(default=None, description="[rad/s^2] or [m/s^2].")
-    has_jerk_limits: bool | None = None
+    has_jerk_limits: Bool | None = None
     max_jerk: PosFloat | None = Field(default=None, description="[rad/s^3] or [m/s^3].")
+    has_effort_limits: Bool | None = None
     max_effort: PosFloat | None = Field(default=None, description="[N m] or [N].")
+
+
+class CartesianLimits(Model):
+    """pilz_cartesian_limits.yaml: the Pilz planner's Cartesian limits (accepted; LIN is timed in joint space)."""
+
+    max_trans_vel: PosFloat | None = Field(default=None, description="[m/s].")
+    max_trans_acc: PosFloat | None = Field(default=None, description="[m/s^2].")
+    max_trans_dec: Float | None = Field(default=None, description="[m/s^2], negative.")
+    max_rot_vel: PosFloat | None = Field(default=None, description="[rad/s].")
 
 
 class NamedState(Model):
@@ -100,7 +134,7 @@ class Simulation(Model):
 
     timestep: PosFloat = Field(default=0.002, description="Physics time step [s].")
     actuators: dict[Name, Actuator] = Field(default_factory=dict, description="Actuators by joint.")
-    gravity_compensation: bool = Field(default=True, description="Compensate gravity on the robot's bodies.")
+    gravity_compensation: Bool = Field(default=True, description="Compensate gravity on the robot's bodies.")
     impratio: PosFloat = Field(default=10.0, description="Friction-to-normal impedance ratio (grasp stability).")
     cone: Literal["pyramidal", "elliptic"] = Field(default="elliptic", description="Friction cone.")
     finger_friction: Friction | None = Field(default=None, description="Friction of the finger geoms.")
@@ -160,7 +194,29 @@ class RobotConfig(Model):
         default_factory=dict, description="Named states beyond the SRDF's group_states."
     )
     home: Name = Field(default="home", description="Named state used as the IK seed and the start state.")
+    group_aliases: dict[Name, Name] = Field(
+        default_factory=dict,
+        description="MoveIt's names of the groups (`panda_arm: arm`): every per-group key (step `group`, "
+        "`kinematics`, the per-group blocks of ompl_planning.yaml, named states) accepts them.",
+    )
+    package_paths: list[Str] = Field(
+        default_factory=list,
+        description="Where `package://NAME/...` URIs are looked up first: directories that are a package, hold "
+        "packages, or hold `share/NAME` (relative to robot.yaml).",
+    )
+    initial_positions: dict[Name, Float] = Field(
+        default_factory=dict,
+        description="initial_positions.yaml: joint values; the named state `initial_positions` of the smallest "
+        "group holding them all.",
+    )
     joint_limits: dict[Name, JointLimit] = Field(default_factory=dict, description="joint_limits.yaml entries.")
+    default_velocity_scaling_factor: Annotated[Float, Field(gt=0, le=1)] | None = Field(
+        default=None, description="joint_limits.yaml's default velocity scaling (when no request gives one)."
+    )
+    default_acceleration_scaling_factor: Annotated[Float, Field(gt=0, le=1)] | None = Field(
+        default=None, description="joint_limits.yaml's default acceleration scaling (when no request gives one)."
+    )
+    cartesian_limits: CartesianLimits | None = Field(default=None, description="pilz_cartesian_limits.yaml.")
     planning: dict[str, Any] = Field(
         default_factory=dict, description="Default planning config (same keys as a task's `planning`)."
     )
@@ -175,6 +231,7 @@ class RobotConfig(Model):
 
 __all__ = [
     "Actuator",
+    "CartesianLimits",
     "CollisionOverride",
     "Gripper",
     "JointLimit",

@@ -3,18 +3,33 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 from pydantic import ValidationError
 
-from manipctl.robot.description import RobotDescription, RobotNotFound, load_description
+from manipctl.robot.description import RobotDescription, RobotNotFound, fold_mimic_joints, load_description
 from manipctl.robot.resources import available_worlds, project_root, worlds_dir
-from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath, format_path
+from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath, format_path, printable
+from manipctl.spec.files import path_problem, regular_file_problem
 from manipctl.spec.frames import FrameChain, FrameError, frame_chain
 from manipctl.spec.loader import LoadedYaml, load_file
-from manipctl.spec.planning import PILZ_PLANNERS, PLANNER_PARAMETERS, PlanningConfig, merge_planning, planner_type
+from manipctl.spec.meshes import mesh_problem
+from manipctl.spec.moveit_scene import read_planning_scene
+from manipctl.spec.planner_params import parameter_problem
+from manipctl.spec.planning import (
+    PILZ_PLANNERS,
+    PIPELINES,
+    PLANNER_PARAMETERS,
+    UNAVAILABLE_PIPELINES,
+    UNAVAILABLE_PLANNERS,
+    PipelineNames,
+    PlanningConfig,
+    pipeline_name,
+    planner_type,
+    unavailable_type,
+)
 from manipctl.spec.poses import Pose
 from manipctl.spec.robot import RobotConfig
 from manipctl.spec.scene import (
@@ -42,6 +57,7 @@ from manipctl.steps.detect_grasps import DetectGrasps
 from manipctl.steps.grasp import Grasp
 from manipctl.steps.gripper import Gripper as GripperStep
 from manipctl.steps.move import Move
+from manipctl.steps.pick import Pick
 from manipctl.steps.place import Place
 from manipctl.steps.release import Release
 from manipctl.steps.remove_object import RemoveObject
@@ -59,6 +75,8 @@ class Report:
     files: list[Path] = field(default_factory=list)
     diagnostics: list[Diagnostic] = field(default_factory=list)
     failed_files: int = 0
+    warnings: list[Diagnostic] = field(default_factory=list)
+    """What is accepted but will not be used as MoveIt would (planners this build lacks, ignored options)."""
 
 
 _TASK_ONLY_KEYS = frozenset({"robot", "steps", "world", "seed", "planning", "success"})
@@ -94,12 +112,22 @@ def collect(paths: Sequence[Path]) -> list[Path]:
         paths = [p for p in (root / "tasks", root / "robots", root / "worlds") if p.exists()]
     out: list[Path] = []
     for p in paths:
-        if p.is_dir():
+        if path_problem(p) is None and _is_dir(p):
             out += sorted(q for q in p.rglob("*.yaml") if q.is_file())
             out += sorted(q for q in p.rglob("*.yml") if q.is_file())
         else:
             out.append(p)
     return out
+
+
+MAX_IK_TIMEOUT = 10.0
+"""Longest IK timeout per attempt [s]; a run turns it into an iteration budget."""
+MAX_IK_ATTEMPTS = 1000
+def _is_dir(path: Path) -> bool:
+    try:
+        return path.is_dir()
+    except (OSError, ValueError):
+        return False
 
 
 def _unknown(kind: str, name: str, options: Iterable[str], plural: str | None = None) -> str:
@@ -130,11 +158,16 @@ class _Checker:
         self.errors: list[Diagnostic] = []
         self.redirect: tuple[FieldPath, str] | None = None
         """While checking another file's content (a world file a task names): where to report, and a prefix."""
+        self.warnings: list[Diagnostic] = []
 
     def error(self, path: FieldPath, message: str, *, key: bool = False) -> None:
         if self.redirect is not None:
             path, message = self.redirect[0], f"{self.redirect[1]}{format_path(path)}: {message}"
         self.errors.append(self.loaded.diagnostic(path, message, prefer_key=key))
+
+    def warning(self, path: FieldPath, message: str, *, key: bool = False) -> None:
+        d = self.loaded.diagnostic(path, message, prefer_key=key)
+        self.warnings.append(replace(d, severity="warning"))
 
     # --- robots ---------------------------------------------------------------------------------------
     def robot_file(self, desc: RobotDescription) -> None:
@@ -145,8 +178,17 @@ class _Checker:
 
     def robot_refs(self, desc: RobotDescription, cfg: RobotConfig) -> None:
         links, joints, groups = set(desc.links), desc.joints, desc.groups
+        children = {j.child for j in joints.values()}
+        roots = [link for link in desc.links if link not in children]
         if cfg.base_link not in links:
             self.error(("base_link",), _unknown("link", cfg.base_link, links))
+        elif roots and cfg.base_link not in roots:
+            # the planning model is the whole URDF tree: poses are given in its root's frame
+            self.error(
+                ("base_link",),
+                f"base_link '{cfg.base_link}' is not the URDF's root link: only the root ('{roots[0]}') is "
+                "supported as the base; place the robot with the world's robot_base",
+            )
         if cfg.arm_group not in groups:
             self.error(("arm_group",), _unknown("group", cfg.arm_group, groups))
         if cfg.tcp.link not in links:
@@ -157,11 +199,26 @@ class _Checker:
             g = cfg.gripper
             if g.group not in groups:
                 self.error(("gripper", "group"), _unknown("group", g.group, groups))
+            own = groups.get(g.group, ())
             for i, j in enumerate(g.joints):
                 if j not in joints:
                     self.error(("gripper", "joints", i), _unknown("joint", j, joints))
+                elif g.group in groups and j not in own:
+                    self.error(
+                        ("gripper", "joints", i),
+                        f"joint '{j}' is not in the gripper group '{g.group}'; its joints: "
+                        f"{', '.join(own) or '(none)'}",
+                    )
             if g.width.joint not in joints:
                 self.error(("gripper", "width", "joint"), _unknown("joint", g.width.joint, joints))
+            else:
+                wj = joints[g.width.joint]
+                for i, row in enumerate(g.width.table):
+                    if wj.type != "continuous" and not (wj.lower - 1e-9 <= row[0] <= wj.upper + 1e-9):
+                        self.error(
+                            ("gripper", "width", "table", i, 0),
+                            f"{row[0]} is outside the limits of {wj.name} [{wj.lower}, {wj.upper}]",
+                        )
             for key, state_name in (("open_state", g.open_state), ("closed_state", g.closed_state)):
                 if state_name not in desc.named_states:
                     self.error(("gripper", key), _unknown("named state", state_name, desc.named_states))
@@ -169,13 +226,31 @@ class _Checker:
                 if link not in links:
                     self.error(("gripper", "finger_links", i), _unknown("link", link, links))
         for name, state in cfg.named_states.items():
-            if state.group not in groups:
+            try:
+                fold_mimic_joints(joints, state.joints)
+            except ValueError as exc:
+                self.error(("named_states", name, "joints"), str(exc))
+            if desc.group_name(state.group) not in groups:
                 self.error(("named_states", name, "group"), _unknown("group", state.group, groups))
             for jn, value in state.joints.items():
                 self.joint_value(desc, ("named_states", name, "joints", jn), jn, value)
+        for alias, target in cfg.group_aliases.items():
+            if target not in groups:
+                self.error(("group_aliases", alias), _unknown("group", target, groups))
+            elif alias in groups and alias != target:
+                self.error(("group_aliases", alias), f"'{alias}' is a group of its own; it cannot name '{target}'",
+                           key=True)
+        for jn, value in cfg.initial_positions.items():
+            info = joints.get(jn)
+            if info is not None and info.mimic is not None:
+                continue  # MoveIt's initial_positions list mimic joints too; their value is implied
+            self.joint_value(desc, ("initial_positions", jn), jn, value)
         for jn in cfg.joint_limits:
             if jn not in joints:
                 self.error(("joint_limits", jn), _unknown("joint", jn, desc.movable_joints()), key=True)
+            elif not joints[jn].movable:
+                self.error(("joint_limits", jn), f"joint '{jn}' is {joints[jn].type}: it has no limits to set",
+                           key=True)
         for jn in cfg.simulation.actuators:
             if jn not in joints:
                 self.error(("simulation", "actuators", jn), _unknown("joint", jn, desc.movable_joints()), key=True)
@@ -214,33 +289,157 @@ class _Checker:
             except DiagnosticError as exc:
                 self.errors += exc.diagnostics
                 return None
-        groups = desc.groups
-        for g in cfg.groups:
-            if g not in groups:
-                hint = closest(g, [*PlanningConfig.model_fields, *groups])
-                did = f" (did you mean '{hint}'?)" if hint else ""
-                self.error(
-                    (*path, g),
-                    f"'{g}' is neither a planning key nor a group{did}; groups: {', '.join(groups)}",
-                    key=True,
-                )
+        own = self.own_planning(path)
+        if own is not None:
+            self.planning_warnings(own, path)
+        groups = desc.group_names()
+        blocks: list[tuple[FieldPath, dict[str, Any]]] = [(path, dict(cfg.__pydantic_extra__ or {}))]
+        if cfg.ompl is not None:
+            blocks.append(((*path, "ompl"), dict(cfg.ompl.__pydantic_extra__ or {})))
+        for at, block in blocks:
+            for g in block:
+                if g not in groups:
+                    hint = closest(g, [*PlanningConfig.model_fields, *groups])
+                    did = f" (did you mean '{hint}'?)" if hint else ""
+                    self.error(
+                        (*at, g),
+                        f"'{g}' is neither a planning key nor a group{did}; groups: {', '.join(groups)}",
+                        key=True,
+                    )
         for g in cfg.kinematics:
             if g not in groups:
                 self.error((*path, "kinematics", g), _unknown("group", g, groups), key=True)
-        for g, settings in cfg.groups.items():
-            for i, name in enumerate(settings.planner_configs):
-                if name not in cfg.planner_configs:
-                    self.error((*path, g, "planner_configs", i), _unknown("planner config", name, cfg.planner_configs))
+        configs = cfg.all_planner_configs
+        for at, block in blocks:
+            for g, settings in block.items():
+                key = self.file_key(at, g, desc.group_aliases)
+                for i, name in enumerate(settings.planner_configs):
+                    if name not in configs:
+                        self.error((*at, key, "planner_configs", i), _unknown("planner config", name, configs))
+                if settings.default_planner_config is not None:
+                    self.planner_name(cfg, (*at, key, "default_planner_config"), settings.default_planner_config)
+        if cfg.default_planner_config is not None:
+            self.planner_name(cfg, (*path, "default_planner_config"), cfg.default_planner_config)
+        for name, pc in configs.items():
+            where = (*path, "planner_configs", name) if name in cfg.planner_configs else (
+                *path, "ompl", "planner_configs", name)
+            for key, value in pc.params.items():
+                problem = parameter_problem(key, value)
+                if problem is not None:
+                    self.error((*where, key), problem)
+        for g, kin in cfg.kinematics.items():
+            at = (*path, "kinematics", g)
+            if kin.free_axis is not None and sum(c * c for c in kin.free_axis) < 1e-12:
+                self.error(
+                    (*at, "free_axis"), "free_axis is the zero vector: give the free rotation axis, e.g. [0, 0, 1]"
+                )
+            if kin.kinematics_solver_timeout > MAX_IK_TIMEOUT:
+                self.error(
+                    (*at, "kinematics_solver_timeout"),
+                    f"timeout per IK attempt is at most {MAX_IK_TIMEOUT:g} s, got {kin.kinematics_solver_timeout:g}"
+                    " (MoveIt's default is 0.005 s)",
+                )
+            if kin.kinematics_solver_attempts > MAX_IK_ATTEMPTS:
+                self.error(
+                    (*at, "kinematics_solver_attempts"),
+                    f"at most {MAX_IK_ATTEMPTS} IK attempts, got {kin.kinematics_solver_attempts}",
+                )
         params = cfg.plan_request_params
         if params is not None and params.planner_id is not None:
             self.planner_name(cfg, (*path, "plan_request_params", "planner_id"), params.planner_id)
+        if params is not None:
+            chosen = pipeline_name(params.planning_pipeline)
+            if chosen not in PIPELINES:
+                why = "this build lacks it" if chosen in UNAVAILABLE_PIPELINES else "unknown pipeline"
+                self.error(
+                    (*path, "plan_request_params", "planning_pipeline"),
+                    f"pipeline '{params.planning_pipeline}' cannot be used ({why}); pipelines: {', '.join(PIPELINES)}",
+                )
+        pipes = cfg.planning_pipelines
+        if isinstance(pipes, PipelineNames):
+            loaded = [pipeline_name(n) for n in pipes.pipeline_names]
+            chosen = pipeline_name(params.planning_pipeline) if params is not None else "ompl"
+            if chosen in PIPELINES and chosen not in loaded:
+                # requests would go to a pipeline that is not loaded: MoveIt refuses them, so must we
+                own = self.own_planning(path)
+                named = own is not None and own.plan_request_params is not None and (
+                    "planning_pipeline" in own.plan_request_params.model_fields_set)
+                at = (*path, "plan_request_params", "planning_pipeline") if named else (
+                    *path, "planning_pipelines", "pipeline_names")
+                self.error(at, f"requests plan with pipeline '{chosen}', which pipeline_names does not load "
+                               f"({', '.join(pipes.pipeline_names)}): add {chosen} to pipeline_names")
         return cfg
 
+    def file_key(self, at: FieldPath, group: str, aliases: dict[str, str]) -> str:
+        """The key this file gives `group` by under `at`: its own name or a MoveIt alias of it (a task's
+        planning is checked merged over the robot's, with the aliases resolved)."""
+        data: Any = self.loaded.data
+        for part in at:
+            data = data.get(part) if isinstance(data, dict) else None
+        if isinstance(data, dict) and group not in data:
+            return next((a for a, g in aliases.items() if g == group and a in data), group)
+        return group
+
+    def own_planning(self, path: FieldPath) -> PlanningConfig | None:
+        """This file's own planning block (not merged with a robot's), when it is valid."""
+        data: Any = self.loaded.data
+        for part in path:
+            data = data.get(part) if isinstance(data, dict) else None
+        if not isinstance(data, dict):
+            return None
+        try:
+            return PlanningConfig.model_validate(data)
+        except ValidationError:
+            return None
+
+    def planning_warnings(self, cfg: PlanningConfig, path: FieldPath) -> None:
+        """One warning for the planner configs this build cannot run, one per pipeline it lacks."""
+        unavailable = cfg.unavailable_planner_configs()
+        if unavailable:
+            top = [n for n in unavailable if n in cfg.planner_configs]
+            first = top[0] if top else next(iter(unavailable))
+            at = (*path, "planner_configs", first) if top else (*path, "ompl", "planner_configs", first)
+            types = sorted({cfg.all_planner_configs[n].type for n in unavailable
+                            if cfg.all_planner_configs[n].type in UNAVAILABLE_PLANNERS})
+            params = [f"{n} ({why})" for n, why in unavailable.items()
+                      if cfg.all_planner_configs[n].type not in UNAVAILABLE_PLANNERS]
+            parts = [f"types {', '.join(t.split('::', 1)[1] for t in types)}"] if types else []
+            parts += [f"parameters of {', '.join(params)}"] if params else []
+            self.warning(
+                at,
+                f"{len(unavailable)} planner config(s) cannot run in this build ({'; '.join(parts)}): accepted, "
+                "an error only where a step, a group default or planner_id selects one",
+                key=True,
+            )
+        for name, pipeline in cfg.pipelines().items():
+            if pipeline.unavailable is not None or name in UNAVAILABLE_PIPELINES:
+                self.warning(
+                    (*path, *(("planning_pipelines",) if isinstance(cfg.planning_pipelines, dict)
+                              and name in cfg.planning_pipelines else ()), name),
+                    f"pipeline '{name}' ({pipeline.unavailable or name}) is not in this build: accepted, an error "
+                    "only where planning_pipeline selects it",
+                    key=True,
+                )
+        if not isinstance(cfg.planning_pipelines, dict) and cfg.planning_pipelines is not None:
+            for i, name in enumerate(cfg.planning_pipelines.pipeline_names):
+                if name in UNAVAILABLE_PIPELINES and name not in cfg.pipelines():
+                    self.warning((*path, "planning_pipelines", "pipeline_names", i),
+                                 f"pipeline '{name}' is not in this build: it is not loaded")
+
     def planner_name(self, cfg: PlanningConfig | None, path: FieldPath, name: str) -> None:
-        short = {t.split("::")[-1] for t in PLANNER_PARAMETERS}
-        configs = set(cfg.planner_configs) if cfg is not None else set()
+        configs = cfg.all_planner_configs if cfg is not None else {}
+        available = cfg.available_planners() if cfg is not None else [
+            *PILZ_PLANNERS, *(t.split("::", 1)[1] for t in PLANNER_PARAMETERS)]
+        if name in configs and configs[name].unavailable is not None:
+            self.error(path, f"planner config '{name}' cannot run in this build ({configs[name].unavailable}); "
+                             f"planners: {', '.join(available)}")
+            return
         if name in configs or name in PILZ_PLANNERS or planner_type(name) is not None:
             return
+        if unavailable_type(name) is not None:
+            self.error(path, f"planner type '{name}' is not in this build's OMPL; planners: {', '.join(available)}")
+            return
+        short = {t.split("::")[-1] for t in PLANNER_PARAMETERS}
         hint = closest(name, [*configs, *PILZ_PLANNERS, *PLANNER_PARAMETERS, *short])
         did = f" (did you mean '{hint}'?)" if hint else ""
         self.error(
@@ -257,11 +456,37 @@ class _Checker:
         """Meshes and MoveIt scenes found, frames resolved (without a robot, unknown names may be its links)."""
         scope = scope or _FrameScope(world.frames, world.objects, None, "")
         self.frames(scope, prefix, world.frames, world.objects, world.regions, world.cameras, world.robot_base)
-        for name, obj in world.objects.items():
-            if isinstance(obj, MeshObject) and not (base_dir / obj.file).exists():
-                self.error((*prefix, "objects", name, "file"), f"mesh file not found: {base_dir / obj.file}")
-        if world.moveit_scene is not None and not (base_dir / world.moveit_scene).exists():
-            self.error((*prefix, "moveit_scene"), f"file not found: {base_dir / world.moveit_scene}")
+        self.mesh_files(world.objects, (*prefix, "objects"), base_dir)
+        if world.moveit_scene is not None:
+            self.moveit_scene((*prefix, "moveit_scene"), world.moveit_scene, base_dir)
+
+    def mesh_files(self, objects: Mapping[str, SceneObject], prefix: FieldPath, base_dir: Path) -> None:
+        for name, obj in objects.items():
+            if not isinstance(obj, MeshObject):
+                continue
+            path = base_dir / obj.file
+            problem = path_problem(obj.file) or mesh_problem(path)
+            if problem == "file not found":
+                self.error((*prefix, name, "file"), f"mesh file not found: {printable(str(path))}")
+            elif problem is not None:
+                self.error((*prefix, name, "file"), f"{printable(str(path))}: {problem}")
+
+    def moveit_scene(self, path: FieldPath, ref: str, base_dir: Path) -> None:
+        """The scene file is read and checked now: run reads it the same way."""
+        scene = base_dir / ref
+        problem = path_problem(ref) or regular_file_problem(scene)
+        if problem == "file not found":
+            self.error(path, f"file not found: {printable(str(scene))}")
+            return
+        if problem is not None:
+            self.error(path, f"{printable(str(scene))}: {problem}: name a MoveIt PlanningScene YAML file")
+            return
+        try:
+            read_planning_scene(scene)
+        except DiagnosticError as exc:
+            first = exc.diagnostics[0]
+            self.error(path, f"the MoveIt scene is invalid: {first.file}:{first.line}:{first.column}: {first.message}")
+            self.errors += exc.diagnostics
 
     # --- frames ---------------------------------------------------------------------------------------
     def frame_ref(
@@ -355,7 +580,7 @@ class _Checker:
             self.redirect = None
         self.frames(scope, (), task.frames, task.objects, task.regions, task.cameras)
         planning: PlanningConfig | None = None
-        merged = merge_planning(desc.config.planning, data.get("planning") or {})
+        merged = desc.task_planning(data.get("planning"))
         try:
             planning = PlanningConfig.model_validate(merged)
         except ValidationError:
@@ -366,9 +591,7 @@ class _Checker:
             )
         if planning is not None:
             self.planning(desc, planning, ("planning",), data.get("planning"))
-        for name, obj in task.objects.items():
-            if isinstance(obj, MeshObject) and not (base_dir / obj.file).exists():
-                self.error(("objects", name, "file"), f"mesh file not found: {base_dir / obj.file}")
+        self.mesh_files(task.objects, ("objects",), base_dir)
         objects = set(world_objects) | set(task.objects)
         regions = set(task.regions) | (set(world.regions) if world is not None else set())
         frames = (
@@ -376,6 +599,7 @@ class _Checker:
         )
         cameras = set(task.cameras) | (set(world.cameras) if world is not None else set())
         seen_names: dict[str, int] = {}
+        stores: set[str] = set()
         gripper = desc.config.gripper
         for i, entry in enumerate(task.steps):
             if entry.name is not None:
@@ -392,18 +616,31 @@ class _Checker:
             group_name = desc.config.arm_group
             if isinstance(body, MotionOptions):
                 if body.group is not None:
-                    if body.group not in desc.groups:
-                        self.error((*at, "group"), _unknown("group", body.group, desc.groups))
+                    if desc.group_name(body.group) not in desc.groups:
+                        self.error((*at, "group"), _unknown("group", body.group, desc.group_names()))
                         continue
-                    group_name = body.group
+                    group_name = desc.group_name(body.group)
                 if body.planner is not None:
                     self.planner_name(planning, (*at, "planner"), body.planner)
             if isinstance(body, AddObject):
+                if body.name in objects:
+                    self.error(
+                        (*at, "name"),
+                        f"object '{body.name}' already exists: choose another name (or remove_object it first)",
+                    )
                 # its pose is resolved when the step runs, in the world of that moment
                 self.frame_ref(scope, body.object.pose.frame, (*at, "object", "pose", "frame"), inside=(body.name,))
                 objects.add(body.name)
                 scope = scope.with_object(body.name, body.object)
                 continue
+            if isinstance(body, DetectGrasps):
+                stores.add(body.store)
+            if isinstance(body, Pick) and body.candidates == "detected" and body.detections not in stores:
+                self.error(
+                    (*at, "detections"),
+                    f"no detect_grasps step before this one stores grasps as '{body.detections}'; stored: "
+                    f"{', '.join(sorted(stores)) or '(none)'}",
+                )
             if isinstance(body, AllowCollision):
                 names = objects | set(desc.links)
                 if body.object not in names:
@@ -456,6 +693,26 @@ class _Checker:
                 self.error(("success", i, "in_region"), _unknown("region", cond.in_region, regions))
             if cond.robot_at is not None and cond.robot_at not in desc.named_states:
                 self.error(("success", i, "robot_at"), _unknown("named state", cond.robot_at, desc.named_states))
+
+    def frame_cycles(self, task: Task, world: World | None) -> None:
+        """A frame that is its own ancestor has no pose: report each cycle once, at its first frame's parent."""
+        parents = {n: f.parent for n, f in (world.frames.items() if world is not None else ())}
+        parents.update({n: f.parent for n, f in task.frames.items()})
+        reported: set[str] = set()
+        for start in task.frames:
+            chain = [start]
+            while chain[-1] in parents and len(chain) <= len(parents):
+                nxt = parents[chain[-1]]
+                if nxt in chain:
+                    cycle = chain[chain.index(nxt) :]
+                    if not reported & set(cycle):
+                        reported |= set(cycle)
+                        shown = " -> ".join([*cycle, nxt])
+                        at = next((c for c in cycle if c in task.frames), start)
+                        self.error(("frames", at, "parent"), f"frames form a cycle ({shown}): parent one of them "
+                                   "to world or a robot link")
+                    break
+                chain.append(nxt)
 
     def gripper_state(self, desc: RobotDescription, path: FieldPath, state: str) -> None:
         gripper = desc.config.gripper
@@ -515,18 +772,26 @@ class _Checker:
         if isinstance(ref, World):
             return ref
         if isinstance(ref, MoveItScene):
-            if not (base_dir / ref.moveit_scene).exists():
-                self.error(("world", "moveit_scene"), f"file not found: {base_dir / ref.moveit_scene}")
+            self.moveit_scene(("world", "moveit_scene"), ref.moveit_scene, base_dir)
+            return None
+        problem = path_problem(ref)
+        if problem is not None:
+            self.error(("world",), f"world '{printable(ref)}': {problem}: name a world or a world file")
             return None
         path = world_path(ref, base_dir)
         if path is None:
-            self.error(("world",), _unknown("world", ref, available_worlds()))
+            self.error(("world",), _unknown("world", printable(ref), available_worlds()))
             return None
         try:
             loaded = load_file(path)
             return validate_model(World, loaded)
-        except DiagnosticError:
-            self.error(("world",), f"world '{ref}' is invalid: run manipctl validate {path}")
+        except DiagnosticError as exc:
+            first = exc.diagnostics[0]
+            self.error(
+                ("world",),
+                f"world '{printable(ref)}' is invalid: {first.file}:{first.line}:{first.column}: {first.message}"
+                f" (run manipctl validate {printable(str(path))})",
+            )
             return None
 
 
@@ -534,27 +799,44 @@ def world_path(ref: str, base_dir: Path) -> Path | None:
     """`tabletop` -> worlds/tabletop.yaml; a path stays a path (relative to the task file)."""
     if ref == "empty" and not (worlds_dir() / "empty.yaml").exists():
         return None
+    if path_problem(ref) is not None:
+        return None
     if ref.endswith((".yaml", ".yml")) or "/" in ref:
         p = Path(ref)
         p = p if p.is_absolute() else (base_dir / p)
-        return p if p.exists() else None
-    p = worlds_dir() / f"{ref}.yaml"
-    return p if p.exists() else None
+    else:
+        p = worlds_dir() / f"{ref}.yaml"
+    # a symlink loop, a FIFO or a device is a path that exists: load_file says what is wrong with it
+    return p if regular_file_problem(p) != "file not found" else None
 
 
-def check_file(path: Path, deep: bool = False, *, session: DeepSession | None = None) -> list[Diagnostic]:
+def check_file(
+    path: Path, deep: bool = False, *, session: DeepSession | None = None, warnings: list[Diagnostic] | None = None
+) -> list[Diagnostic]:
     """All diagnostics for one file (empty when it is valid).
 
     `deep`: a task file without schema or semantic errors then also gets the kinematic dry run of
     `manipctl.spec.deep` (robot model and collision world, no simulation); `session` shares its robot models
-    between files.
+    between files. `warnings`, when given, receives the file's warnings (they do not make it invalid).
     """
+    checker_warnings: list[Diagnostic] = []
+    try:
+        return _check_file(path, deep, session, checker_warnings)
+    finally:
+        if warnings is not None:
+            warnings += checker_warnings
+
+
+def _check_file(
+    path: Path, deep: bool, session: DeepSession | None, warnings: list[Diagnostic]
+) -> list[Diagnostic]:
     try:
         loaded = load_file(path)
     except DiagnosticError as exc:
         return list(exc.diagnostics)
     kind = file_kind(path, loaded.data, loaded.source.lines)
     checker = _Checker(loaded)
+    checker.warnings = warnings
     try:
         if kind == "robot":
             validate_model(RobotConfig, loaded)
@@ -587,7 +869,7 @@ def validate_paths(paths: Sequence[Path], deep: bool = False) -> Report:
         session = DeepSession()
     for path in collect(paths):
         report.files.append(path)
-        diags = check_file(path, deep, session=session)
+        diags = check_file(path, deep, session=session, warnings=report.warnings)
         if diags:
             report.failed_files += 1
             report.diagnostics += diags
