@@ -440,3 +440,57 @@ def test_the_look_ahead_plans_framed_points_in_the_world_in_the_run_and_the_dry_
         assert [o.key for o in a] == [o.key for o in b]
         for x, y in zip(a, b, strict=True):
             assert x.T_place.isApprox(y.T_place, 1e-12)
+
+
+def test_a_place_in_turned_frames_is_requested_in_the_world_by_the_run_and_the_dry_run(tmp_path: Path) -> None:
+    """place.at / place.tcp in a frame and a region in a tilted frame reach planning.placement as world values:
+    the point through the frame, the region's center in the world and its box's world-axis bounds (so the top
+    the support search accepts is the tilted box's highest point). The run and validate --deep agree."""
+    from manipctl.planning.placement import place_point, world_box
+    from manipctl.resolve import resolve_task
+    from manipctl.runtime import RunContext
+    from manipctl.spec.deep import DeepSession, _DryRun
+    from manipctl.steps.place import Place
+
+    # a box 0.2 x 0.1 x 0.02 turned 90 deg about z: 0.1 x 0.2 x 0.02 in the world; tilted 90 deg about x as well
+    R = pin.rpy.rpyToMatrix(math.pi / 2, 0.0, math.pi / 2)
+    center, size = world_box(pin.SE3(R, np.array([0.3, 0.1, 0.05])), (0.2, 0.1, 0.02))
+    np.testing.assert_allclose(center, [0.3, 0.1, 0.05], atol=1e-12)
+    np.testing.assert_allclose(size, np.abs(R) @ np.array([0.2, 0.1, 0.02]), atol=1e-12)
+    np.testing.assert_allclose(sorted(size), [0.02, 0.1, 0.2], atol=1e-12)
+
+    task = _TASK.replace("TRAY_PARENT", "world").replace("PLACE_FRAME", "tray")
+    task = task.replace(
+        "  drop: {center: [0.0, 0.0, 0.01], size: [0.06, 0.06, 0.04], frame: zone}\n",
+        "  drop: {center: [0.0, 0.0, 0.01], size: [0.06, 0.06, 0.04], frame: zone}\n"
+        "  slot: {center: [0.05, 0.0, 0.02], size: [0.1, 0.04, 0.02], frame: tilted}\n",
+    ).replace(
+        "frames:\n",
+        "frames:\n  tilted: {parent: tray, transform: {xyz: [0.0, 0.0, 0.1], rpy: [1.5707963267948966, 0.0, 0.0]}}\n",
+    )
+    task = task.replace(
+        "  - place: {at: [0.0, 0.0, 0.02], frame: tray}\n",
+        "  - place: {at: [0.1, 0.0, 0.02], frame: tray}\n"
+        "  - place: {tcp: [0.1, 0.0, 0.05], frame: tray}\n"
+        "  - place: {region: slot}\n",
+    )
+    path = tmp_path / "task.yaml"
+    path.write_text(task, encoding="utf-8")
+    resolved = resolve_task(path)
+    ctx = RunContext(resolved, np.random.default_rng(0))
+    dry = _DryRun(resolved, DeepSession())
+    at, tcp, slot = (entry.body for entry in resolved.task.steps[1:4])
+    assert isinstance(at, Place) and isinstance(tcp, Place) and isinstance(slot, Place)
+    # the tray is at world (0.21, 0, 0), turned 90 deg about z: its x is the world's y
+    run_at, run_tcp, run_slot = ctx.place_request(at), ctx.place_request(tcp), ctx.place_request(slot)
+    assert run_at.at == pytest.approx((0.21, 0.1, 0.02), abs=1e-12) and run_at.tcp is None
+    assert run_tcp.tcp == pytest.approx((0.21, 0.1, 0.05), abs=1e-12) and run_tcp.at is None
+    # the slot: tray-turned, then tilted about the tray's x (the world's y): its z (0.02 m) along the world's x,
+    # its 0.04 m side vertical
+    assert run_slot.region == "slot"
+    assert run_slot.region_center == pytest.approx((0.21 + 0.02, 0.05, 0.1), abs=1e-12)
+    assert run_slot.region_size == pytest.approx((0.02, 0.1, 0.04), abs=1e-12)
+    assert place_point(None, run_slot.region_center, run_slot.region_size) == (
+        pytest.approx((0.23, 0.05), abs=1e-12), pytest.approx(0.1 + 0.02 + 0.005, abs=1e-12))
+    for step, run in ((at, run_at), (tcp, run_tcp), (slot, run_slot)):
+        assert dry.place_request(step) == run

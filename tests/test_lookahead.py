@@ -177,7 +177,8 @@ def test_the_place_yaw_is_a_choice_of_the_look_ahead(tmp_path: Path) -> None:
     assert report.status == "succeeded", report.abort_message
     pick, place = report.steps[1], report.steps[2]
     assert pick.message.startswith("picked 'can' with #1 "), pick.message
-    chosen = re.search(r"; (yaw [+-]\d+ deg) chosen; .*yaw \+0 deg.*: place#2: descent to the place pose: in "
+    # the stage and phase the rejected yaws share are said once, before them
+    chosen = re.search(r"; (yaw [+-]\d+ deg) chosen; place#2: descent to the place pose: [^;]*yaw \+0 deg[^;]*: in "
                        r"collision \(", place.message)
     assert chosen is not None, place.message
     assert chosen[1] != "yaw +0 deg"
