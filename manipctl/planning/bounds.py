@@ -60,6 +60,10 @@ class StartOutOfBounds:
         return "start state violates joint limits: " + "; ".join(parts)
 
 
+REPORTED_EXCESS = 5e-5
+"""Clamps smaller than this [rad or m] are applied but not reported (the report prints 4 decimals)."""
+
+
 def check_start_bounds(q: np.ndarray, joint_names: Sequence[str], lower: np.ndarray, upper: np.ndarray,
                        tolerance: float = DEFAULT_START_STATE_MAX_BOUNDS_ERROR) -> StartClamped | StartOutOfBounds:
     """Clamp `q` (the group's joints, in `joint_names` order) onto [lower, upper] when no joint is more than
@@ -76,8 +80,8 @@ def check_start_bounds(q: np.ndarray, joint_names: Sequence[str], lower: np.ndar
             entry = JointClamp(name, float(q[k]), float(hi[k]))
         else:
             continue
-        if entry.excess <= 1e-9:
-            continue  # rounding, not worth a report (np.clip below still moves it)
+        if entry.excess < REPORTED_EXCESS:
+            continue  # a numerical hair, not worth a report (np.clip below still moves it)
         (bad if entry.excess > tolerance else clamps).append(entry)
     if bad:
         return StartOutOfBounds(tuple(bad), float(tolerance))

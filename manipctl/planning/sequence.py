@@ -58,6 +58,8 @@ IK_SECONDS_PER_ITERATION = 3e-5
 budget instead (about 30 us per iteration here), so the same state and seed give the same solutions."""
 _MORE_SOLUTIONS = "IK solution "
 """The key prefix of an alternative's second and later IK solutions."""
+MORE_IK_SEEDS = 16
+"""Seeds for other arm postures of a pre-grasp, tried only when the first solutions leave no feasible sequence."""
 SAME_SOLUTION = 1e-3
 """Two IK solutions closer than this in every joint [rad] are one alternative, not two."""
 
@@ -682,6 +684,43 @@ class SequencePlanner:
                 yield _Alt(key, replace(state, q=goal, grasp=T_grasp, released=None), None if stage.lin else goal,
                            T_grasp)
                 self._apply(state)
+        if stage.lin:
+            return
+        # only when every grasp failed with the IK solutions seeded from here and from home (the generator is
+        # lazy): other arm postures of the same grasps, from seeds spread over the joint ranges. A redundant arm
+        # reaches a side grasp in postures whose joints sit at different limits, and the lines after it (the
+        # descent, the retreat) may be feasible from one and not from another.
+        for key, T_grasp in grasps:
+            T_pre = self.kin.along_approach(T_grasp, -stage.distance)
+            for ik in self._more_ik_goals(T_pre, group, state):
+                yield _Alt(key, replace(state, q=ik.q.copy(), grasp=T_grasp, released=None), ik.q.copy(), T_grasp)
+                self._apply(state)
+
+    def _more_ik_goals(self, T: pin.SE3, group: Group, state: KinState) -> Iterator[IkSuccess]:
+        """Other IK solutions of T than those seeded from the current state and home: from MORE_IK_SEEDS seeds (the
+        middle of the joint ranges, then uniform draws), the ones farthest from their joint limits first."""
+        found: list[FloatArray] = []
+        for seed in (state.q, self.kin.config.home):
+            ik = self.kin.solve_ik(T, group, state.q, self.draw, seed=seed)
+            if isinstance(ik, IkSuccess):
+                found.append(ik.q)
+        more: list[IkSuccess] = []
+        rng = np.random.default_rng(self.draw())
+        for i in range(MORE_IK_SEEDS):
+            seed_q = np.array(state.q, dtype=float)
+            seed_q[group.q_indices] = group.mid if i == 0 else rng.uniform(group.lower, group.upper)
+            ik = self.kin.solve_ik(T, group, state.q, self.draw, seed=seed_q)
+            if isinstance(ik, IkFailure) or any(np.all(np.abs(ik.q - f) < SAME_SOLUTION) for f in found):
+                continue
+            found.append(ik.q)
+            more.append(ik)
+        span = np.maximum(group.upper - group.lower, 1e-9)
+
+        def margin(ik: IkSuccess) -> float:
+            qg = ik.q[group.q_indices]
+            return float(np.min(np.minimum(qg - group.lower, group.upper - qg) / span))
+
+        yield from sorted(more, key=margin, reverse=True)
 
     def _candidates(self, stage: Candidates, state: KinState) -> Iterator[_Alt | _Reject]:
         group = self.kin.robot.group(stage.group)
