@@ -412,13 +412,20 @@ def _edge_motion(ab: Array, n: int, joint_links: Array, joint_reach: Array) -> A
     Row 0 (the base) is the sphere's motion. A joint k >= f that moves sphere s lies between frame f and
     the sphere when f is an ancestor of the sphere's frame (frames come in topological order, and joint
     k's child frame is k + 1), so seen from f the sphere moves by those joints only."""
+    motion = np.empty((joint_links.shape[0] + 1, joint_reach.shape[0]))
+    _edge_motion_into(ab, n, joint_links, joint_reach, motion)
+    return motion
+
+
+@leaf
+def _edge_motion_into(ab: Array, n: int, joint_links: Array, joint_reach: Array, motion: Array) -> None:
+    """`_edge_motion` into `motion` (G + 1, S)."""
     G = joint_links.shape[0]
-    motion = np.zeros((G + 1, joint_reach.shape[0]))
+    motion[G, :] = 0.0
     for k in range(G - 1, -1, -1):
         dq = abs(ab[1, joint_links[k, 1]] - ab[0, joint_links[k, 1]]) / n
         for i in range(motion.shape[1]):
             motion[k, i] = motion[k + 1, i] + dq * joint_reach[i, k]
-    return motion
 
 
 # --- kernels ---------------------------------------------------------------------------------------------

@@ -68,6 +68,32 @@ def _edge_count(a: Array, b: Array, max_step: float, segment: float) -> int:
     return max(1, math.ceil(largest / max_step - 1e-12), math.ceil(math.sqrt(length) / segment - 1e-12))
 
 
+Work = tuple[Array, ...]
+"""The scratch of the edge walk (`edge_work`), allocated once a search or a shortcutting, not once an edge."""
+
+
+@kernel
+def edge_work(dof: int, n_max: int, joint_reach: Array, model: Model) -> Work:
+    """The scratch of `_edge_free` for edges of up to `n_max` states (a longer edge gets its own queue of
+    runs): the verdict's T, A, X, done, clearance, deferred (`kernels._scratch`), the undecided pairs of
+    a state, the edge's ends (2, dof), a state (dof,), the motion bounds (G + 1, S) and the queue of runs
+    (n_max + 1, 2). Why: an edge of a few states spent about a third of a microsecond allocating them."""
+    joint_terms, sphere_frame, geom_index = model[0], model[2], model[6]
+    T, A, X, done, clearance, deferred = kernels._scratch(joint_terms, sphere_frame, geom_index, model[10],
+                                                          model[12])
+    return (T, A, X, done, clearance, deferred, np.empty(kernels.PENDING_PAIRS + 1, dtype=np.int64),
+            np.empty((2, dof)), np.empty(dof), np.empty((joint_terms.shape[0] + 1, joint_reach.shape[0])),
+            np.empty((n_max + 1, 2), dtype=np.int64))
+
+
+@kernel
+def borrowed_work(work: Work) -> Work:
+    """The scratch arrays of `edge_work`, each `borrowed` (see `kernels.borrowed_model`)."""
+    return (borrowed(work[0]), borrowed(work[1]), borrowed(work[2]), borrowed(work[3]), borrowed(work[4]),
+            borrowed(work[5]), borrowed(work[6]), borrowed(work[7]), borrowed(work[8]), borrowed(work[9]),
+            borrowed(work[10]))
+
+
 @kernel
 def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array, undecided: Array,
               pending: Array, joint_reach: Array, model: Model) -> int:
@@ -81,26 +107,31 @@ def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array,
     states in `undecided` collides (in one of its pending pairs). With no room left in `undecided` (or none
     given), UNSURE comes at the first such state with stats[2] = -1: the whole edge needs the exact check.
     stats[0] += 1 (edges), stats[1] += evaluated states."""
+    work = edge_work(a.shape[0], _edge_count(a, b, max_step, segment), joint_reach, model)
+    return _edge_free(a, b, max_step, segment, stats, undecided, pending, joint_reach, model, work)
+
+
+@kernel
+def _edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array, undecided: Array,
+               pending: Array, joint_reach: Array, model: Model, work: Work) -> int:
+    """`edge_free` with its scratch `work` (`edge_work`)."""
     a, b, stats, undecided = borrowed(a), borrowed(b), borrowed(stats), borrowed(undecided)
     pending, joint_reach = borrowed(pending), borrowed(joint_reach)
     (joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove, geom_index, grid_values,
      grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove, objects,
      grid_objects, class_objects, pair_index) = borrowed_model(model)
+    T, A, X, done, clearance, deferred, pairs, ab, q, motion, runs = borrowed_work(work)
     n = _edge_count(a, b, max_step, segment)
     stats[0] += 1
     stats[2] = 0
-    T, A, X, done, clearance, deferred = kernels._scratch(joint_terms, sphere_frame, geom_index, grid_geoms,
-                                                          grid_members)
-    pairs = np.empty(kernels.PENDING_PAIRS + 1, dtype=np.int64)
-    ab = np.empty((2, a.shape[0]))
     ab[0, :] = a
     ab[1, :] = b
-    q = np.empty(a.shape[0])
-    motion = kernels._edge_motion(borrowed(ab), n, joint_links, joint_reach)
+    kernels._edge_motion_into(ab, n, joint_links, joint_reach, motion)
+    if runs.shape[0] <= n:
+        runs = np.empty((n + 1, 2), dtype=np.int64)
     # coverage by bisection: a clear state's clearance covers the states up to ceil(steps) - 1 away on both
     # sides (every sphere moves less than its margin), so only the uncovered runs are split further. The
     # runs are taken first in first out: coarse to fine, so a blocked edge is caught early.
-    runs = np.empty((n + 1, 2), dtype=np.int64)
     head = 0
     tail = 1
     runs[0, 0] = 1
@@ -167,7 +198,8 @@ def _nearest(trees: Array, size: int, t: int, x: Array) -> int:
 @kernel
 def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array, step: float,
            max_step: float, segment: float, chunk: int, answer: int, trees: Array, parents: Array, sizes: Array,
-           state: Array, buf: Array, undecided: Array, pending: Array, joint_reach: Array, model: Model) -> int:
+           state: Array, buf: Array, undecided: Array, pending: Array, work: Work, joint_reach: Array,
+           model: Model) -> int:
     """Grow the trees for at most about `chunk` more edge checks: SOLVED, BUDGET, FULL or NEED_EXACT.
 
     trees (2, cap, dof) and parents (2, cap) int64 hold the start tree (0) and the goal tree (1); sizes
@@ -176,7 +208,8 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
     the tree this iteration extends, the join nodes (below), the phase, the node the other tree connects
     to, and the pending edge's tree node; buf (3, dof): the sample, the pending edge's end, the state the
     other tree connects to; `undecided` (m, dof) and `pending` (m, PENDING_PAIRS + 1): room for the states
-    the spheres cannot decide and their undecided pairs; `random`: the stream the samples are drawn from
+    the spheres cannot decide and their undecided pairs; `work`: the edge walk's scratch (`edge_work`, for
+    edges of up to undecided.shape[0] states); `random`: the stream the samples are drawn from
     (`compiled.random_state`, advanced).
 
     NEED_EXACT: the spheres cannot decide the motion from node state[9] of the pending tree (the
@@ -192,6 +225,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
     trees, parents, sizes, state = borrowed(trees), borrowed(parents), borrowed(sizes), borrowed(state)
     buf, undecided, pending, joint_reach = borrowed(buf), borrowed(undecided), borrowed(pending), borrowed(joint_reach)
     model = borrowed_model(model)
+    work = borrowed_work(work)
     dof = start.shape[0]
     first = state[0]
     stats = state[0:3]
@@ -203,7 +237,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
         sizes[0] = 1
         sizes[1] = 1
         state[4] = 0
-        verdict = edge_free(start, goal, max_step, segment, stats, undecided, pending, joint_reach, model)
+        verdict = _edge_free(start, goal, max_step, segment, stats, undecided, pending, joint_reach, model, work)
         if verdict == UNSURE:
             state[7] = _DIRECT
             state[9] = 0
@@ -233,7 +267,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
                 for c in range(dof):
                     buf[0, c] = lower[c] + (upper[c] - lower[c]) * uniform(random)
             grown, k = _advance(trees, parents, sizes, t, buf[0], resume, answer, state, buf, step, max_step,
-                                segment, stats, undecided, pending, joint_reach, model)
+                                segment, stats, undecided, pending, work, joint_reach, model)
             resume = False
             if grown == PENDING:
                 return NEED_EXACT
@@ -247,7 +281,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
             state[7] = _CONNECT
         o = 1 - t
         reached, j = _advance(trees, parents, sizes, o, buf[2], resume, answer, state, buf, step, max_step, segment,
-                              stats, undecided, pending, joint_reach, model)
+                              stats, undecided, pending, work, joint_reach, model)
         resume = False
         if reached == PENDING:
             return NEED_EXACT
@@ -268,13 +302,13 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
 @kernel
 def _advance(trees: Array, parents: Array, sizes: Array, t: int, target: Array, resume: bool, answer: int,
              state: Array, buf: Array, step: float, max_step: float, segment: float, stats: Array,
-             undecided: Array, pending: Array, joint_reach: Array, model: Model) -> tuple[int, int]:
+             undecided: Array, pending: Array, work: Work, joint_reach: Array, model: Model) -> tuple[int, int]:
     """Grow tree t toward `target` (`_grow`), or with `resume` settle the pending extension with the exact
     check's `answer`. A new pending extension keeps its near node in state[9] (its end is in buf[1])."""
     if resume:
         return _settle(trees, parents, sizes, t, state[9], buf[1], target, answer == 1)
     outcome, node = _grow(trees, parents, sizes, t, target, step, max_step, segment, buf[1], stats, undecided,
-                          pending, joint_reach, model)
+                          pending, work, joint_reach, model)
     if outcome == PENDING:
         state[9] = node
     return outcome, node
@@ -299,8 +333,8 @@ def _settle(trees: Array, parents: Array, sizes: Array, t: int, near: int, new: 
 
 @kernel
 def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, step: float, max_step: float,
-          segment: float, new: Array, stats: Array, undecided: Array, pending: Array, joint_reach: Array,
-          model: Model) -> tuple[int, int]:
+          segment: float, new: Array, stats: Array, undecided: Array, pending: Array, work: Work,
+          joint_reach: Array, model: Model) -> tuple[int, int]:
     """Grow tree t toward `target` by at most `step` (the new state in `new`): (TRAPPED | ADVANCED |
     REACHED, the new node), (NO_ROOM, -1), or (PENDING, the near node) when the exact check must decide."""
     size = sizes[t]
@@ -318,7 +352,7 @@ def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, ste
     f = 1.0 if reach else step / d
     for c in range(target.shape[0]):
         new[c] = target[c] if reach else trees[t, near, c] + (target[c] - trees[t, near, c]) * f
-    verdict = edge_free(trees[t, near], new, max_step, segment, stats, undecided, pending, joint_reach, model)
+    verdict = _edge_free(trees[t, near], new, max_step, segment, stats, undecided, pending, joint_reach, model, work)
     if verdict == UNSURE:
         return PENDING, near
     return _settle(trees, parents, sizes, t, near, new, target, verdict == FREE)
@@ -337,6 +371,15 @@ def shortcut(path: Array, random: Array, budget: int, max_step: float, segment: 
     model = borrowed_model(model)
     m = path.shape[0]
     dof = path.shape[1]
+    # no edge of the result is longer than the path: room for the states of any of them
+    length = 0.0
+    for r in range(1, m):
+        d = 0.0
+        for c in range(dof):
+            e = path[r, c] - path[r - 1, c]
+            d += e * e
+        length += math.sqrt(d)
+    own = edge_work(dof, math.ceil(length / min(max_step, segment)) + 2, joint_reach, model)
     none = np.empty((0, dof))  # an undecided state ends a shortcut's check: it is not free
     no_pairs = np.empty((0, kernels.PENDING_PAIRS + 1), dtype=np.int64)
     used = 0
@@ -351,7 +394,7 @@ def shortcut(path: Array, random: Array, budget: int, max_step: float, segment: 
                 j = i + 1
                 break
             used += 1
-            if edge_free(path[i], path[j], max_step, segment, stats, none, no_pairs, joint_reach, model) == FREE:
+            if _edge_free(path[i], path[j], max_step, segment, stats, none, no_pairs, joint_reach, model, own) == FREE:
                 break
             j -= 1
         keep[kept] = j
@@ -383,9 +426,10 @@ def shortcut(path: Array, random: Array, budget: int, max_step: float, segment: 
             continue
         a = P[ia] + (P[ia + 1] - P[ia]) * ((u - s[ia]) / max(s[ia + 1] - s[ia], 1e-12))
         b = P[ib] + (P[ib + 1] - P[ib]) * ((v - s[ib]) / max(s[ib + 1] - s[ib], 1e-12))
-        if not (edge_free(P[ia], a, max_step, segment, stats, none, no_pairs, joint_reach, model) == FREE
-                and edge_free(a, b, max_step, segment, stats, none, no_pairs, joint_reach, model) == FREE
-                and edge_free(b, P[ib + 1], max_step, segment, stats, none, no_pairs, joint_reach, model) == FREE):
+        if not (_edge_free(P[ia], a, max_step, segment, stats, none, no_pairs, joint_reach, model, own) == FREE
+                and _edge_free(a, b, max_step, segment, stats, none, no_pairs, joint_reach, model, own) == FREE
+                and _edge_free(b, P[ib + 1], max_step, segment, stats, none, no_pairs, joint_reach, model,
+                               own) == FREE):
             continue
         Q = np.empty((ia + 3 + (n - ib - 1), dof))
         Q[: ia + 1] = P[: ia + 1]
@@ -455,6 +499,7 @@ def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, u
                 math.ceil(step / segment) + 1)
     undecided = np.empty((n_max, dof))
     pending = np.empty((n_max, kernels.PENDING_PAIRS + 1), dtype=np.int64)
+    work = edge_work(dof, n_max, *model)
     random = random_state(rng)
     while True:
         trees = np.empty((2, capacity, dof))
@@ -467,7 +512,7 @@ def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, u
         while True:
             chunk = CHUNK_EDGES if restart_edges is None else min(CHUNK_EDGES, restart_edges - int(state[0]))
             status = search(s0, g0, lo, hi, random, step, max_step, segment, chunk, answer, trees, parents, sizes,
-                            state, buf, undecided, pending, *model)
+                            state, buf, undecided, pending, work, *model)
             answer = -1
             if status == NEED_EXACT:
                 exact += 1
@@ -519,6 +564,7 @@ __all__ = [
     "TRAPPED",
     "SearchResult",
     "edge_free",
+    "edge_work",
     "search",
     "shortcut",
     "shorten",
