@@ -107,9 +107,20 @@ in the call it is passed to."""
 # xoshiro256** (Blackman & Vigna), its state in a small array the kernels carry. Handing a kernel the
 # caller's numpy Generator instead costs ~10 us a call (numba unboxes it through ctypes), and a search
 # returns to Python and resumes several times.
+_UINT64_MAX = int(np.iinfo(np.uint64).max)
+_RAW_UINT64 = (np.random.PCG64, np.random.PCG64DXSM, np.random.Philox, np.random.SFC64)
+"""Bit generators whose raw outputs are their 64-bit draws."""
+
+
 def random_state(rng: np.random.Generator) -> Array:
-    """A xoshiro256** state (4,) uint64 drawn from `rng` (never all zero)."""
-    state = rng.integers(0, np.iinfo(np.uint64).max, size=4, dtype=np.uint64, endpoint=True)
+    """A xoshiro256** state (4,) uint64 drawn from `rng` (never all zero): 4 draws of
+    `rng.integers(0, 2**64 - 1, dtype=uint64, endpoint=True)`. That full range takes one 64-bit output
+    of the bit generator per draw, which for the generators in _RAW_UINT64 is a raw output: read that way,
+    the state and the generator's stream afterwards are the same, in 1 us instead of 14 (twice a plan)."""
+    if isinstance(rng.bit_generator, _RAW_UINT64):
+        state = np.asarray(rng.bit_generator.random_raw(4), dtype=np.uint64)
+    else:
+        state = rng.integers(0, _UINT64_MAX, size=4, dtype=np.uint64, endpoint=True)
     if not state.any():
         state[0] = 1
     return state

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+import pytest
 
 from manipctl import compiled
 from manipctl.robot.chain import group_chain
@@ -44,3 +45,14 @@ def test_chain_frames_are_pinocchio_joint_placements() -> None:
         assert np.allclose(T[0].reshape(3, 4), np.eye(4)[:3])
         for k, joint in enumerate(chain.joint_ids):
             assert np.allclose(T[k + 1].reshape(3, 4), data.oMi[joint].homogeneous[:3], atol=1e-12)
+
+
+@pytest.mark.parametrize("bits", [np.random.PCG64, np.random.PCG64DXSM, np.random.Philox, np.random.SFC64,
+                                  np.random.MT19937])
+def test_the_random_state_is_the_full_range_integer_draw(bits: type[np.random.BitGenerator]) -> None:
+    for seed in range(50):
+        a, b = np.random.Generator(bits(seed)), np.random.Generator(bits(seed))
+        state = compiled.random_state(a)
+        expected = b.integers(0, np.iinfo(np.uint64).max, size=4, dtype=np.uint64, endpoint=True)
+        assert state.dtype == np.uint64 and np.array_equal(state, expected)
+        assert a.random() == b.random()  # the caller's stream goes on from the same place
