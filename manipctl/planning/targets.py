@@ -222,6 +222,17 @@ def top_down_grasps(
         current = yaw_of(R_world_tcp_now @ np.linalg.inv(top_down_rotation(robot, R_world_base)))
         yaws = sorted((base + k * step for k in range(-4, 5)), key=lambda y: abs(wrap_angle(y - current)))
         yaws = [y for i, y in enumerate(yaws) if all(abs(wrap_angle(y - o)) > 1e-6 for o in yaws[:i])]
+        if robot.gripper is not None:
+            # yaws whose closing axis spans more of the object than the jaws open go last (kept: the caller says why
+            # they fail); a box 4.5 x 10 cm in an 8 cm gripper is grasped across its narrow side first
+            opening = max(row[1] for row in robot.gripper.width.table)
+            closing = np.asarray(robot.tcp.closing_axis, dtype=float)
+
+            def too_wide(yaw: float) -> bool:
+                R = top_down_rotation(robot, R_world_base, yaw)
+                return extent_along(obj, T_world_object.rotation, R @ closing) > opening
+
+            yaws.sort(key=too_wide)
     out = []
     for yaw in yaws:
         R = top_down_rotation(robot, R_world_base, yaw)
