@@ -98,7 +98,7 @@ def validate(
 @app.command()
 def schema(
     output: Annotated[Path | None, typer.Option("--output", "-o", help="Write the schema to this file.")] = None,
-    kind: Annotated[str, typer.Option("--kind", help="Which file format: task, world or robot.")] = "task",
+    kind: Annotated[str, typer.Option("--kind", help="Which file format: task, world, robot or sweep.")] = "task",
 ) -> None:
     """Print the JSON Schema (draft-07) of the task file (or of world / robot files), for editor completion.
 
@@ -639,6 +639,88 @@ def bench_grasp(
         else:
             typer.echo(format_grasp_bench(result))
         return 0
+
+    raise typer.Exit(guarded(body))
+
+
+@app.command()
+def sweep(
+    sweep_file: Annotated[Path, typer.Argument(help="The sweep file (YAML).")],
+    workers: Annotated[
+        int | None, typer.Option("--workers", min=1, help="Local worker processes (default: one per core).")
+    ] = None,
+    ray: Annotated[
+        str | None, typer.Option("--ray", help="Run on a Ray cluster: auto, ray://host:port or host:port.")
+    ] = None,
+    out: Annotated[Path | None, typer.Option("--out", help="Output directory (default: runs/sweep-<name>).")] = None,
+    logs: Annotated[str, typer.Option("--logs", help="MCAP logs to keep: none, failed or all.")] = "failed",
+    resume: Annotated[
+        bool, typer.Option("--resume", help="Continue the sweep in --out: run only the missing trials.")
+    ] = False,
+    min_success: Annotated[
+        float | None, typer.Option("--min-success", min=0.0, max=1.0, help="Exit 1 if a cell's success rate is lower.")
+    ] = None,
+    fmt: Annotated[str, typer.Option("--format", help="text or json (the summary).")] = "text",
+) -> None:
+    """Run a task many times with randomized objects and planning settings, in every cell of a matrix.
+
+    Writes results.jsonl (one line per finished trial), results.parquet, summary.json (success per cell with a
+    Wilson 95 % interval, failure causes, timings), success.png and logs/ to --out. Exit 0 when every trial ran,
+    1 when --min-success is not met, 2 for an invalid sweep file, 130 when interrupted (results so far written;
+    continue with --resume).
+
+    Example: manipctl sweep sweeps/pick_cube.yaml --workers 2 --out runs/pick-sweep --format json
+    """
+    if fmt not in ("text", "json"):
+        raise fail(f"unknown format '{fmt}': use text or json")
+    if logs not in ("none", "failed", "all"):
+        raise fail(f"unknown --logs '{logs}': use none, failed or all")
+    if ray is not None and workers is not None:
+        raise fail("--workers is for the local engine: Ray schedules by the cluster's CPUs")
+
+    def body() -> int:
+        from manipctl.sweep.engine import SweepOptions, run_sweep
+        from manipctl.sweep.trials import load_sweep
+
+        plan, tasks = load_sweep(sweep_file)
+        jobs = list(plan.jobs(tasks))
+        target = out or Path("runs") / f"sweep-{plan.name}"
+        tty = sys.stderr.isatty()
+        last = [0.0]
+
+        def progress(done: int, total: int, ok: int, ran: int, elapsed: float) -> None:
+            if not tty and elapsed - last[0] < 2.0 and done < total:
+                return
+            last[0] = elapsed
+            eta = (total - done) * elapsed / ran if ran else 0.0
+            line = (f"sweep {plan.name}: {done}/{total} trials, {ok} succeeded ({100.0 * ok / max(done, 1):.1f} %), "
+                    f"{ran / max(elapsed, 1e-9):.2f} trials/s, ETA {eta:.0f} s")
+            typer.echo(("\r" + line) if tty else line, err=True, nl=not tty)
+
+        options = SweepOptions(out=target, workers=workers, ray=ray, logs=logs, resume=resume)  # type: ignore[arg-type]
+        outcome = run_sweep(plan, jobs, options, progress=progress,
+                            command=("manipctl", "sweep", sweep_file.name))
+        if tty:
+            typer.echo("", err=True)
+        summary = {**outcome.summary, "out": str(target), "engine": outcome.engine, "ran": outcome.ran,
+                   "elapsed_s": round(outcome.elapsed_s, 3)}
+        if fmt == "json":
+            print_json(summary)
+        else:
+            typer.echo(f"sweep {plan.name}: {summary['successes']}/{summary['done']} succeeded "
+                       f"({100.0 * summary['success_rate']:.1f} %) of {summary['trials']} trials, results in {target}")
+            for c in summary["cells"]:
+                lo, hi = c["wilson95"]
+                typer.echo(f"  {c['task']} [{c['cell']}]: {c['successes']}/{c['trials']} "
+                           f"({100.0 * c['success_rate']:.1f} %, 95 % {100.0 * lo:.1f}-{100.0 * hi:.1f} %)")
+            for cause in summary["causes"][:5]:
+                typer.echo(f"  {cause['count']} x {cause['cause']}")
+        if outcome.interrupted:
+            typer.echo(f"interrupted: continue with --resume --out {target}", err=True)
+            return int(ExitCode.INTERRUPTED)
+        if min_success is not None and any(c["success_rate"] < min_success for c in summary["cells"]):
+            return int(ExitCode.TASK_FAILED)
+        return int(ExitCode.OK)
 
     raise typer.Exit(guarded(body))
 

@@ -25,6 +25,7 @@ from manipctl.spec.planning import (
 from manipctl.spec.poses import Pose, Transform
 from manipctl.spec.robot import RobotConfig
 from manipctl.spec.scene import World
+from manipctl.spec.sweep import Sweep
 from manipctl.spec.task import Task
 from manipctl.steps.approach import Approach
 from manipctl.steps.check import Check
@@ -267,7 +268,11 @@ def robot_schema() -> dict[str, Any]:
     return model_schema(RobotConfig, "manipctl robot")
 
 
-SCHEMAS = {"task": task_schema, "world": world_schema, "robot": robot_schema}
+def sweep_schema() -> dict[str, Any]:
+    return model_schema(Sweep, "manipctl sweep")
+
+
+SCHEMAS = {"task": task_schema, "world": world_schema, "robot": robot_schema, "sweep": sweep_schema}
 
 
 def schema_text(kind: str = "task") -> str:

@@ -18,6 +18,7 @@ from manipctl.spec.poses import Pose
 from manipctl.spec.robot import RobotConfig
 from manipctl.spec.scene import MeshObject, MoveItScene, World
 from manipctl.spec.suggest import closest
+from manipctl.spec.sweep import Sweep
 from manipctl.spec.task import Task
 from manipctl.spec.validation import validate_model
 from manipctl.steps.add_object import AddObject
@@ -37,7 +38,7 @@ from manipctl.steps.remove_object import RemoveObject
 if TYPE_CHECKING:
     from manipctl.spec.deep import DeepSession
 
-FileKind = Literal["task", "robot", "world"]
+FileKind = Literal["task", "robot", "world", "sweep"]
 
 
 @dataclass
@@ -64,13 +65,19 @@ def file_kind(path: Path, data: Any, lines: Sequence[str] = ()) -> FileKind:
         return "world"
     if path.parent.name == "tasks":
         return "task"
+    if path.parent.name == "sweeps":
+        return "sweep"
     for line in lines[:3]:
         if "yaml-language-server" in line and "$schema=" in line:
             if "world.schema" in line:
                 return "world"
             if "task.schema" in line:
                 return "task"
+            if "sweep.schema" in line:
+                return "sweep"
     keys = set(data) if isinstance(data, dict) else set()
+    if "trials" in keys and keys & {"task", "tasks"} and "steps" not in keys:
+        return "sweep"
     if keys & _WORLD_ONLY_KEYS and not keys & _TASK_ONLY_KEYS:
         return "world"
     return "task"
@@ -228,6 +235,39 @@ class _Checker:
                 self.error((*prefix, "objects", name, "file"), f"mesh file not found: {base_dir / obj.file}")
         if world.moveit_scene is not None and not (base_dir / world.moveit_scene).exists():
             self.error((*prefix, "moveit_scene"), f"file not found: {base_dir / world.moveit_scene}")
+
+    # --- sweeps ---------------------------------------------------------------------------------------
+    def sweep(self, sweep: Sweep, base_dir: Path) -> None:
+        """A sweep's task files are valid tasks that have the objects it randomizes and know its planners."""
+        key = "task" if sweep.task is not None else "tasks"
+        for i, ref in enumerate(sweep.task_files):
+            at: FieldPath = (key,) if key == "task" else (key, i)
+            task_path = base_dir / ref
+            if not task_path.is_file():
+                self.error(at, f"task file not found: {task_path}")
+                continue
+            diagnostics = check_file(task_path)
+            if diagnostics:
+                self.error(at, f"task file {ref} is invalid ({len(diagnostics)} error(s), below)")
+                self.errors += diagnostics
+                continue
+            loaded = load_file(task_path)
+            task = validate_model(Task, loaded)
+            for name in sweep.randomize.objects:
+                if name not in task.objects:
+                    self.error(("randomize", "objects", name), _unknown(f"object of {ref}", name, task.objects,
+                                                                        f"objects of {ref}"), key=True)
+                elif sweep.randomize.objects[name].mass is not None and not task.objects[name].movable:
+                    self.error(("randomize", "objects", name, "mass"),
+                               f"'{name}' is a static object in {ref}: only free objects (with a mass) have one")
+            desc = load_description(task.robot, relative_to=task_path.parent)
+            merged = merge_planning(desc.config.planning, loaded.data.get("planning") or {})
+            cfg = PlanningConfig.model_validate(merged)
+            for block in ("randomize", "matrix"):
+                node = sweep.randomize.task if block == "randomize" else sweep.matrix
+                where: FieldPath = ("randomize", "task", "planner") if block == "randomize" else ("matrix", "planner")
+                for j, planner in enumerate(node.planner or ()):
+                    self.planner_name(cfg, (*where, j), planner)
 
     # --- tasks ----------------------------------------------------------------------------------------
     def task(self, task: Task, base_dir: Path) -> None:
@@ -458,6 +498,8 @@ def check_file(path: Path, deep: bool = False, *, session: DeepSession | None = 
         elif kind == "world":
             world = validate_model(World, loaded)
             checker.world_objects(world, (), path.parent)
+        elif kind == "sweep":
+            checker.sweep(validate_model(Sweep, loaded), path.parent)
         else:
             task = validate_model(Task, loaded)
             checker.task(task, path.parent)

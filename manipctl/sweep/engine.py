@@ -1,0 +1,166 @@
+"""Run a sweep's missing trials on local worker processes or as Ray tasks; journal each result as it arrives.
+
+Both engines run the same `run_trial` on the same `TrialJob`s, so a trial's record (timings aside) and its log
+bytes do not depend on the engine, the number of workers or the order in which trials finish.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from manipctl.errors import UserError
+from manipctl.sweep.results import Journal, check_manifest, write_outputs
+from manipctl.sweep.trials import SweepPlan, TrialJob
+from manipctl.sweep.worker import LogPolicy, TrialOutput, ignore_sigint, run_trial
+
+ProgressFn = Callable[[int, int, int, int, float], None]
+"""(trials done, total, successes so far, trials run by this invocation, seconds since it started)."""
+
+
+@dataclass(frozen=True)
+class SweepOptions:
+    out: Path
+    workers: int | None = None
+    """Local worker processes (default: one per core)."""
+    ray: str | None = None
+    """`auto`, `ray://host:port` or `host:port`: run on that Ray cluster instead."""
+    logs: LogPolicy = "failed"
+    resume: bool = False
+
+
+@dataclass(frozen=True)
+class SweepOutcome:
+    summary: dict[str, Any]
+    ran: int
+    """Trials run by this invocation."""
+    interrupted: bool
+    engine: str
+    workers: int
+    elapsed_s: float
+
+
+def _local(jobs: Sequence[TrialJob], workers: int, logs: LogPolicy, command: tuple[str, ...]) -> Iterator[TrialOutput]:
+    """Results in completion order from `workers` spawned processes (fork and MuJoCo/OMPL/numba state don't mix);
+    at most 2 trials per worker are queued, so an interrupt leaves little behind."""
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+
+    pending: set[Future[TrialOutput]] = set()
+    queue = iter(jobs)
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=ignore_sigint)
+    try:
+        while True:
+            while len(pending) < 2 * workers:
+                job = next(queue, None)
+                if job is None:
+                    break
+                pending.add(pool.submit(run_trial, job, logs, command))
+            if not pending:
+                return
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield future.result()
+    finally:
+        # on an interrupt: drop the queued trials, let the running ones finish (their processes ignore SIGINT)
+        for future in pending:
+            future.cancel()
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _ray_trial(job: TrialJob, logs: LogPolicy, command: tuple[str, ...]) -> TrialOutput:
+    return run_trial(job, logs, command)
+
+
+def ray_runtime_env() -> dict[str, Any]:
+    """What every Ray worker gets: the manipctl package and the project's robots/, worlds/ and tasks/ (shipped
+    through Ray's GCS as a working directory, no shared filesystem needed)."""
+    from manipctl.robot.resources import project_root
+
+    root = project_root()
+    return {
+        "working_dir": str(root),
+        "excludes": [".git", ".venv", "runs", "*.mcap", "*.parquet", "__pycache__", ".mypy_cache", ".ruff_cache",
+                     ".pytest_cache"],
+    }
+
+
+def _ray(jobs: Sequence[TrialJob], address: str, logs: LogPolicy, command: tuple[str, ...]) -> Iterator[TrialOutput]:
+    """Results in completion order from Ray tasks (one CPU each; a task lost with its node is retried)."""
+    try:
+        import ray
+    except ImportError:
+        raise UserError("--ray needs Ray: pip install 'manipctl[ray]'") from None
+    ray.init(address=address, runtime_env=ray_runtime_env(), log_to_driver=False)
+    pending: list[Any] = []
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=3)(_ray_trial)
+        pending = [remote.remote(job, logs, command) for job in jobs]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for ref in done:
+                yield ray.get(ref)
+    finally:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        ray.shutdown()
+
+
+def run_sweep(
+    plan: SweepPlan,
+    jobs: Sequence[TrialJob],
+    options: SweepOptions,
+    *,
+    progress: ProgressFn | None = None,
+    command: tuple[str, ...] = (),
+) -> SweepOutcome:
+    """Run the trials of `jobs` that `options.out` has no result for; write the outputs (also on Ctrl-C)."""
+    out = options.out
+    total = len(jobs)
+    check_manifest(out, {"sweep": plan.name, "file": str(plan.path), "digest": plan.digest, "trials": total},
+                     options.resume)
+    journal = Journal(out)
+    records = {k: v for k, v in journal.read().items() if k in {j.id for j in jobs}}
+    todo = [j for j in jobs if j.id not in records]
+    workers = max(1, min(len(todo) or 1, options.workers or os.cpu_count() or 1))
+    engine = "ray" if options.ray is not None else "local"
+    results = (
+        _ray(todo, options.ray, options.logs, command) if options.ray is not None
+        else _local(todo, workers, options.logs, command)
+    )
+    journal.open()
+    t0 = time.perf_counter()
+    ran = 0
+    interrupted = False
+    successes = sum(r["status"] == "succeeded" for r in records.values())
+    try:
+        for record, log in results:
+            if record["status"] == "interrupted":
+                interrupted = True
+                continue
+            if log is not None:
+                path = out / "logs" / f"{record['id']}.mcap"
+                path.parent.mkdir(parents=True, exist_ok=True)
+                tmp = path.with_name(path.name + ".part")
+                tmp.write_bytes(log)
+                os.replace(tmp, path)
+                record["log"] = str(path.relative_to(out))
+            journal.append(record)
+            records[record["id"]] = record
+            ran += 1
+            successes += record["status"] == "succeeded"
+            if progress is not None:
+                progress(len(records), total, successes, ran, time.perf_counter() - t0)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        journal.close()
+        summary = write_outputs(out, list(records.values()), total, plan.name)
+    return SweepOutcome(summary, ran, interrupted, engine, workers, time.perf_counter() - t0)
+
+
+__all__ = ["SweepOptions", "SweepOutcome", "run_sweep"]
