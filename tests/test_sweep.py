@@ -278,10 +278,13 @@ LOOPBACK_RAY = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_AUTH_MODE": "disa
 def test_ray_on_a_loopback_cluster_gives_the_same_results(
     one_worker: tuple[Path, Path], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    ray = pytest.importorskip("ray")
     path, out = one_worker
     for key, value in LOOPBACK_RAY.items():
         monkeypatch.setenv(key, value)
+    ray = pytest.importorskip("ray")  # Ray reads RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER once, at its import
+    from ray._private import ray_constants
+
+    assert not ray_constants.ENABLE_RAY_CLUSTER, "ray was imported before the loopback settings"
     port = _free_port()
     ray_bin = Path(sys.executable).with_name("ray")
     head = subprocess.Popen(

@@ -93,8 +93,14 @@ def _ray(jobs: Sequence[TrialJob], address: str, logs: LogPolicy, command: tuple
     """Results in completion order from Ray tasks (one CPU each; a task lost with its node is retried)."""
     try:
         import ray
+        from ray._private import ray_constants
     except ImportError:
         raise UserError("--ray needs Ray: pip install 'manipctl[ray]'") from None
+    host = address.removeprefix("ray://").rsplit(":", 1)[0]
+    if host in ("127.0.0.1", "localhost", "::1") and ray_constants.ENABLE_RAY_CLUSTER:
+        # Ray would replace the loopback address by the node's default-route IP and connect there
+        raise UserError(f"--ray {address}: a loopback cluster needs RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0 in the "
+                        "environment (of the cluster and of this command)")
     ray.init(address=address, runtime_env=ray_runtime_env(), log_to_driver=False)
     pending: list[Any] = []
     try:
