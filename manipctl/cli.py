@@ -628,7 +628,8 @@ def bench_grasp(
 
     Example: manipctl bench grasp --task tasks/grasp_planner.yaml --trials 50 --seed 0 --format json
     """
-    from manipctl.bench.grasp import format_grasp_bench, run_grasp_bench
+    from manipctl.bench.grasp import format_grasp_bench
+    from manipctl.sweep.grasp import run_grasp_bench
 
     def body() -> int:
         if fmt not in ("text", "json"):

@@ -3,6 +3,7 @@ SIGKILL, infeasible draws, and the same trials on a loopback Ray cluster."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -259,6 +260,11 @@ def test_resume_after_sigkill_runs_only_the_missing_trials(one_worker: tuple[Pat
     assert sorted(r["id"] for r in lines) == [f"0-0-{i:06d}" for i in range(4)]  # each trial exactly once
     assert records(again) == records(out)
     assert logs(again) == logs(out)
+    rate = summary["cells"][0]["success_rate"]  # nothing left to run: --min-success judges the cells
+    for threshold, code in ((rate, 0), (min(1.0, rate + 0.01), 1)):
+        judged = CliRunner().invoke(app, ["sweep", str(path), "--out", str(again), "--resume",
+                                          "--min-success", str(threshold)])
+        assert judged.exit_code == code, judged.output
     path.write_text(text.replace("trials: 4", "trials: 5"), encoding="utf-8")
     changed = CliRunner().invoke(app, ["sweep", str(path), "--out", str(again), "--resume"])
     path.write_text(text, encoding="utf-8")
@@ -316,8 +322,22 @@ def test_ray_on_a_loopback_cluster_gives_the_same_results(
         assert logs(remote) == logs(out)
     finally:
         os.killpg(head.pid, signal.SIGTERM)  # `ray start --block` ends with its process group
-        try:
-            head.wait(timeout=30)
-        except subprocess.TimeoutExpired:
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            head.wait(timeout=15)
+        with contextlib.suppress(ProcessLookupError):  # what is left of the group (the GCS and the raylet)
             os.killpg(head.pid, signal.SIGKILL)
-            head.wait()
+        head.wait()
+
+
+def test_bench_grasp_is_a_sweep_of_the_grasped_object(tmp_path: Path) -> None:
+    from manipctl.sweep.grasp import grasp_sweep_text
+
+    path = tmp_path / "grasp.yaml"
+    path.write_text(grasp_sweep_text(ROOT / "tasks" / "grasp_planner.yaml", "can", 5, 2, 0.05, 0.7), encoding="utf-8")
+    plan, tasks = load_sweep(path)
+    jobs = list(plan.jobs(tasks))
+    assert [j.index for j in jobs] == [0, 1, 2, 3, 4]
+    for job in jobs:
+        assert set(job.params) == {"can.x", "can.y", "can.yaw"}
+        assert abs(job.params["can.x"]) <= 0.05 and abs(job.params["can.yaw"]) <= 0.7
+        assert job.infeasible is None
