@@ -726,6 +726,39 @@ def sweep(
     raise typer.Exit(guarded(body))
 
 
+@bench_app.command("sweep")
+def bench_sweep(
+    sweep_file: Annotated[Path, typer.Option("--sweep", help="Sweep file.")] = Path("sweeps/pick_cube.yaml"),
+    trials: Annotated[int, typer.Option("--trials", min=1, help="Trials per measurement.")] = 8,
+    workers: Annotated[
+        list[int] | None, typer.Option("--workers", min=1, help="Local worker counts to measure (repeatable).")
+    ] = None,
+    ray: Annotated[str | None, typer.Option("--ray", help="Also measure on this Ray cluster.")] = None,
+    run_repeat: Annotated[
+        int, typer.Option("--run-repeat", min=0, help="Separate `manipctl run` processes to time (0: none).")
+    ] = 2,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Sweep throughput (trials/s) on 1 and 2 local workers (and Ray), and a warm worker's trial against a
+    separate `manipctl run` process. Gives the load average beside every number.
+
+    Example: manipctl bench sweep --sweep sweeps/pick_cube.yaml --trials 8 --workers 1 --workers 2 --format json
+    """
+    from manipctl.sweep.bench import format_sweep_bench, run_sweep_bench
+
+    def body() -> int:
+        if fmt not in ("text", "json"):
+            raise UserError(f"unknown format '{fmt}': use text or json")
+        result = run_sweep_bench(sweep_file, trials, workers or [1, 2], ray=ray, run_repeat=run_repeat)
+        if fmt == "json":
+            print_json(result)
+        else:
+            typer.echo(format_sweep_bench(result))
+        return 0
+
+    raise typer.Exit(guarded(body))
+
+
 def _print_summary_table(report: Any) -> None:
     """The run summary as a rich table (on a terminal)."""
     from rich.console import Console
