@@ -705,6 +705,8 @@ def sweep(
             typer.echo("", err=True)
         summary = {**outcome.summary, "out": str(target), "engine": outcome.engine, "ran": outcome.ran,
                    "elapsed_s": round(outcome.elapsed_s, 3)}
+        if outcome.engine == "ray":
+            summary["nodes"] = list(outcome.nodes)
         if fmt == "json":
             print_json(summary)
         else:

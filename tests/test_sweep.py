@@ -287,7 +287,7 @@ def test_ray_on_a_loopback_cluster_gives_the_same_results(
     path, out = one_worker
     for key, value in LOOPBACK_RAY.items():
         monkeypatch.setenv(key, value)
-    ray = pytest.importorskip("ray")  # Ray reads RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER once, at its import
+    pytest.importorskip("ray")  # Ray reads RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER once, at its import
     from ray._private import ray_constants
 
     assert not ray_constants.ENABLE_RAY_CLUSTER, "ray was imported before the loopback settings"
@@ -301,29 +301,24 @@ def test_ray_on_a_loopback_cluster_gives_the_same_results(
     )
     address = f"127.0.0.1:{port}"
     try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                ray.init(address=address, log_to_driver=False)
-                break
-            except Exception:
-                if time.monotonic() > deadline or head.poll() is not None:
-                    raise
-                time.sleep(0.5)
-        nodes = ray.nodes()
-        ray.shutdown()
-        assert nodes and {n["NodeManagerAddress"] for n in nodes} == {"127.0.0.1"}, nodes
         remote = out.parent / "ray"
-        result = CliRunner().invoke(app, ["sweep", str(path), "--ray", address, "--out", str(remote), "--logs", "all",
-                                          "--format", "json"])
+        args = ["sweep", str(path), "--ray", address, "--out", str(remote), "--logs", "all", "--format", "json"]
+        deadline = time.monotonic() + 60
+        while head.poll() is None and time.monotonic() < deadline:  # until the head's GCS listens
+            with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.3)
+        result = CliRunner().invoke(app, args)
         assert result.exit_code == 0, result.output
-        assert json.loads(result.stdout)["engine"] == "ray"
+        summary = json.loads(result.stdout)
+        assert summary["engine"] == "ray" and summary["nodes"] == ["127.0.0.1"], summary
         assert records(remote) == records(out)
         assert logs(remote) == logs(out)
     finally:
         os.killpg(head.pid, signal.SIGTERM)  # `ray start --block` ends with its process group
         with contextlib.suppress(subprocess.TimeoutExpired):
-            head.wait(timeout=15)
+            head.wait(timeout=5)
         with contextlib.suppress(ProcessLookupError):  # what is left of the group (the GCS and the raylet)
             os.killpg(head.pid, signal.SIGKILL)
         head.wait()

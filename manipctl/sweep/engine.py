@@ -42,6 +42,8 @@ class SweepOutcome:
     engine: str
     workers: int
     elapsed_s: float
+    nodes: tuple[str, ...] = ()
+    """Ray: the addresses of the cluster's nodes."""
 
 
 def _local(jobs: Sequence[TrialJob], workers: int, logs: LogPolicy, command: tuple[str, ...]) -> Iterator[TrialOutput]:
@@ -89,8 +91,11 @@ def ray_runtime_env() -> dict[str, Any]:
     }
 
 
-def _ray(jobs: Sequence[TrialJob], address: str, logs: LogPolicy, command: tuple[str, ...]) -> Iterator[TrialOutput]:
-    """Results in completion order from Ray tasks (one CPU each; a task lost with its node is retried)."""
+def _ray(
+    jobs: Sequence[TrialJob], address: str, logs: LogPolicy, command: tuple[str, ...], nodes: list[str]
+) -> Iterator[TrialOutput]:
+    """Results in completion order from Ray tasks (one CPU each; a task lost with its node is retried).
+    `nodes` receives the addresses of the cluster's live nodes."""
     try:
         import ray
         from ray._private import ray_constants
@@ -104,10 +109,12 @@ def _ray(jobs: Sequence[TrialJob], address: str, logs: LogPolicy, command: tuple
     ray.init(address=address, runtime_env=ray_runtime_env(), log_to_driver=False)
     pending: list[Any] = []
     try:
+        nodes += sorted({str(n["NodeManagerAddress"]) for n in ray.nodes() if n.get("Alive")})  # type: ignore[no-untyped-call]
         remote = ray.remote(num_cpus=1, max_retries=3)(_ray_trial)
         pending = [remote.remote(job, logs, command) for job in jobs]
         while pending:
-            done, pending = ray.wait(pending, num_returns=1)
+            # up to 32 at a time: one wait per finished trial over 10^4 pending references would be quadratic
+            done, pending = ray.wait(pending, num_returns=min(32, len(pending)), timeout=0.5)
             for ref in done:
                 yield ray.get(ref)
     finally:
@@ -134,8 +141,9 @@ def run_sweep(
     todo = [j for j in jobs if j.id not in records]
     workers = max(1, min(len(todo) or 1, options.workers or os.cpu_count() or 1))
     engine = "ray" if options.ray is not None else "local"
+    nodes: list[str] = []
     results = (
-        _ray(todo, options.ray, options.logs, command) if options.ray is not None
+        _ray(todo, options.ray, options.logs, command, nodes) if options.ray is not None
         else _local(todo, workers, options.logs, command)
     )
     journal.open()
@@ -166,7 +174,7 @@ def run_sweep(
     finally:
         journal.close()
         summary = write_outputs(out, list(records.values()), total, plan.name)
-    return SweepOutcome(summary, ran, interrupted, engine, workers, time.perf_counter() - t0)
+    return SweepOutcome(summary, ran, interrupted, engine, workers, time.perf_counter() - t0, tuple(nodes))
 
 
 __all__ = ["SweepOptions", "SweepOutcome", "run_sweep"]
