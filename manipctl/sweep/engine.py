@@ -137,7 +137,8 @@ def run_sweep(
     check_manifest(out, {"sweep": plan.name, "file": str(plan.path), "digest": plan.digest, "trials": total},
                      options.resume)
     journal = Journal(out)
-    records = {k: v for k, v in journal.read().items() if k in {j.id for j in jobs}}
+    ids = {j.id for j in jobs}
+    records = {k: v for k, v in journal.read().items() if k in ids}
     todo = [j for j in jobs if j.id not in records]
     workers = max(1, min(len(todo) or 1, options.workers or os.cpu_count() or 1))
     engine = "ray" if options.ray is not None else "local"

@@ -112,6 +112,8 @@ def run_trial(job: TrialJob, logs: LogPolicy = "failed", command: tuple[str, ...
         _drop(log_path)
         return _record(job, "error", time.perf_counter() - t0, cause=f"error: {type(exc).__name__}",
                        message=str(exc)[:500]), None
+    finally:
+        task_path.unlink(missing_ok=True)  # written again (same bytes) if the trial runs again
     wall = time.perf_counter() - t0
     step, kind, cause, message = cause_of(report)
     status: TrialStatus = "succeeded" if report.status == "succeeded" else "failed"
