@@ -32,9 +32,15 @@ def _one(path: Path, trials: int, *, workers: int | None, ray: str | None, logs:
     plan = dataclasses.replace(plan, sweep=plan.sweep.model_copy(update={"trials": trials}))
     jobs = list(plan.jobs(tasks))
     load_before = _load()
+    finished: list[float] = []
+
+    def progress(done: int, total: int, ok: int, ran: int, elapsed: float) -> None:
+        finished.append(elapsed)
+
     with tempfile.TemporaryDirectory(prefix="manipctl-bench-sweep-") as tmp:
         out = Path(tmp)
-        outcome = run_sweep(plan, jobs, SweepOptions(out=out, workers=workers, ray=ray, logs=logs))
+        outcome = run_sweep(plan, jobs, SweepOptions(out=out, workers=workers, ray=ray, logs=logs),
+                            progress=progress)
         # in completion order: the first trial of each worker pays its imports and caches
         walls = [r["wall_s"] for r in Journal(out).read().values() if r["status"] in ("succeeded", "failed")]
     warm = walls[outcome.workers:] if ray is None else walls[2:]
@@ -45,6 +51,10 @@ def _one(path: Path, trials: int, *, workers: int | None, ray: str | None, logs:
         "successes": outcome.summary["successes"],
         "elapsed_s": round(outcome.elapsed_s, 3),
         "trials_per_s": round(len(jobs) / outcome.elapsed_s, 4),
+        # after the first result: worker start-up and imports left out
+        "steady_trials_per_s": (
+            round((len(finished) - 1) / (finished[-1] - finished[0]), 4) if len(finished) > 2 else None
+        ),
         "trial_wall_s": {
             "first": round(walls[0], 3) if walls else None,
             "median": round(statistics.median(walls), 3) if walls else None,
@@ -80,6 +90,11 @@ def run_sweep_bench(
     base = runs[0]["trials_per_s"] if runs else None
     if base:
         result["speedup"] = {str(r["workers"]): round(r["trials_per_s"] / base, 3) for r in runs}
+        steady = runs[0]["steady_trials_per_s"]
+        if steady:
+            result["steady_speedup"] = {
+                str(r["workers"]): round(r["steady_trials_per_s"] / steady, 3) for r in runs if r["steady_trials_per_s"]
+            }
     if ray is not None:
         result["ray"] = _one(sweep_file, trials, workers=None, ray=ray, logs=logs)
         best = max((r for r in runs if r["workers"] == max(workers)), key=lambda r: r["trials_per_s"], default=None)
@@ -99,11 +114,15 @@ def format_sweep_bench(result: dict[str, Any]) -> str:
     lines = [f"sweep {result['sweep']} ({result['cpu_count']} cores)"]
     for r in result["local"]:
         lines.append(f"  local, {r['workers']} worker(s): {r['trials']} trials in {r['elapsed_s']:.1f} s = "
-                     f"{r['trials_per_s']:.3f} trials/s (trial: first {r['trial_wall_s']['first']} s, warm median "
+                     f"{r['trials_per_s']:.3f} trials/s, {r['steady_trials_per_s']} after the first result "
+                     f"(trial: first {r['trial_wall_s']['first']} s, warm median "
                      f"{r['trial_wall_s']['warm_median']} s; "
                      f"load {r['load_before']} -> {r['load_after']})")
     if "speedup" in result:
         lines.append("  speed-up: " + ", ".join(f"{w} workers {s:.2f}x" for w, s in result["speedup"].items()))
+    if "steady_speedup" in result:
+        lines.append("  after the first result: "
+                     + ", ".join(f"{w} workers {s:.2f}x" for w, s in result["steady_speedup"].items()))
     if "ray" in result:
         r = result["ray"]
         lines.append(f"  ray: {r['trials']} trials in {r['elapsed_s']:.1f} s = {r['trials_per_s']:.3f} trials/s "
