@@ -106,7 +106,9 @@ def _ray(
         # Ray would replace the loopback address by the node's default-route IP and connect there
         raise UserError(f"--ray {address}: a loopback cluster needs RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0 in the "
                         "environment (of the cluster and of this command)")
-    ray.init(address=address, runtime_env=ray_runtime_env(), log_to_driver=False)
+    import logging
+
+    ray.init(address=address, runtime_env=ray_runtime_env(), log_to_driver=False, logging_level=logging.WARNING)
     pending: list[Any] = []
     try:
         nodes += sorted({str(n["NodeManagerAddress"]) for n in ray.nodes() if n.get("Alive")})  # type: ignore[no-untyped-call]
