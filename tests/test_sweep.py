@@ -136,6 +136,13 @@ def test_the_matrix_is_a_cross_product_and_every_cell_gets_the_same_draw(tmp_pat
     ]
     jobs = list(plan.jobs(tasks))
     assert len(jobs) == 4 * 4 and len({j.id for j in jobs}) == 16
+    data, _, group = tasks[0]
+    assert group == "arm"
+    cell = matrix_cells(plan.sweep)[2]
+    applied = trial_task(data, draw(plan.sweep, 0), cell, group)
+    assert applied["planning"]["plan_request_params"] == {"planner_id": "PTP", "max_velocity_scaling_factor": 0.3}
+    solver = trial_task(data, draw(plan.sweep, 0), (("ik_solver", "manipctl/TracIK"),), group)["planning"]
+    assert solver["kinematics"] == {"arm": {"kinematics_solver": "manipctl/TracIK"}}
     trial_1 = [j for j in jobs if j.index == 1]
     assert len({j.run_seed for j in trial_1}) == 1
     assert len({json.dumps({k: v for k, v in j.params.items() if k.startswith("cube.")}) for j in trial_1}) == 1
