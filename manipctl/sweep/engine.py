@@ -91,13 +91,10 @@ def ray_runtime_env() -> dict[str, Any]:
     }
 
 
-def _ray(
-    jobs: Sequence[TrialJob], address: str, logs: LogPolicy, command: tuple[str, ...], nodes: list[str]
-) -> Iterator[TrialOutput]:
-    """Results in completion order from Ray tasks (one CPU each; a task lost with its node is retried).
-    `nodes` receives the addresses of the cluster's live nodes."""
+def check_ray(address: str) -> None:
+    """Refuse before anything is written: Ray missing, or a loopback address that Ray would rewrite."""
     try:
-        import ray
+        import ray  # noqa: F401
         from ray._private import ray_constants
     except ImportError:
         raise UserError("--ray needs Ray: pip install 'manipctl[ray]'") from None
@@ -106,7 +103,16 @@ def _ray(
         # Ray would replace the loopback address by the node's default-route IP and connect there
         raise UserError(f"--ray {address}: a loopback cluster needs RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0 in the "
                         "environment (of the cluster and of this command)")
+
+
+def _ray(
+    jobs: Sequence[TrialJob], address: str, logs: LogPolicy, command: tuple[str, ...], nodes: list[str]
+) -> Iterator[TrialOutput]:
+    """Results in completion order from Ray tasks (one CPU each; a task lost with its node is retried).
+    `nodes` receives the addresses of the cluster's live nodes."""
     import logging
+
+    import ray
 
     ray.init(address=address, runtime_env=ray_runtime_env(), log_to_driver=False, logging_level=logging.WARNING)
     pending: list[Any] = []
@@ -136,6 +142,8 @@ def run_sweep(
     """Run the trials of `jobs` that `options.out` has no result for; write the outputs (also on Ctrl-C)."""
     out = options.out
     total = len(jobs)
+    if options.ray is not None:
+        check_ray(options.ray)
     check_manifest(out, {"sweep": plan.name, "file": str(plan.path), "digest": plan.digest, "trials": total},
                      options.resume)
     journal = Journal(out)
