@@ -343,3 +343,14 @@ def test_bench_grasp_is_a_sweep_of_the_grasped_object(tmp_path: Path) -> None:
         assert set(job.params) == {"can.x", "can.y", "can.yaw"}
         assert abs(job.params["can.x"]) <= 0.05 and abs(job.params["can.yaw"]) <= 0.7
         assert job.infeasible is None
+
+
+def test_several_tasks_run_the_same_draws(tmp_path: Path) -> None:
+    path = write_sweep(tmp_path, SWEEP.replace("task: probe_task.yaml", "tasks: [probe_task.yaml, other.yaml]"))
+    (tmp_path / "other.yaml").write_text(TASK.replace("name: sweep_probe", "name: other"), encoding="utf-8")
+    plan, tasks = load_sweep(path)
+    assert plan.task_names == ("sweep_probe", "other")
+    jobs = list(plan.jobs(tasks))
+    assert [j.id for j in jobs][:5] == ["0-0-000000", "0-0-000001", "0-0-000002", "0-0-000003", "1-0-000000"]
+    assert [j.params for j in jobs[:4]] == [j.params for j in jobs[4:]]
+    assert [j.infeasible is None for j in jobs] == [True, True, False, True] * 2
