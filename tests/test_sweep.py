@@ -325,7 +325,7 @@ def test_ray_on_a_loopback_cluster_gives_the_same_results(
     finally:
         os.killpg(head.pid, signal.SIGTERM)  # `ray start --block` ends with its process group
         with contextlib.suppress(subprocess.TimeoutExpired):
-            head.wait(timeout=5)
+            head.wait(timeout=2)
         with contextlib.suppress(ProcessLookupError):  # what is left of the group (the GCS and the raylet)
             os.killpg(head.pid, signal.SIGKILL)
         head.wait()
