@@ -16,7 +16,7 @@ from typing import Any
 from manipctl.errors import UserError
 from manipctl.sweep.results import Journal, check_manifest, write_outputs
 from manipctl.sweep.trials import SweepPlan, TrialJob
-from manipctl.sweep.worker import LogPolicy, TrialOutput, ignore_sigint, run_trial
+from manipctl.sweep.worker import LogPolicy, TrialOutput, crashed, ignore_sigint, run_trial
 
 ProgressFn = Callable[[int, int, int, int, float], None]
 """(trials done, total, successes so far, trials run by this invocation, seconds since it started)."""
@@ -46,27 +46,55 @@ class SweepOutcome:
     """Ray: the addresses of the cluster's nodes."""
 
 
+MAX_CRASHES = 2
+"""A trial in flight when a worker process dies this often is recorded as an error instead of run again."""
+
+
 def _local(jobs: Sequence[TrialJob], workers: int, logs: LogPolicy, command: tuple[str, ...]) -> Iterator[TrialOutput]:
     """Results in completion order from `workers` spawned processes (fork and MuJoCo/OMPL/numba state don't mix);
-    at most 2 trials per worker are queued, so an interrupt leaves little behind."""
+    at most 2 trials per worker are queued, so an interrupt leaves little behind. A worker that dies (a crash in
+    native code, the OOM killer) breaks the pool: the trials in flight run again on a new one."""
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
 
-    pending: set[Future[TrialOutput]] = set()
+    def new_pool() -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=ignore_sigint)
+
+    pending: dict[Future[TrialOutput], TrialJob] = {}
+    retry: list[TrialJob] = []
+    crashes: dict[str, int] = {}
     queue = iter(jobs)
-    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=ignore_sigint)
+    pool = new_pool()
     try:
         while True:
             while len(pending) < 2 * workers:
-                job = next(queue, None)
+                job = retry.pop(0) if retry else next(queue, None)
                 if job is None:
                     break
-                pending.add(pool.submit(run_trial, job, logs, command))
+                pending[pool.submit(run_trial, job, logs, command)] = job
             if not pending:
                 return
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            broken = False
             for future in done:
-                yield future.result()
+                job = pending.pop(future)
+                try:
+                    output = future.result()
+                except BrokenProcessPool:
+                    broken = True
+                    crashes[job.id] = crashes.get(job.id, 0) + 1
+                    if crashes[job.id] >= MAX_CRASHES:
+                        yield crashed(job), None
+                    else:
+                        retry.append(job)
+                    continue
+                yield output
+            if broken:
+                retry += pending.values()  # every future of a broken pool fails: run them again
+                pending.clear()
+                pool.shutdown(wait=True, cancel_futures=True)
+                pool = new_pool()
     finally:
         # on an interrupt: drop the queued trials, let the running ones finish (their processes ignore SIGINT)
         for future in pending:

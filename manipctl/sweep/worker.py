@@ -132,6 +132,12 @@ def run_trial(job: TrialJob, logs: LogPolicy = "failed", command: tuple[str, ...
     return record, data
 
 
+def crashed(job: TrialJob) -> dict[str, Any]:
+    """The record of a trial whose worker process died under it (more than once)."""
+    return _record(job, "error", 0.0, cause="error: worker process died",
+                   message="the worker process running this trial died (a crash in native code or a kill)")
+
+
 def _drop(path: Path | None) -> None:
     if path is not None:
         for p in (path, path.with_name(path.name + ".part")):
@@ -145,4 +151,6 @@ def ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-__all__ = ["LogPolicy", "TrialOutput", "TrialStatus", "cause_of", "ignore_sigint", "run_trial", "trial_root"]
+__all__ = [
+    "LogPolicy", "TrialOutput", "TrialStatus", "cause_of", "crashed", "ignore_sigint", "run_trial", "trial_root",
+]
