@@ -82,6 +82,10 @@ if TYPE_CHECKING:
     from manipctl.perception.pipeline import Detection
 
 
+LONG_TRAJECTORY = 60.0
+"""A planned motion longer than this [s] gets a warning in its step message (a scaling factor set far too low)."""
+
+
 @dataclass(frozen=True)
 class MotionResult:
     """A planned and executed motion."""
@@ -749,6 +753,10 @@ class RunContext:
         if not isinstance(traj, Trajectory):
             raise StepError(f"time parameterization failed: {traj.message}")
         self.check_sim_time(traj.duration, "the trajectory", "raise max_velocity_scaling_factor or --max-sim-time")
+        if traj.duration > LONG_TRAJECTORY:
+            notes = (*notes, f"warning: this motion lasts {traj.duration:.0f} s of simulated time (velocity scaling "
+                             f"{settings.velocity_scaling:g}, acceleration scaling {settings.acceleration_scaling:g}); "
+                             "raise max_velocity_scaling_factor for a motion of a few seconds")
         if self.events.on_trajectory is not None:
             self.events.on_trajectory(label, traj, planner, planning_s, fraction)
         outcome = self.sim.execute(traj)

@@ -409,6 +409,17 @@ def test_max_sim_time_fails_the_run_clearly(tmp_path: Path) -> None:
     assert "max_velocity_scaling_factor" in data["steps"][0]["message"]
 
 
+@pytest.mark.slow
+def test_a_motion_of_minutes_is_warned_about(tmp_path: Path) -> None:
+    task = tmp_path / "slow.yaml"
+    task.write_text("name: slow\nrobot: panda\nworld: tabletop\nsteps:\n  - move: {joints: [0.0, -0.5, 0.0, -2.0, "
+                    "0.0, 1.57, 0.785], max_velocity_scaling_factor: 0.0015}\n", encoding="utf-8")
+    code, out = run_cli(str(task), "--no-log", "--no-progress", "--format", "json")
+    assert code == 0, out
+    message = json.loads(out[out.index("{"):])["steps"][0]["message"]
+    assert "warning: this motion lasts" in message and "velocity scaling 0.0015" in message, message
+
+
 # --- 7. logs ---------------------------------------------------------------------------------------------------------
 
 JOINT_GOAL = ROOT / "tasks" / "joint_goal.yaml"
