@@ -71,6 +71,12 @@ def guarded(fn: Callable[[], int], fmt: str = "text") -> int:
         return int(ExitCode.INTERRUPTED)
 
 
+def text_or_json(fmt: str) -> None:
+    """Refuse a `--format` other than text or json (exit 2)."""
+    if fmt not in ("text", "json"):
+        raise fail(f"unknown format '{fmt}': use text or json")
+
+
 def print_json(obj: object) -> None:
     typer.echo(json.dumps(obj, indent=2))
 
@@ -287,8 +293,7 @@ def plan(
     """
     from manipctl.planning.joint import PlanningFailed, plan_command
 
-    if fmt not in ("text", "json"):
-        raise fail(f"unknown format '{fmt}': use json or text")
+    text_or_json(fmt)
 
     def body() -> int:
         try:
@@ -348,8 +353,7 @@ def robot_import(
     """
     from manipctl.authoring.moveit_import import import_moveit_config
 
-    if fmt not in ("text", "json"):
-        raise fail(f"unknown format '{fmt}': use text or json")
+    text_or_json(fmt)
 
     def body() -> int:
         written = import_moveit_config(config_dir, package_path, output)
@@ -380,8 +384,7 @@ def robot_init(
     """
     from manipctl.authoring.urdf_init import init_robot
 
-    if fmt not in ("text", "json"):
-        raise fail(f"unknown format '{fmt}': use text or json")
+    text_or_json(fmt)
 
     def body() -> int:
         written = init_robot(urdf, output, base=base, tip=tip, name=name, samples=samples, seed=seed)
@@ -567,8 +570,7 @@ def run(
 
     Example: manipctl run tasks/pick_cube.yaml --format json --log pick.mcap
     """
-    if fmt not in ("text", "json"):
-        raise fail(f"unknown format '{fmt}': use text or json")
+    text_or_json(fmt)
     if no_log and (log is not None or video is not None):
         raise fail("--no-log excludes --log and --video")
     if log_perception not in ("none", "clouds", "all"):
@@ -665,8 +667,7 @@ def bench_validate(
     from manipctl.bench.validate import format_validate_bench, run_validate_bench
 
     def body() -> int:
-        if fmt not in ("text", "json"):
-            raise UserError(f"unknown format '{fmt}': use text or json")
+        text_or_json(fmt)
         result = run_validate_bench(paths or [], repeat, deep_repeat)
         if fmt == "json":
             print_json(result)
@@ -709,8 +710,7 @@ def replay(
 
     Example: manipctl replay runs/pick_cube.mcap --verify --video pick.mp4
     """
-    if fmt not in ("text", "json"):
-        raise fail(f"unknown format '{fmt}': use text or json")
+    text_or_json(fmt)
     if overlay not in ("none", "perception"):
         raise fail(f"unknown --overlay '{overlay}': use none or perception")
     drawn: Literal["none", "perception"] = "perception" if overlay == "perception" else "none"
@@ -782,8 +782,7 @@ def bench_fuzz(
     from manipctl.bench.fuzz import format_fuzz, run_fuzz_bench
 
     def body() -> int:
-        if fmt not in ("text", "json"):
-            raise UserError(f"unknown format '{fmt}': use text or json")
+        text_or_json(fmt)
         result = run_fuzz_bench(validate_cases, runs, logs, seed, timeout, run_timeout, max_sim_time,
                                 progress=None if fmt == "json" else (lambda line: typer.echo(line, err=True)))
         if fmt == "json":
@@ -816,8 +815,7 @@ def bench_grasp(
     from manipctl.sweep.grasp import run_grasp_bench
 
     def body() -> int:
-        if fmt not in ("text", "json"):
-            raise UserError(f"unknown format '{fmt}': use text or json")
+        text_or_json(fmt)
         result = run_grasp_bench(task, trials, seed, workers=workers, obj=obj)
         if fmt == "json":
             print_json(result)
@@ -842,8 +840,7 @@ def bench_pick(
     from manipctl.bench.pick import format_pick_bench, run_pick_bench
 
     def body() -> int:
-        if fmt not in ("text", "json"):
-            raise UserError(f"unknown format '{fmt}': use text or json")
+        text_or_json(fmt)
         result = run_pick_bench(task, seed, repeat)
         if fmt == "json":
             print_json(result)
@@ -878,8 +875,7 @@ def bench_tasks(
     from manipctl.bench.tasks import format_tasks_bench, run_tasks_bench
 
     def body() -> int:
-        if fmt not in ("text", "json"):
-            raise UserError(f"unknown format '{fmt}': use text or json")
+        text_or_json(fmt)
         if robot is not None and robot not in ROBOTS:
             raise UserError(f"unknown robot '{robot}' for generated tasks: use {' or '.join(ROBOTS)}")
         result = run_tasks_bench(generate, seed, robot=robot, workers=workers, keep=keep)
@@ -920,8 +916,7 @@ def sweep(
 
     Example: manipctl sweep sweeps/pick_cube.yaml --workers 2 --out runs/pick-sweep --format json
     """
-    if fmt not in ("text", "json"):
-        raise fail(f"unknown format '{fmt}': use text or json")
+    text_or_json(fmt)
     if logs not in ("none", "failed", "all"):
         raise fail(f"unknown --logs '{logs}': use none, failed or all")
     if ray is not None and workers is not None:
@@ -997,8 +992,7 @@ def bench_sweep(
     from manipctl.sweep.bench import format_sweep_bench, run_sweep_bench
 
     def body() -> int:
-        if fmt not in ("text", "json"):
-            raise UserError(f"unknown format '{fmt}': use text or json")
+        text_or_json(fmt)
         result = run_sweep_bench(sweep_file, trials, workers or [1, 2], ray=ray, run_repeat=run_repeat)
         if fmt == "json":
             print_json(result)
