@@ -7,7 +7,7 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Annotated, Any, Literal, TypeVar
+from typing import Annotated, Any, Literal, Protocol, TypeVar
 
 import typer
 
@@ -75,6 +75,19 @@ def text_or_json(fmt: str) -> None:
     """Refuse a `--format` other than text or json (exit 2)."""
     if fmt not in ("text", "json"):
         raise fail(f"unknown format '{fmt}': use text or json")
+
+
+class _Written(Protocol):
+    def to_json(self) -> dict[str, object]: ...
+    def summary(self) -> str: ...
+
+
+def print_written(written: _Written, fmt: str) -> None:
+    """What `robot import` / `robot init` wrote: JSON, or its text summary."""
+    if fmt == "json":
+        print_json(written.to_json())
+    else:
+        typer.echo(written.summary())
 
 
 def print_json(obj: object) -> None:
@@ -357,10 +370,7 @@ def robot_import(
 
     def body() -> int:
         written = import_moveit_config(config_dir, package_path, output)
-        if fmt == "json":
-            print_json(written.to_json())
-        else:
-            typer.echo(written.summary())
+        print_written(written, fmt)
         return 0
 
     raise typer.Exit(guarded(body, fmt))
@@ -388,10 +398,7 @@ def robot_init(
 
     def body() -> int:
         written = init_robot(urdf, output, base=base, tip=tip, name=name, samples=samples, seed=seed)
-        if fmt == "json":
-            print_json(written.to_json())
-        else:
-            typer.echo(written.summary())
+        print_written(written, fmt)
         return 0
 
     raise typer.Exit(guarded(body, fmt))

@@ -30,6 +30,7 @@ from manipctl.planning.placement import (
     place_setup,
     same_place,
     touch_zone,
+    vec3,
     world_box,
     yaw_key,
 )
@@ -395,11 +396,11 @@ class RunContext:
         if step.region is not None:
             center, size = world_box(self.region_pose(step.region), self.resolved.regions[step.region].size)
         return PlaceRequest(
-            at=_vec3(None if step.at is None else self.point_world(step.at, step.frame)),
+            at=vec3(None if step.at is None else self.point_world(step.at, step.frame)),
             region=step.region,
             region_center=center,
             region_size=size,
-            tcp=_vec3(None if step.tcp is None else self.point_world(step.tcp, step.frame)),
+            tcp=vec3(None if step.tcp is None else self.point_world(step.tcp, step.frame)),
             yaw=step.yaw,
             clearance=step.clearance,
         )
@@ -987,10 +988,6 @@ def _clamp_notes(clamps: Sequence[JointClamp]) -> tuple[str, ...]:
     if not clamps:
         return ()
     return ("start state clamped onto the joint limits: " + ", ".join(c.describe() for c in clamps),)
-
-
-def _vec3(v: Sequence[float] | np.ndarray | None) -> tuple[float, float, float] | None:
-    return None if v is None else (float(v[0]), float(v[1]), float(v[2]))
 
 
 def _fmt(v: np.ndarray) -> str:

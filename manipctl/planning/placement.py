@@ -270,6 +270,11 @@ def above(T_world: pin.SE3, height: float) -> pin.SE3:
     return pin.SE3(T_world.rotation, T_world.translation + np.array([0.0, 0.0, float(height)]))
 
 
+def vec3(v: Sequence[float] | np.ndarray | None) -> tuple[float, float, float] | None:
+    """A point [m] as the plain 3-tuple a PlaceRequest holds (None stays None)."""
+    return None if v is None else (float(v[0]), float(v[1]), float(v[2]))
+
+
 @dataclass(frozen=True)
 class PlaceRequest:
     """Where a `place` step sets its object down, as plain parameters: exactly one of `at` (the object's

@@ -50,7 +50,7 @@ import pinocchio as pin
 from manipctl.lookahead import lookahead_seed, plan_steps, sequence_stages
 from manipctl.planning.cartesian import CartesianFailure, CartesianResult
 from manipctl.planning.collision import OVERLAP_DEPTH, CollisionWorld, overlap_message
-from manipctl.planning.placement import PlaceRequest, above, place_setup, touch_zone, world_box
+from manipctl.planning.placement import PlaceRequest, above, place_setup, touch_zone, vec3, world_box
 from manipctl.planning.sequence import (
     Kinematics,
     KinState,
@@ -180,10 +180,6 @@ def dry_run(resolved: ResolvedTask, session: DeepSession | None = None) -> DryRu
     run = _DryRun(resolved, session or DeepSession())
     run.run()
     return DryRunReport(tuple(run.findings), tuple(run.checks), tuple(run.choices))
-
-
-def _vec3(v: Sequence[float] | FloatArray | None) -> tuple[float, float, float] | None:
-    return None if v is None else (float(v[0]), float(v[1]), float(v[2]))
 
 
 def _fmt(v: FloatArray) -> str:
@@ -427,11 +423,11 @@ class _DryRun:
         if point is not None and world is None:
             return None
         return PlaceRequest(
-            at=_vec3(world) if step.at is not None else None,
+            at=vec3(world) if step.at is not None else None,
             region=step.region,
             region_center=center,
             region_size=size,
-            tcp=_vec3(world) if step.tcp is not None else None,
+            tcp=vec3(world) if step.tcp is not None else None,
             yaw=step.yaw,
             clearance=step.clearance,
         )
