@@ -212,7 +212,7 @@ def _linearize(z: np.ndarray, near: float, far: float) -> np.ndarray:
     with np.errstate(divide="ignore"):
         depth = float(d) / (z + float(c))
     depth[(z <= 0.0) | (depth >= far * (1.0 - 1e-6)) | (depth <= near)] = np.nan
-    return depth
+    return np.asarray(depth)
 
 
 __all__ = [

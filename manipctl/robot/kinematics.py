@@ -241,7 +241,7 @@ IkResult = IkSuccess | IkFailure
 
 def _unit(v: Sequence[float]) -> FloatArray:
     a = np.asarray(v, dtype=float)
-    return a / float(np.linalg.norm(a))
+    return np.asarray(a / float(np.linalg.norm(a)), dtype=float)
 
 
 def _any_perpendicular(u: FloatArray) -> FloatArray:
@@ -460,7 +460,7 @@ class IkSolver:
         if self._second_joint is None or axis is None:
             return origin
         p2 = np.array(data.oMi[self._second_joint].translation)
-        return origin + float((p2 - origin) @ axis) * axis
+        return np.asarray(origin + float((p2 - origin) @ axis) * axis, dtype=float)
 
     def _joint_axis_world(self, joint_id: int, q: FloatArray) -> FloatArray | None:
         """The world direction of a revolute joint's axis at q (None for a prismatic joint)."""

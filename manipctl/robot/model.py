@@ -126,7 +126,7 @@ class RobotModel:
         for name, lim in self.description.config.joint_limits.items():
             if name in self._joint_index and lim.max_acceleration is not None:
                 a[self._joint_index[name]] = lim.max_acceleration
-        return a
+        return np.asarray(a, dtype=float)
 
     @cached_property
     def max_jerk(self) -> np.ndarray:
@@ -134,7 +134,7 @@ class RobotModel:
         for name, lim in self.description.config.joint_limits.items():
             if name in self._joint_index and lim.max_jerk is not None:
                 j[self._joint_index[name]] = lim.max_jerk
-        return j
+        return np.asarray(j, dtype=float)
 
     def group(self, name: str | None = None) -> Group:
         """The planning group `name`, its own or its MoveIt name (default: the robot's arm group)."""
