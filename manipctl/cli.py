@@ -423,13 +423,23 @@ def bench_mbm(
     restart_checks: Annotated[
         int | None, typer.Option("--restart-checks", min=1, help="Restart from a new seed after N edge checks.")
     ] = None,
+    paths_out: Annotated[
+        Path | None, typer.Option("--paths-out", help="Write every valid problem's path here (bench recheck's format).")
+    ] = None,
     fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
 ) -> None:
     """Plan the MotionBenchMaker Panda problems: valid, solved, planning time, re-checked paths per set.
 
     Example: manipctl bench mbm --archive ../shared/bench/mbm/problems.tar.bz2 --sets box --per-set 10 --format json
     """
-    from manipctl.bench.mbm import format_mbm, run_mbm
+    from manipctl.bench.mbm import MbmProblem, format_mbm, run_mbm
+    from manipctl.bench.recheck import write_paths
+
+    written: list[dict[str, Any]] = []
+
+    def keep(problem: MbmProblem, path: Any, planning_ms: float | None) -> None:
+        written.append({"set": problem.set_name, "index": problem.index,
+                        "path": None if path is None else path.tolist(), "planning_ms": planning_ms})
 
     def body() -> int:
         chosen = [s for item in (sets or []) for s in item.split(",") if s] or None
@@ -442,13 +452,60 @@ def bench_mbm(
         try:
             result = run_mbm(archive, sets=chosen, per_set=per_set, planner=planner, params=params, seed=seed,
                              planning_time=planning_time, finger_opening=finger, restart_checks=restart_checks,
-                             progress=None if fmt == "json" else (lambda line: typer.echo(line, err=True)))
+                             progress=None if fmt == "json" else (lambda line: typer.echo(line, err=True)),
+                             on_path=None if paths_out is None else keep)
+        except (FileNotFoundError, ValueError) as exc:
+            raise UserError(str(exc)) from None
+        if paths_out is not None:
+            try:
+                write_paths(paths_out, written)
+            except OSError as exc:
+                raise UserError(f"cannot write {paths_out}: {exc.strerror}") from None
+        if fmt == "json":
+            print_json(result)
+        else:
+            typer.echo(format_mbm(result))
+        return 0
+
+    raise typer.Exit(guarded(body, fmt))
+
+
+@bench_app.command("recheck")
+def bench_recheck(
+    archive: Annotated[Path, typer.Option("--archive", help="MotionBenchMaker problems (.tar.bz2 or directory).")],
+    paths: Annotated[Path, typer.Option("--paths", help="JSON list of {set, index, path} entries (any planner's).")],
+    resolution: Annotated[
+        float, typer.Option("--resolution", min=1e-6, help="Largest step between checked states, per joint [rad].")
+    ] = 0.01,
+    finger: Annotated[
+        float, typer.Option("--finger", min=0.0, help="Finger joint position [m] (0.04 = open, as bench mbm).")
+    ] = 0.04,
+    ignore_links: Annotated[
+        list[str] | None,
+        typer.Option("--ignore-links", help="Links left out of the check (repeat or comma-separate), e.g. fingers "
+                                            "another planner models elsewhere."),
+    ] = None,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+) -> None:
+    """Re-check paths of any planner on the MotionBenchMaker problems against the exact model (no planning):
+    colliding paths and their share per set, penetration depths, the links involved.
+
+    Example: manipctl bench recheck --archive ../shared/bench/mbm/problems.tar.bz2 --paths paths.json
+    """
+    from manipctl.bench.recheck import format_recheck, recheck_paths
+
+    text_or_json(fmt)
+
+    def body() -> int:
+        try:
+            ignored = [link for item in (ignore_links or []) for link in item.split(",") if link]
+            result = recheck_paths(archive, paths, resolution=resolution, finger_opening=finger, ignore_links=ignored)
         except (FileNotFoundError, ValueError) as exc:
             raise UserError(str(exc)) from None
         if fmt == "json":
             print_json(result)
         else:
-            typer.echo(format_mbm(result))
+            typer.echo(format_recheck(result))
         return 0
 
     raise typer.Exit(guarded(body, fmt))

@@ -132,6 +132,28 @@ def _summary(counts: Counter[str], times: list[float], solve: list[float], setup
     }
 
 
+def base_configuration(model: Any, finger_opening: float = DEFAULT_FINGER_OPENING) -> np.ndarray:
+    """The full configuration that the joints outside the arm group are held at: neutral, the gripper's
+    joints at `finger_opening`. Shared by planning (`run_mbm`) and re-checking (`bench recheck`), so that
+    both judge a path with the same fingers."""
+    q_base: np.ndarray = model.neutral()
+    hand = model.description.config.gripper
+    if hand is not None:
+        for joint in hand.joints:
+            q_base[model.joint_index(joint)] = finger_opening
+    return q_base
+
+
+def problem_world(model: Any, problem: MbmProblem) -> Any:
+    """A CollisionWorld of the robot with the problem's obstacles (no padding): the exact model a path is
+    judged in."""
+    from manipctl.planning.collision import CollisionWorld
+
+    world = CollisionWorld(model)
+    world.add_objects(problem.objects)
+    return world
+
+
 def _problem_seed(seed: int, set_name: str, index: int) -> int:
     return int(np.random.default_rng([seed & 0xFFFFFFFF, MBM_SETS.index(set_name), index]).integers(0, 2**31 - 1))
 
@@ -140,9 +162,12 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
             indices: Iterable[int] | None = None, planner: str = "RRTConnect",
             params: Mapping[str, float | int | bool | str] | None = None, seed: int = 0,
             planning_time: float = 5.0, finger_opening: float = DEFAULT_FINGER_OPENING, robot: str = "panda",
-            restart_checks: int | None = None, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Run the benchmark; a JSON-able dict (see the module docstring for what is measured)."""
-    from manipctl.planning.collision import CollisionWorld
+            restart_checks: int | None = None, progress: Callable[[str], None] | None = None,
+            on_path: Callable[[MbmProblem, np.ndarray | None, float | None], None] | None = None) -> dict[str, Any]:
+    """Run the benchmark; a JSON-able dict (see the module docstring for what is measured).
+
+    `on_path` gets every valid problem's outcome: the returned path of the arm group's joints (shape (n, d),
+    None when unsolved) and its planning time [ms], for writing the paths out (`bench mbm --paths-out`)."""
     from manipctl.planning.joint import JointPlanRequest, make_checker, plan_joint, prepare
     from manipctl.planning.types import PlanFailure, PlanSuccess
     from manipctl.robot.description import load_description
@@ -151,11 +176,7 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
     problems = load_problems(archive, sets, per_set, indices)
     model = RobotModel(load_description(robot))
     group = model.group()
-    q_base = model.neutral()
-    hand = model.description.config.gripper
-    if hand is not None:
-        for joint in hand.joints:
-            q_base[model.joint_index(joint)] = finger_opening
+    q_base = base_configuration(model, finger_opening)
     planner_type, planner_params = _planner(model, planner)
     planner_params = {**planner_params, **(params or {})}
     result_sets: dict[str, dict[str, Any]] = {}
@@ -166,8 +187,7 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
     all_reasons: Counter[str] = Counter()
 
     def query(set_name: str, problem: MbmProblem) -> tuple[Any, Any]:
-        world = CollisionWorld(model)
-        world.add_objects(problem.objects)
+        world = problem_world(model, problem)
         start = np.array([problem.start[j] for j in group.joint_names])
         goal = np.array([problem.goal[j] for j in group.joint_names])
         return world, JointPlanRequest(
@@ -212,9 +232,13 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
                 full[:, group.q_indices] = result.path.waypoints
                 if not world.check_path(full, 0.01).valid:
                     counts["invalid_paths"] += 1
+                if on_path is not None:
+                    on_path(problem, result.path.waypoints, result.planning_time * 1e3)
             else:
                 unsolved.append(problem.index)
                 reasons[f"unsolved_{result.reason.value}"] += 1
+                if on_path is not None:
+                    on_path(problem, None, None)
         if progress is not None:
             progress(f"{set_name}: {counts['solved']}/{counts['valid']} solved of {counts['problems']}")
         result_sets[set_name] = {**_summary(counts, times, solve, setup, reasons), "unsolved": unsolved}
@@ -270,4 +294,5 @@ def format_mbm(result: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["DEFAULT_FINGER_OPENING", "MBM_SETS", "MbmProblem", "format_mbm", "load_problems", "run_mbm"]
+__all__ = ["DEFAULT_FINGER_OPENING", "MBM_SETS", "MbmProblem", "base_configuration", "format_mbm", "load_problems",
+           "problem_world", "run_mbm"]
