@@ -449,6 +449,9 @@ def bench_mbm(
             if not sep or not key:
                 raise UserError(f"--param expects NAME=VALUE, got '{item}'")
             params[key] = _param_value(value)
+        if paths_out is not None and not paths_out.parent.is_dir():
+            # before planning, not after minutes of it
+            raise UserError(f"cannot write {paths_out}: no directory {paths_out.parent}")
         try:
             result = run_mbm(archive, sets=chosen, per_set=per_set, planner=planner, params=params, seed=seed,
                              planning_time=planning_time, finger_opening=finger, restart_checks=restart_checks,

@@ -128,3 +128,10 @@ def test_unknown_problem_names_the_archive(tmp_path: Path) -> None:
     paths.write_text('[{"set": "box", "index": 99, "path": null}]')
     result = _recheck(paths)
     assert result.exit_code == 2 and f"{FIXTURES} has no box problem 99" in result.output
+
+
+def test_paths_out_that_cannot_be_written_exits_2(tmp_path: Path) -> None:
+    target = tmp_path / "missing" / "paths.json"
+    result = CliRunner().invoke(app, ["bench", "mbm", "--archive", str(FIXTURES), "--sets", "table_pick",
+                                      "--param", "range=1.0", "--paths-out", str(target)])
+    assert result.exit_code == 2 and f"cannot write {target}" in result.output and "Traceback" not in result.output
