@@ -172,14 +172,14 @@ class _Checked:
         }
 
 
-def _check(world: Any, group: Any, q_base: np.ndarray, problem: MbmProblem, entry: PathEntry,
+def _check(world: Any, group: Any, q_base: np.ndarray, problem: MbmProblem, entry: PathEntry, path: np.ndarray,
            resolution: float) -> _Checked:
-    assert entry.path is not None
-    full = np.repeat(q_base[None, :], len(entry.path), axis=0)
-    full[:, group.q_indices] = entry.path
+    """Entry's `path` (the arm group's joints) in the problem's world, the other joints at q_base."""
+    full = np.repeat(q_base[None, :], len(path), axis=0)
+    full[:, group.q_indices] = path
     start = np.array([problem.start[j] for j in group.joint_names])
     goal = np.array([problem.goal[j] for j in group.joint_names])
-    end_error = float(max(np.max(np.abs(entry.path[0] - start)), np.max(np.abs(entry.path[-1] - goal))))
+    end_error = float(max(np.max(np.abs(path[0] - start)), np.max(np.abs(path[-1] - goal))))
     ends = np.repeat(q_base[None, :], 2, axis=0)
     ends[:, group.q_indices] = np.vstack([start, goal])
     ends_in_collision = bool(world.in_collision_batch(ends).any())
@@ -273,7 +273,7 @@ def recheck_paths(archive: Path, source: Path, *, resolution: float = 0.01,
             continue
         problem = by_key[e.set_name, e.index]
         world = _ignoring(problem_world(model, problem), ignored)
-        checked.append(_check(world, group, q_base, problem, e, resolution))
+        checked.append(_check(world, group, q_base, problem, e, e.path, resolution))
     sets: dict[str, dict[str, Any]] = {}
     for set_name in MBM_SETS:
         in_set = [e for e in entries if e.set_name == set_name]
