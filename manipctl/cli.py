@@ -168,7 +168,7 @@ def steps(
 
     Example: manipctl steps --format markdown
     """
-    from manipctl.steps.registry import STEPS, markdown_table
+    from manipctl.spec.steps.registry import STEPS, markdown_table
 
     rows = [(name, spec.summary) for name, spec in STEPS.items()]
     if fmt == "json":

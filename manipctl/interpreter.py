@@ -11,11 +11,11 @@ import numpy as np
 
 from manipctl.report import CheckReport, ObjectPose, RunReport, StepReport
 from manipctl.resolve import ResolvedTask, resolve_task
-from manipctl.runtime import DEFAULT_MAX_SIM_TIME, RunContext, RunEvents
+from manipctl.runtime import DEFAULT_MAX_SIM_TIME, RunContext, RunEvents, StepError
 from manipctl.spec.diagnostics import DiagnosticError
 from manipctl.spec.loader import load_file
-from manipctl.steps.base import StepError
-from manipctl.steps.registry import STEPS
+from manipctl.spec.steps.registry import STEPS
+from manipctl.steps.registry import HANDLERS
 
 ProgressFn = Callable[[str, str, "StepReport | None"], None]
 """(step label, step type, report or None at the start of the step)."""
@@ -39,7 +39,7 @@ def refuse_unexecutable(resolved: ResolvedTask) -> None:
     loaded = load_file(resolved.path)
     diagnostics = []
     for i, entry in enumerate(resolved.task.steps):
-        if STEPS[entry.kind].handler is None:
+        if entry.kind not in HANDLERS:
             diagnostics.append(
                 loaded.diagnostic(
                     ("steps", i, entry.kind),
@@ -80,8 +80,7 @@ def run_task(
         if ctx.state.released is not None and entry.kind not in _KEEP_RELEASED:
             ctx.allow_fingers(ctx.state.released, False)
             ctx.state.released = None
-        handler = STEPS[entry.kind].handler
-        assert handler is not None
+        handler = HANDLERS[entry.kind]
         ctx.state.step_index = i
         ctx.state.pending_planning_s = 0.0
         sim_t0 = ctx.sim.time

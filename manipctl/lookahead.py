@@ -36,14 +36,14 @@ from manipctl.planning.sequence import (
     Stage,
 )
 from manipctl.resolve import ResolvedTask
+from manipctl.spec.steps.approach import Approach
+from manipctl.spec.steps.base import CartesianOptions, MotionOptions
+from manipctl.spec.steps.descend import Descend
+from manipctl.spec.steps.grasp import Grasp
+from manipctl.spec.steps.place import Place
+from manipctl.spec.steps.release import Release
+from manipctl.spec.steps.retreat import Retreat
 from manipctl.spec.task import StepEntryBase
-from manipctl.steps.approach import Approach
-from manipctl.steps.base import CartesianOptions, MotionOptions
-from manipctl.steps.descend import Descend
-from manipctl.steps.grasp import Grasp
-from manipctl.steps.place import Place
-from manipctl.steps.release import Release
-from manipctl.steps.retreat import Retreat
 
 LOOKAHEAD_STREAM = 0x10CA
 """Mixed into the seed of a look-ahead's generator, so that it never shares a stream with the run's."""

@@ -19,10 +19,10 @@ from manipctl.spec.planning import (
 )
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import BoxObject, Camera, FrameSpec, MoveItScene, Region, SceneObject, World
+from manipctl.spec.steps.base import MotionOptions
 from manipctl.spec.task import Task
 from manipctl.spec.validate import check_file, world_path
 from manipctl.spec.validation import validate_model
-from manipctl.steps.base import MotionOptions
 
 
 @dataclass(frozen=True)

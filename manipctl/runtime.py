@@ -73,8 +73,9 @@ from manipctl.spec.diagnostics import DiagnosticError, FieldPath
 from manipctl.spec.frames import AnchorKind, FrameError
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import SceneObject
-from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions, StepError, StepOutcome
-from manipctl.steps.place import Place
+from manipctl.spec.steps.approach import Approach
+from manipctl.spec.steps.base import CartesianOptions, GraspGeometry, MotionOptions
+from manipctl.spec.steps.place import Place
 
 DIVERGED = 0.005
 """An object farther than this [m] from where the look-ahead assumed it makes the run plan again."""
@@ -85,6 +86,21 @@ if TYPE_CHECKING:
 
 LONG_TRAJECTORY = 60.0
 """A planned motion longer than this [s] gets a warning in its step message (a scaling factor set far too low)."""
+
+
+class StepError(Exception):
+    """A step cannot be carried out; the run stops there with this message (exit code 1)."""
+
+
+@dataclass(frozen=True)
+class StepOutcome:
+    """What a step handler returns when the step succeeded."""
+
+    message: str
+    planning_s: float = 0.0
+    """Wall time spent planning [s]."""
+    exec_s: float = 0.0
+    """Simulated execution time [s]."""
 
 
 @dataclass(frozen=True)
@@ -547,7 +563,6 @@ class RunContext:
         current step is a pick and these are its ranked candidates.
         """
         from manipctl.lookahead import lookahead_seed, plan_steps, sequence_stages
-        from manipctl.steps.approach import Approach
 
         i = self.state.step_index
         # a handler called outside the step loop (no position in the task): only the given pick is planned

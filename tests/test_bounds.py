@@ -118,9 +118,9 @@ def test_plan_command_clamps_a_start_a_hair_outside_and_rejects_one_beyond_the_t
 
 def test_a_run_step_reports_the_clamp_and_fails_clearly_beyond_it(tmp_path: Path) -> None:
     from manipctl.resolve import resolve_task
-    from manipctl.runtime import RunContext
-    from manipctl.steps.base import CartesianOptions, StepError
-    from manipctl.steps.move import Move
+    from manipctl.runtime import RunContext, StepError
+    from manipctl.spec.steps.base import CartesianOptions
+    from manipctl.spec.steps.move import Move
 
     task = tmp_path / "clamp.yaml"
     task.write_text("name: clamp\nrobot: panda\nworld: tabletop\nsteps:\n  - move: ready\n")
@@ -147,7 +147,7 @@ def test_a_run_step_reports_the_clamp_and_fails_clearly_beyond_it(tmp_path: Path
 
 def test_the_tolerance_is_the_pipelines_start_state_max_bounds_error(tmp_path: Path) -> None:
     from manipctl.resolve import resolve_task
-    from manipctl.steps.move import Move
+    from manipctl.spec.steps.move import Move
 
     task = tmp_path / "tolerance.yaml"
     task.write_text("name: tolerance\nrobot: panda\nworld: tabletop\n"

@@ -238,8 +238,8 @@ def test_dry_run_targets_and_ik_match_a_run() -> None:
     from manipctl.resolve import resolve_task
     from manipctl.runtime import RunContext
     from manipctl.spec import deep
-    from manipctl.steps.approach import Approach
-    from manipctl.steps.move import Move
+    from manipctl.spec.steps.approach import Approach
+    from manipctl.spec.steps.move import Move
 
     # one implementation of targets, IK and lines: the dry run's is the run's, on another world and state
     assert type(deep._DryRun(resolve_task(TASKS / "cartesian_line.yaml"), deep.DeepSession()).kin) is type(

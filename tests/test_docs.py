@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from manipctl.spec.schema import SCHEMAS, schema_text
-from manipctl.steps.registry import STEPS, markdown_table
+from manipctl.spec.steps.registry import STEPS, markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -373,8 +373,7 @@ steps:
 
 def test_a_frame_on_a_removed_object_fails_the_step_not_the_program(tmp_path: Path) -> None:
     from manipctl.resolve import resolve_task
-    from manipctl.runtime import RunContext
-    from manipctl.steps.base import StepError
+    from manipctl.runtime import RunContext, StepError
 
     path = tmp_path / "task.yaml"
     path.write_text(_TASK.replace("TRAY_PARENT", "world").replace("PLACE_FRAME", "zone"), encoding="utf-8")
@@ -450,7 +449,7 @@ def test_a_place_in_turned_frames_is_requested_in_the_world_by_the_run_and_the_d
     from manipctl.resolve import resolve_task
     from manipctl.runtime import RunContext
     from manipctl.spec.deep import DeepSession, _DryRun
-    from manipctl.steps.place import Place
+    from manipctl.spec.steps.place import Place
 
     # a box 0.2 x 0.1 x 0.02 turned 90 deg about z: 0.1 x 0.2 x 0.02 in the world; tilted 90 deg about x as well
     R = pin.rpy.rpyToMatrix(math.pi / 2, 0.0, math.pi / 2)

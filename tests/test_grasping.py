@@ -22,10 +22,10 @@ from manipctl.grasping.planner import plan_grasps
 from manipctl.grasping.types import GraspCandidate
 from manipctl.interpreter import run_task
 from manipctl.resolve import resolve_task
-from manipctl.runtime import RunContext
+from manipctl.runtime import RunContext, StepError
 from manipctl.spec.scene import SphereObject
+from manipctl.spec.steps.pick import Pick
 from manipctl.steps import pick
-from manipctl.steps.base import StepError
 
 ROOT = Path(__file__).resolve().parents[1]
 TASKS = ROOT / "tasks"
@@ -96,7 +96,7 @@ def test_pick_falls_back_when_the_best_grasp_is_blocked() -> None:
         {"shape": "sphere", "radius": 0.02, "static": True, "pose": {"xyz": [float(v) for v in p_pre]}}
     )
     ctx.add_object("blocker", ball)
-    step = pick.Pick.model_validate({"object": "can", "max_candidates": 16, "angle_step": 0.3927, "lift": 0.04})
+    step = Pick.model_validate({"object": "can", "max_candidates": 16, "angle_step": 0.3927, "lift": 0.04})
     outcome = pick.run(step, ctx, "pick")
     assert "can" in ctx.sim.held_objects()
     picked = re.search(r"with #1 (.+?) \(score", outcome.message)
@@ -108,7 +108,7 @@ def test_pick_falls_back_when_the_best_grasp_is_blocked() -> None:
 
 def test_pick_reports_every_rejection_when_nothing_is_feasible() -> None:
     ctx = _context("grasp_planner")
-    step = pick.Pick.model_validate({"object": "can", "candidates": "detected"})
+    step = Pick.model_validate({"object": "can", "candidates": "detected"})
     with pytest.raises(StepError, match="no grasp detections stored under 'grasps'"):
         pick.run(step, ctx, "pick")
     far = np.eye(4)
@@ -165,7 +165,7 @@ def test_shipped_grasp_tasks_succeed(name: str) -> None:
 def test_pick_detects_an_object_slipping_out_during_the_lift() -> None:
     ctx = _context("grasp_planner")
     # 0.3 N of squeeze cannot carry a 100 g can (friction 1.0)
-    step = pick.Pick.model_validate({"object": "can", "max_candidates": 1, "force": 0.3, "lift": 0.05})
+    step = Pick.model_validate({"object": "can", "max_candidates": 1, "force": 0.3, "lift": 0.05})
     with pytest.raises(StepError, match="lift: 'can' slipped out of the gripper"):
         pick.run(step, ctx, "pick")
     assert ctx.state.held is None

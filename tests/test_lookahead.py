@@ -295,7 +295,7 @@ def test_pick_look_ahead_puts_a_placeable_candidate_first() -> None:
     import manipctl.grasping.execute as execute
     from manipctl.resolve import resolve_task
     from manipctl.runtime import RunContext
-    from manipctl.steps.pick import Pick
+    from manipctl.spec.steps.pick import Pick
 
     resolved = resolve_task(FIXTURES / "place_between_walls.yaml")
     ctx = RunContext(resolved, np.random.default_rng(0))

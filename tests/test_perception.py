@@ -17,12 +17,13 @@ from manipctl.robot.description import load_description
 from manipctl.robot.kinematics import IkSuccess
 from manipctl.robot.model import RobotModel
 from manipctl.robot.resources import worlds_dir
-from manipctl.runtime import RunContext
+from manipctl.runtime import RunContext, StepError
 from manipctl.sim.scene import Scene, build_scene, quat_xyzw_matrix, rpy_matrix, transform_matrix
 from manipctl.sim.session import Session
 from manipctl.spec.loader import load_file
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import BoxObject, Camera, World
+from manipctl.spec.steps.detect_grasps import DetectGrasps
 from manipctl.spec.validation import validate_model
 from manipctl.steps import detect_grasps
 
@@ -232,7 +233,7 @@ def test_wrist_camera_pose_through_the_hand_eye_frame() -> None:
 
 def test_detect_grasps_step_stores_world_grasps_for_pick() -> None:
     ctx = wrist_context()
-    step = detect_grasps.DetectGrasps.model_validate({"camera": "wrist", "max_grasps": 4, "store": "seen"})
+    step = DetectGrasps.model_validate({"camera": "wrist", "max_grasps": 4, "store": "seen"})
     outcome = detect_grasps.run(step, ctx, "detect")
     stored = ctx.state.detections["seen"]
     assert 0 < len(stored) <= 4 and "seen" in outcome.message
@@ -242,5 +243,5 @@ def test_detect_grasps_step_stores_world_grasps_for_pick() -> None:
     assert np.linalg.norm(best.position - cube) < 0.005
     # the Panda's TCP approaches along its z axis: straight down onto the table
     assert angle_deg(best.rotation[:, 2], np.array([0.0, 0.0, -1.0])) < 10.0
-    with pytest.raises(detect_grasps.StepError, match="unknown camera"):
-        detect_grasps.run(detect_grasps.DetectGrasps.model_validate({"camera": "nope"}), ctx, "detect")
+    with pytest.raises(StepError, match="unknown camera"):
+        detect_grasps.run(DetectGrasps.model_validate({"camera": "nope"}), ctx, "detect")

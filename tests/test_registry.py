@@ -10,10 +10,10 @@ from typing import Any
 import pytest
 
 from manipctl.spec.loader import load_file
+from manipctl.spec.steps.base import StepModel
+from manipctl.spec.steps.registry import STEPS, StepSpec
 from manipctl.spec.task import StepEntry, Task
 from manipctl.spec.validation import validate_model
-from manipctl.steps.base import StepModel
-from manipctl.steps.registry import STEPS, StepSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -91,7 +91,7 @@ def test_registry_is_the_one_list() -> None:
 
 def test_step_traits_come_from_the_registry() -> None:
     from manipctl import interpreter
-    from manipctl.steps.base import CartesianOptions, MotionOptions
+    from manipctl.spec.steps.base import CartesianOptions, MotionOptions
 
     moves = {name for name, spec in STEPS.items() if spec.moves_arm}
     keeps = {name for name, spec in STEPS.items() if spec.keeps_released}
@@ -106,3 +106,13 @@ def test_step_traits_come_from_the_registry() -> None:
     # after a release: backing off, waiting, checking and opening further keep the fingers' contact allowed
     assert keeps == {"retreat", "wait", "check", "gripper", "move_relative"}
     assert not STEPS["pick"].moves_arm and not STEPS["release"].keeps_released
+
+
+def test_every_step_type_has_a_handler_and_every_handler_a_type() -> None:
+    from manipctl.steps.registry import HANDLERS
+
+    assert list(HANDLERS) == list(STEPS)
+    for name, handler in HANDLERS.items():
+        # the handler module of a step type is named after it and runs that type's model
+        assert handler.__module__ == f"manipctl.steps.{name}", name
+        assert typing.get_type_hints(handler)["step"] is STEPS[name].model, name

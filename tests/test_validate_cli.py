@@ -18,7 +18,7 @@ from typer.testing import CliRunner
 from manipctl.cli import app
 from manipctl.robot.resources import available_robots
 from manipctl.spec.diagnostics import MAX_SHOWN
-from manipctl.steps.registry import STEPS, markdown_table
+from manipctl.spec.steps.registry import STEPS, markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
 BAD = ROOT / "tests" / "bad"

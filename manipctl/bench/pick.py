@@ -26,8 +26,8 @@ def run_pick_bench(task: Path, seed: int | None = None, repeat: int = 1) -> dict
     from manipctl.interpreter import refuse_unexecutable
     from manipctl.resolve import resolve_task
     from manipctl.runtime import RunContext
-    from manipctl.steps.pick import Pick
-    from manipctl.steps.registry import STEPS
+    from manipctl.spec.steps.pick import Pick
+    from manipctl.steps.registry import HANDLERS
 
     resolved = resolve_task(task)
     refuse_unexecutable(resolved)
@@ -43,8 +43,7 @@ def run_pick_bench(task: Path, seed: int | None = None, repeat: int = 1) -> dict
     ctx = RunContext(resolved, np.random.default_rng(run_seed), seed=run_seed)
     for i in range(index):
         entry = steps[i]
-        handler = STEPS[entry.kind].handler
-        assert handler is not None
+        handler = HANDLERS[entry.kind]
         ctx.state.step_index = i
         handler(entry.body, ctx, entry.name or f"{entry.kind}#{i}")
     ctx.state.step_index = index

@@ -21,9 +21,10 @@ from manipctl.grasping.planner import RankedGrasp, evaluate, plan_grasps
 from manipctl.grasping.types import CandidateState, CandidateStatus, GraspCandidate, PickCandidates
 from manipctl.planning.sequence import SequenceFailure
 from manipctl.robot.model import Group
-from manipctl.runtime import RunContext
-from manipctl.steps.base import CartesianOptions, StepError, StepOutcome
-from manipctl.steps.pick import DISTURBED_TOLERANCE, SLIP_TOLERANCE, Pick
+from manipctl.runtime import RunContext, StepError, StepOutcome
+from manipctl.spec.steps.base import CartesianOptions
+from manipctl.spec.steps.pick import Pick
+from manipctl.steps.pick import DISTURBED_TOLERANCE, SLIP_TOLERANCE
 
 SETTLE = 0.3
 """Time the grasp settles after closing and after the lift [s]."""

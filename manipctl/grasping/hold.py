@@ -15,8 +15,7 @@ import mujoco
 import numpy as np
 
 from manipctl.robot.se3 import se3
-from manipctl.runtime import RunContext
-from manipctl.steps.base import StepError
+from manipctl.runtime import RunContext, StepError
 
 FULLY_CLOSED = "gripper fully closed: object missed or too small"
 CLOSED_WIDTH = 1e-3

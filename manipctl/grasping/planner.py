@@ -34,8 +34,8 @@ from manipctl.planning.cartesian import CartesianFailure
 from manipctl.planning.sequence import LineSettings
 from manipctl.planning.types import FailureReason
 from manipctl.robot.kinematics import IkFailure
+from manipctl.runtime import StepError
 from manipctl.spec.scene import BoxObject, CylinderObject, MeshObject, SceneObject, SphereObject
-from manipctl.steps.base import StepError
 
 if TYPE_CHECKING:
     from manipctl.robot.model import Group

@@ -81,22 +81,22 @@ from manipctl.spec.frames import AnchorKind
 from manipctl.spec.loader import LoadedYaml, load_file
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import SceneObject
-from manipctl.steps.add_object import AddObject
-from manipctl.steps.allow_collision import AllowCollision
-from manipctl.steps.approach import Approach
-from manipctl.steps.attach import Attach
-from manipctl.steps.base import CartesianOptions, GraspGeometry, MotionOptions
-from manipctl.steps.cartesian import Cartesian
-from manipctl.steps.descend import Descend
-from manipctl.steps.grasp import Grasp
-from manipctl.steps.gripper import Gripper
-from manipctl.steps.move import Move
-from manipctl.steps.move_relative import MoveRelative
-from manipctl.steps.pick import Pick
-from manipctl.steps.place import Place
-from manipctl.steps.release import Release
-from manipctl.steps.remove_object import RemoveObject
-from manipctl.steps.retreat import Retreat
+from manipctl.spec.steps.add_object import AddObject
+from manipctl.spec.steps.allow_collision import AllowCollision
+from manipctl.spec.steps.approach import Approach
+from manipctl.spec.steps.attach import Attach
+from manipctl.spec.steps.base import CartesianOptions, GraspGeometry, MotionOptions
+from manipctl.spec.steps.cartesian import Cartesian
+from manipctl.spec.steps.descend import Descend
+from manipctl.spec.steps.grasp import Grasp
+from manipctl.spec.steps.gripper import Gripper
+from manipctl.spec.steps.move import Move
+from manipctl.spec.steps.move_relative import MoveRelative
+from manipctl.spec.steps.pick import Pick
+from manipctl.spec.steps.place import Place
+from manipctl.spec.steps.release import Release
+from manipctl.spec.steps.remove_object import RemoveObject
+from manipctl.spec.steps.retreat import Retreat
 
 FloatArray = np.ndarray
 

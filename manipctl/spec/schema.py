@@ -28,18 +28,18 @@ from manipctl.spec.planning import (
 from manipctl.spec.poses import Pose, Transform
 from manipctl.spec.robot import RobotConfig
 from manipctl.spec.scene import World
+from manipctl.spec.steps.approach import Approach
+from manipctl.spec.steps.check import Check
+from manipctl.spec.steps.descend import Descend
+from manipctl.spec.steps.grasp import Grasp
+from manipctl.spec.steps.gripper import Gripper
+from manipctl.spec.steps.move import Move
+from manipctl.spec.steps.move_relative import MoveRelative
+from manipctl.spec.steps.pick import Pick
+from manipctl.spec.steps.place import Place
+from manipctl.spec.steps.release import Release
 from manipctl.spec.sweep import Sweep
 from manipctl.spec.task import Task
-from manipctl.steps.approach import Approach
-from manipctl.steps.check import Check
-from manipctl.steps.descend import Descend
-from manipctl.steps.grasp import Grasp
-from manipctl.steps.gripper import Gripper
-from manipctl.steps.move import Move
-from manipctl.steps.move_relative import MoveRelative
-from manipctl.steps.pick import Pick
-from manipctl.steps.place import Place
-from manipctl.steps.release import Release
 
 DRAFT07 = "http://json-schema.org/draft-07/schema#"
 

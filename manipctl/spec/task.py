@@ -10,8 +10,8 @@ from manipctl.spec.base import Int, Model, Name, Str
 from manipctl.spec.conditions import Condition
 from manipctl.spec.planning import PlanningConfig
 from manipctl.spec.scene import Camera, FrameSpec, MoveItScene, Region, SceneObject, World
-from manipctl.steps.base import StepModel
-from manipctl.steps.registry import STEPS
+from manipctl.spec.steps.base import StepModel
+from manipctl.spec.steps.registry import STEPS
 
 
 class StepEntryBase(Model):

@@ -42,26 +42,26 @@ from manipctl.spec.scene import (
     SceneObject,
     World,
 )
+from manipctl.spec.steps.add_object import AddObject
+from manipctl.spec.steps.allow_collision import AllowCollision
+from manipctl.spec.steps.approach import Approach
+from manipctl.spec.steps.attach import Attach
+from manipctl.spec.steps.base import MotionOptions
+from manipctl.spec.steps.cartesian import Cartesian
+from manipctl.spec.steps.check import Check
+from manipctl.spec.steps.descend import Descend
+from manipctl.spec.steps.detect_grasps import DetectGrasps
+from manipctl.spec.steps.grasp import Grasp
+from manipctl.spec.steps.gripper import Gripper as GripperStep
+from manipctl.spec.steps.move import Move
+from manipctl.spec.steps.pick import Pick
+from manipctl.spec.steps.place import Place
+from manipctl.spec.steps.release import Release
+from manipctl.spec.steps.remove_object import RemoveObject
 from manipctl.spec.suggest import closest
 from manipctl.spec.sweep import Sweep
 from manipctl.spec.task import Task
 from manipctl.spec.validation import validate_model
-from manipctl.steps.add_object import AddObject
-from manipctl.steps.allow_collision import AllowCollision
-from manipctl.steps.approach import Approach
-from manipctl.steps.attach import Attach
-from manipctl.steps.base import MotionOptions
-from manipctl.steps.cartesian import Cartesian
-from manipctl.steps.check import Check
-from manipctl.steps.descend import Descend
-from manipctl.steps.detect_grasps import DetectGrasps
-from manipctl.steps.grasp import Grasp
-from manipctl.steps.gripper import Gripper as GripperStep
-from manipctl.steps.move import Move
-from manipctl.steps.pick import Pick
-from manipctl.steps.place import Place
-from manipctl.steps.release import Release
-from manipctl.steps.remove_object import RemoveObject
 
 if TYPE_CHECKING:
     from manipctl.spec.deep import DeepSession

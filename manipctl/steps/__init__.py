@@ -1,1 +1,2 @@
-"""Step types: one module each (its model, and its handler); `registry.STEPS` is the one list of them."""
+"""Step handlers: one module per step type with its `run(step, ctx, label)`; `registry.HANDLERS` maps each
+step type to it. The step models are in `manipctl.spec.steps`."""

@@ -2,23 +2,8 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
-from pydantic import Field
-
-from manipctl.spec.base import Bool, Name
-from manipctl.steps.base import StepError, StepModel, StepOutcome
-
-if TYPE_CHECKING:
-    from manipctl.runtime import RunContext
-
-
-class AllowCollision(StepModel):
-    """Allow (or forbid again) contact between an object or link and other objects or links."""
-
-    object: Name = Field(description="An object or robot link.")
-    with_: list[Name] = Field(alias="with", min_length=1, description="Objects or links it may touch.")
-    allowed: Bool = Field(default=True, description="true allows the contact, false forbids it again.")
+from manipctl.runtime import RunContext, StepError, StepOutcome
+from manipctl.spec.steps.allow_collision import AllowCollision
 
 
 def run(step: AllowCollision, ctx: RunContext, label: str) -> StepOutcome:

@@ -2,27 +2,8 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, ClassVar
-
-from pydantic import Field
-
-from manipctl.spec.base import Name
-from manipctl.steps.base import StepModel, StepOutcome
-
-if TYPE_CHECKING:
-    from manipctl.runtime import RunContext
-
-
-class Attach(StepModel):
-    """Attach an object to a link for planning (it moves with the link and may touch `touch_links`)."""
-
-    shorthand: ClassVar[str | None] = "object"
-
-    object: Name = Field(description="The object.")
-    link: Name | None = Field(default=None, description="The link (default: the TCP link).")
-    touch_links: list[Name] | None = Field(
-        default=None, description="Links allowed to touch the object (default: the gripper's finger links)."
-    )
+from manipctl.runtime import RunContext, StepOutcome
+from manipctl.spec.steps.attach import Attach
 
 
 def run(step: Attach, ctx: RunContext, label: str) -> StepOutcome:

@@ -2,26 +2,9 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
-from pydantic import Field
-
-from manipctl.spec.base import Bool
-from manipctl.spec.poses import Pose
-from manipctl.steps.base import CartesianOptions, MotionOptions, StepOutcome, fmt_xyz
-
-if TYPE_CHECKING:
-    from manipctl.runtime import RunContext
-
-
-class Cartesian(MotionOptions, CartesianOptions):
-    """Follow TCP waypoints in straight lines (MoveIt's compute_cartesian_path), failing below `min_fraction`."""
-
-    waypoints: list[Pose] = Field(min_length=1, description="TCP waypoints (orientation default: keep the current).")
-    relative: Bool = Field(
-        default=False, description="Waypoints are offsets from the start TCP pose (in `pose.frame` axes)."
-    )
-    avoid_collisions: Bool = Field(default=True, description="Stop the path at the first colliding state.")
+from manipctl.runtime import RunContext, StepOutcome
+from manipctl.spec.steps.base import fmt_xyz
+from manipctl.spec.steps.cartesian import Cartesian
 
 
 def run(step: Cartesian, ctx: RunContext, label: str) -> StepOutcome:

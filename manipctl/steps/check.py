@@ -2,17 +2,8 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
-from manipctl.spec.conditions import Condition
-from manipctl.steps.base import StepError, StepModel, StepOutcome
-
-if TYPE_CHECKING:
-    from manipctl.runtime import RunContext
-
-
-class Check(StepModel, Condition):
-    """Assert a condition on the simulated world now; the run fails here if it does not hold."""
+from manipctl.runtime import RunContext, StepError, StepOutcome
+from manipctl.spec.steps.check import Check
 
 
 def run(step: Check, ctx: RunContext, label: str) -> StepOutcome:

@@ -2,23 +2,8 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, ClassVar
-
-from pydantic import Field
-
-from manipctl.spec.base import Name
-from manipctl.steps.base import StepModel, StepOutcome
-
-if TYPE_CHECKING:
-    from manipctl.runtime import RunContext
-
-
-class Detach(StepModel):
-    """Detach an attached object; it becomes a world object where it is."""
-
-    shorthand: ClassVar[str | None] = "object"
-
-    object: Name = Field(description="The object.")
+from manipctl.runtime import RunContext, StepOutcome
+from manipctl.spec.steps.detach import Detach
 
 
 def run(step: Detach, ctx: RunContext, label: str) -> StepOutcome:

@@ -2,31 +2,8 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, ClassVar
-
-from pydantic import Field, model_validator
-
-from manipctl.spec.base import Name, NonNegFloat, PosFloat
-from manipctl.steps.base import StepError, StepModel, StepOutcome
-
-if TYPE_CHECKING:
-    from manipctl.runtime import RunContext
-
-
-class Gripper(StepModel):
-    """Move the gripper to a named state (`gripper: open`) or a jaw width."""
-
-    shorthand: ClassVar[str | None] = "state"
-
-    state: Name | None = Field(default=None, description="Named gripper state, e.g. open / close.")
-    width: NonNegFloat | None = Field(default=None, description="Jaw gap [m].")
-    max_effort: PosFloat | None = Field(default=None, description="Force limit [N].")
-
-    @model_validator(mode="after")
-    def _one_target(self) -> Gripper:
-        if (self.state is None) == (self.width is None):
-            raise ValueError("give exactly one of state, width")
-        return self
+from manipctl.runtime import RunContext, StepError, StepOutcome
+from manipctl.spec.steps.gripper import Gripper
 
 
 def run(step: Gripper, ctx: RunContext, label: str) -> StepOutcome:

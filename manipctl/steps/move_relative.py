@@ -2,30 +2,9 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Literal
-
-from pydantic import Field, model_validator
-
-from manipctl.spec.base import Bool, Position, Vec3
-from manipctl.steps.base import CartesianOptions, MotionOptions, StepOutcome, fmt_xyz
-
-if TYPE_CHECKING:
-    from manipctl.runtime import RunContext
-
-
-class MoveRelative(MotionOptions, CartesianOptions):
-    """Move the TCP by a translation / rotation, in the world or the TCP frame, in a straight line."""
-
-    translation: Position = Field(default=(0.0, 0.0, 0.0), description="Offset [m].")
-    rotation: Vec3 = Field(default=(0.0, 0.0, 0.0), description="Rotation as roll, pitch, yaw [rad].")
-    frame: Literal["world", "tcp"] = Field(default="world", description="Frame the offset is expressed in.")
-    cartesian: Bool = Field(default=True, description="Straight line (true) or a free joint-space motion (false).")
-
-    @model_validator(mode="after")
-    def _nonzero(self) -> MoveRelative:
-        if not any(self.translation) and not any(self.rotation):
-            raise ValueError("translation and rotation are both zero: nothing to move")
-        return self
+from manipctl.runtime import RunContext, StepOutcome
+from manipctl.spec.steps.base import fmt_xyz
+from manipctl.spec.steps.move_relative import MoveRelative
 
 
 def run(step: MoveRelative, ctx: RunContext, label: str) -> StepOutcome:

@@ -1,10 +1,11 @@
-"""The one list of step types. Validation, the JSON Schema, `manipctl steps` and the docs derive from it."""
+"""The handler of every step type: `HANDLERS` maps each name of `manipctl.spec.steps.registry.STEPS` to the
+function that carries the step out on the run context."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Protocol
 
+from manipctl.runtime import RunContext, StepOutcome
 from manipctl.steps import (
     add_object,
     allow_collision,
@@ -26,10 +27,6 @@ from manipctl.steps import (
     retreat,
     wait,
 )
-from manipctl.steps.base import MotionOptions, StepModel, StepOutcome
-
-if TYPE_CHECKING:
-    from manipctl.runtime import RunContext
 
 
 class StepHandler(Protocol):
@@ -38,68 +35,27 @@ class StepHandler(Protocol):
     def __call__(self, step: Any, ctx: RunContext, label: str, /) -> StepOutcome: ...
 
 
-@dataclass(frozen=True)
-class StepSpec:
-    """A registered step type: its model, its handler (None: validated, not executable yet) and what kind of
-    step it is, which the interpreter reads instead of knowing step types by name."""
-
-    name: str
-    model: type[StepModel]
-    handler: StepHandler | None
-    moves_arm: bool = False
-    """The step plans and executes an arm motion of its own: a support left allowed for the lift after a
-    grasp is forbidden again once it has run."""
-    keeps_released: bool = False
-    """An object released just before may still touch the opened fingers during this step (the contact stays
-    allowed; any other step forbids it again first)."""
-
-    @property
-    def summary(self) -> str:
-        doc = (self.model.__doc__ or "").strip()
-        return doc.splitlines()[0] if doc else ""
-
-
-def _spec(name: str, model: type[StepModel], handler: StepHandler | None, *, moves_arm: bool = False,
-          keeps_released: bool = False) -> tuple[str, StepSpec]:
-    return name, StepSpec(name, model, handler, moves_arm, keeps_released)
+HANDLERS: dict[str, StepHandler] = {
+    "move": move.run,
+    "move_relative": move_relative.run,
+    "cartesian": cartesian.run,
+    "approach": approach.run,
+    "descend": descend.run,
+    "grasp": grasp.run,
+    "retreat": retreat.run,
+    "place": place.run,
+    "release": release.run,
+    "gripper": gripper.run,
+    "attach": attach.run,
+    "detach": detach.run,
+    "allow_collision": allow_collision.run,
+    "add_object": add_object.run,
+    "remove_object": remove_object.run,
+    "wait": wait.run,
+    "check": check.run,
+    "detect_grasps": detect_grasps.run,
+    "pick": pick.run,
+}
 
 
-STEPS: dict[str, StepSpec] = dict(
-    [
-        _spec("move", move.Move, move.run, moves_arm=True),
-        _spec("move_relative", move_relative.MoveRelative, move_relative.run, moves_arm=True, keeps_released=True),
-        _spec("cartesian", cartesian.Cartesian, cartesian.run, moves_arm=True),
-        _spec("approach", approach.Approach, approach.run, moves_arm=True),
-        _spec("descend", descend.Descend, descend.run, moves_arm=True),
-        _spec("grasp", grasp.Grasp, grasp.run),
-        _spec("retreat", retreat.Retreat, retreat.run, moves_arm=True, keeps_released=True),
-        _spec("place", place.Place, place.run, moves_arm=True),
-        _spec("release", release.Release, release.run),
-        _spec("gripper", gripper.Gripper, gripper.run, keeps_released=True),
-        _spec("attach", attach.Attach, attach.run),
-        _spec("detach", detach.Detach, detach.run),
-        _spec("allow_collision", allow_collision.AllowCollision, allow_collision.run),
-        _spec("add_object", add_object.AddObject, add_object.run),
-        _spec("remove_object", remove_object.RemoveObject, remove_object.run),
-        _spec("wait", wait.Wait, wait.run, keeps_released=True),
-        _spec("check", check.Check, check.run, keeps_released=True),
-        _spec("detect_grasps", detect_grasps.DetectGrasps, detect_grasps.run),
-        _spec("pick", pick.Pick, pick.run),
-    ]
-)
-
-
-def markdown_table() -> str:
-    """The step table of the README: type, summary, and the keys each step takes."""
-    lines = ["| step | what it does | keys |", "| --- | --- | --- |"]
-    for name, spec in STEPS.items():
-        common = MotionOptions.model_fields if issubclass(spec.model, MotionOptions) else {}
-        keys = ", ".join(f"`{f.alias or k}`" for k, f in spec.model.model_fields.items() if k not in common)
-        if common:
-            keys += ", + planning overrides"
-        shorthand = f" (shorthand: `{name}: <{spec.model.shorthand}>`)" if spec.model.shorthand else ""
-        lines.append(f"| `{name}` | {spec.summary}{shorthand} | {keys} |")
-    return "\n".join(lines) + "\n"
-
-
-__all__ = ["STEPS", "StepSpec", "markdown_table"]
+__all__ = ["HANDLERS", "StepHandler"]

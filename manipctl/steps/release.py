@@ -2,32 +2,8 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, ClassVar
-
-from pydantic import Field, model_validator
-
-from manipctl.spec.base import Name, NonNegFloat
-from manipctl.steps.base import StepError, StepModel, StepOutcome
-
-if TYPE_CHECKING:
-    from manipctl.runtime import RunContext
-
-
-class Release(StepModel):
-    """Open the gripper (to a named state or width) and detach the held object."""
-
-    shorthand: ClassVar[str | None] = "object"
-
-    object: Name | None = Field(default=None, description="The object to let go of (default: whatever is held).")
-    state: Name | None = Field(default=None, description="Named gripper state (default: the open state).")
-    width: NonNegFloat | None = Field(default=None, description="Jaw gap to open to [m].")
-    settle: NonNegFloat = Field(default=0.3, description="Time to let the object settle [s].")
-
-    @model_validator(mode="after")
-    def _one_target(self) -> Release:
-        if self.state is not None and self.width is not None:
-            raise ValueError("give at most one of state, width")
-        return self
+from manipctl.runtime import RunContext, StepError, StepOutcome
+from manipctl.spec.steps.release import Release
 
 
 def run(step: Release, ctx: RunContext, label: str) -> StepOutcome:

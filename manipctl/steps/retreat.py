@@ -2,24 +2,9 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Literal
-
-from pydantic import Field
-
-from manipctl.spec.base import PosFloat
-from manipctl.steps.base import CartesianOptions, MotionOptions, StepOutcome, fmt_xyz
-
-if TYPE_CHECKING:
-    from manipctl.runtime import RunContext
-
-
-class Retreat(MotionOptions, CartesianOptions):
-    """Move the TCP straight up (world +z) or back along the approach axis by `distance`."""
-
-    distance: PosFloat = Field(default=0.05, description="Retreat distance [m].")
-    direction: Literal["up", "back"] = Field(
-        default="up", description="`up`: world +z; `back`: against the tool's approach axis."
-    )
+from manipctl.runtime import RunContext, StepOutcome
+from manipctl.spec.steps.base import fmt_xyz
+from manipctl.spec.steps.retreat import Retreat
 
 
 def run(step: Retreat, ctx: RunContext, label: str) -> StepOutcome:

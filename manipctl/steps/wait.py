@@ -2,23 +2,8 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, ClassVar
-
-from pydantic import Field
-
-from manipctl.spec.base import NonNegFloat
-from manipctl.steps.base import StepModel, StepOutcome
-
-if TYPE_CHECKING:
-    from manipctl.runtime import RunContext
-
-
-class Wait(StepModel):
-    """Hold the current commands and let simulated time pass."""
-
-    shorthand: ClassVar[str | None] = "duration"
-
-    duration: NonNegFloat = Field(description="Simulated time [s].")
+from manipctl.runtime import RunContext, StepOutcome
+from manipctl.spec.steps.wait import Wait
 
 
 def run(step: Wait, ctx: RunContext, label: str) -> StepOutcome:

@@ -1,28 +1,12 @@
-"""What every step model shares."""
+"""What every step model shares, and the formatting of the positions step messages name."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Annotated, Any, ClassVar
 
 from pydantic import Field, model_validator
 
 from manipctl.spec.base import Float, Model, Name, PosFloat, Str, Unit, Vec3
-
-
-class StepError(Exception):
-    """A step cannot be carried out; the run stops there with this message (exit code 1)."""
-
-
-@dataclass(frozen=True)
-class StepOutcome:
-    """What a step handler returns when the step succeeded."""
-
-    message: str
-    planning_s: float = 0.0
-    """Wall time spent planning [s]."""
-    exec_s: float = 0.0
-    """Simulated execution time [s]."""
 
 
 def fmt_xyz(v: Any) -> str:
@@ -101,12 +85,10 @@ class GraspGeometry(StepModel):
 
 
 __all__ = [
+    "MIN_EEF_STEP",
     "CartesianOptions",
     "GraspGeometry",
     "MotionOptions",
-    "Name",
-    "StepError",
     "StepModel",
-    "StepOutcome",
     "fmt_xyz",
 ]
