@@ -120,7 +120,12 @@ def validate(
         raise fail(f"unknown format '{fmt}': use text, json or github")
 
     def body() -> int:
-        report = validate_paths(paths or [], deep=deep)
+        if deep:
+            from manipctl.deep import validate_deep  # pinocchio and coal: only for --deep
+
+            report = validate_deep(paths or [])
+        else:
+            report = validate_paths(paths or [])
         if fmt == "json":
             print_json([d.as_dict() for d in [*report.diagnostics, *report.warnings]])
         else:

@@ -5,7 +5,7 @@ runs through the steps whose motions are goal states and straight lines: `descen
 `place`, `release`, and the steps that do not move the arm (`gripper`, `wait`, `check`). It ends before any
 other step (a `move`, a `cartesian` path, the next `approach` or `pick`).
 
-The run (`manipctl.runtime.RunContext.look_ahead`) plans it on the simulated state, `manipctl.spec.deep` on the
+The run (`manipctl.runtime.RunContext.look_ahead`) plans it on the simulated state, `manipctl.deep` on the
 dry run's state; both call `plan_steps` with a generator from `lookahead_seed`, so the same state gives the
 same choices.
 """

@@ -1,4 +1,4 @@
-"""`manipctl validate --deep`: the kinematic dry run (manipctl/spec/deep.py) and `manipctl bench validate`.
+"""`manipctl validate --deep`: the kinematic dry run (manipctl/deep.py) and `manipctl bench validate`.
 
 The failing cases are the files of tests/fixtures/deep/: each passes the plain validate and must fail the deep
 one at an exact line:col with an exact message (distances recomputed here from the robot model). The shipped
@@ -165,8 +165,8 @@ def test_shipped_files_pass_deep(runner: CliRunner) -> None:
 
 
 def test_the_pick_and_place_tasks_are_really_checked() -> None:
+    from manipctl.deep import DeepSession, dry_run
     from manipctl.resolve import resolve_task
-    from manipctl.spec.deep import DeepSession, dry_run
 
     session = DeepSession()
     for name in ("panda_pick_place", "pick_cube"):
@@ -185,8 +185,8 @@ def test_the_pick_and_place_tasks_are_really_checked() -> None:
 
 
 def test_relative_checks_after_a_simulated_step_are_skipped_not_guessed(tmp_path: Path) -> None:
+    from manipctl.deep import dry_run
     from manipctl.resolve import resolve_task
-    from manipctl.spec.deep import dry_run
 
     task = tmp_path / "after_pick.yaml"
     task.write_text(
@@ -223,7 +223,7 @@ def test_deep_checks_only_files_without_other_errors(runner: CliRunner, tmp_path
 
 
 def test_deep_results_are_deterministic() -> None:
-    from manipctl.spec.deep import DeepSession
+    from manipctl.deep import DeepSession
 
     files = [DEEP / "pose_in_box.yaml", DEEP / "line_through_wall.yaml", TASKS / "panda_pick_place.yaml"]
     first = [DeepSession().check(f) for f in files]
@@ -234,10 +234,10 @@ def test_deep_results_are_deterministic() -> None:
 
 def test_dry_run_targets_and_ik_match_a_run() -> None:
     """The dry run computes what RunContext computes: grasp poses, pose targets, IK budget and IK answers."""
+    from manipctl import deep
     from manipctl.planning.sequence import SequenceFailure
     from manipctl.resolve import resolve_task
     from manipctl.runtime import RunContext
-    from manipctl.spec import deep
     from manipctl.spec.steps.approach import Approach
     from manipctl.spec.steps.move import Move
 

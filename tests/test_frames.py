@@ -199,9 +199,9 @@ def test_an_object_may_not_start_in_a_moving_frame(tmp_path: Path) -> None:
 # --- the run -------------------------------------------------------------------------------------------------
 def test_objects_in_frames_stand_where_the_frames_put_them(tmp_path: Path) -> None:
     """The collision world, the simulation and the dry run agree on a pose given in a rotated frame."""
+    from manipctl.deep import dry_run
     from manipctl.resolve import resolve_task
     from manipctl.runtime import RunContext, se3
-    from manipctl.spec.deep import dry_run
 
     path = tmp_path / "task.yaml"
     path.write_text(_TASK.replace("TRAY_PARENT", "world").replace("PLACE_FRAME", "zone"), encoding="utf-8")
@@ -392,12 +392,12 @@ def test_a_frame_on_a_removed_object_fails_the_step_not_the_program(tmp_path: Pa
 def test_the_look_ahead_plans_framed_points_in_the_world_in_the_run_and_the_dry_run(tmp_path: Path) -> None:
     """descend.to, place.at and a region given in frames reach the look-ahead's stages as world points, the
     same in the run and in validate --deep (both resolve them through the one frame walk)."""
+    from manipctl.deep import DeepSession, _DryRun
     from manipctl.lookahead import sequence_stages
     from manipctl.planning.sequence import Line, PlaceDown, PlaceOption, PlaceQuery
     from manipctl.resolve import resolve_task
     from manipctl.robot.se3 import se3
     from manipctl.runtime import RunContext
-    from manipctl.spec.deep import DeepSession, _DryRun
 
     task = _TASK.replace("TRAY_PARENT", "world").replace("PLACE_FRAME", "zone")
     task = task.replace(
@@ -445,10 +445,10 @@ def test_a_place_in_turned_frames_is_requested_in_the_world_by_the_run_and_the_d
     """place.at / place.tcp in a frame and a region in a tilted frame reach planning.placement as world values:
     the point through the frame, the region's center in the world and its box's world-axis bounds (so the top
     the support search accepts is the tilted box's highest point). The run and validate --deep agree."""
+    from manipctl.deep import DeepSession, _DryRun
     from manipctl.planning.placement import place_point, world_box
     from manipctl.resolve import resolve_task
     from manipctl.runtime import RunContext
-    from manipctl.spec.deep import DeepSession, _DryRun
     from manipctl.spec.steps.place import Place
 
     # a box 0.2 x 0.1 x 0.02 turned 90 deg about z: 0.1 x 0.2 x 0.02 in the world; tilted 90 deg about x as well

@@ -36,9 +36,9 @@ def _tight_gap(tmp_path: Path) -> Path:
 def _at_ready(path: Path, approach: int = 2):  # type: ignore[no-untyped-def]
     """A run context and a dry run of `path`, both with the arm at the state the dry run reaches before step
     `approach` (the steps before it are a move and a gripper command), the fingers allowed on the cube."""
+    from manipctl import deep
     from manipctl.resolve import resolve_task
     from manipctl.runtime import RunContext
-    from manipctl.spec import deep
 
     resolved = resolve_task(path)
     ctx = RunContext(resolved, np.random.default_rng(resolved.task.seed))
@@ -89,9 +89,9 @@ def test_look_ahead_is_deterministic() -> None:
 
 
 def test_without_a_feasible_yaw_the_look_ahead_says_why_for_each(tmp_path: Path) -> None:
+    from manipctl.deep import dry_run
     from manipctl.planning.sequence import SequenceFailure
     from manipctl.resolve import resolve_task
-    from manipctl.spec.deep import dry_run
 
     path = _tight_gap(tmp_path)
     _, ctx, _ = _at_ready(path)

@@ -198,8 +198,8 @@ success:
 
 
 def test_the_dry_run_checks_the_place_the_run_will_make(tmp_path: Path) -> None:
+    from manipctl.deep import DeepSession, dry_run
     from manipctl.resolve import resolve_task
-    from manipctl.spec.deep import DeepSession, dry_run
 
     def report_of(target: str) -> tuple[dict[tuple[str, str], str], list[tuple[str, str]]]:
         path = tmp_path / "dry.yaml"

@@ -225,14 +225,14 @@ def test_deep_validation_finds_nothing_where_todays_rules_suffice(
     obstacles (today's first reachable grasp yaw may be a blocked one, issue 13 section 3), side grasps (IK
     solutions at a joint limit, sections 2-3) and task frames (section 4)."""
     pytest.importorskip("pinocchio")
-    from manipctl.spec.deep import DeepSession
+    from manipctl.deep import DeepSession, check_file_deep
 
     session = DeepSession()
     plain = ("pick_place", "multi_object", "platform", "planners", "pick_step")
     checked = 0
     for task, path in zip(generated, written, strict=True):
         if task.category in plain and checked < 12:
-            assert check_file(path, deep=True, session=session) == [], task.name
+            assert check_file_deep(path, session) == [], task.name
             checked += 1
     assert checked == 12
 

@@ -1,10 +1,10 @@
 """`manipctl bench validate`: how many files per second `manipctl validate` checks, without and with --deep.
 
-Both figures are for `validate_paths` over the same files (default: the shipped tasks/, robots/ and worlds/).
-One untimed warm-up pass first loads the modules and fills the robot-description cache, as a long-running
-process (an editor plugin, a CI job validating many files) would have them. Each timed deep pass uses a fresh
-`DeepSession`, so it pays for building the robot models (~1.4 s for the SO-101) as one `validate --deep` call
-does; robot descriptions stay cached between passes.
+Both figures are for `validate_paths` (`validate_deep` with --deep) over the same files (default: the shipped
+tasks/, robots/ and worlds/). One untimed warm-up pass first loads the modules and fills the robot-description
+cache, as a long-running process (an editor plugin, a CI job validating many files) would have them. Each timed
+deep pass uses a fresh `DeepSession`, so it pays for building the robot models (~1.4 s for the SO-101) as one
+`validate --deep` call does; robot descriptions stay cached between passes.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from manipctl.spec.validate import collect, validate_paths
 
 
 def run_validate_bench(paths: Sequence[Path] = (), repeat: int = 20, deep_repeat: int = 1) -> dict[str, object]:
-    """Files per second of `validate_paths(paths)` over `repeat` passes, and of `deep=True` over `deep_repeat`.
+    """Files per second of `validate_paths(paths)` over `repeat` passes, and of `validate_deep` over `deep_repeat`.
 
     Returns `{"files", "repeat", "deep_repeat", "files_per_s", "deep_files_per_s"}` (JSON-able); `deep_repeat=0`
     skips the deep passes (`deep_files_per_s` is then None).
@@ -34,9 +34,11 @@ def run_validate_bench(paths: Sequence[Path] = (), repeat: int = 20, deep_repeat
     shallow_s = time.perf_counter() - t0
     deep_per_s: float | None = None
     if deep_repeat:
+        from manipctl.deep import validate_deep  # pinocchio and coal: only for the deep passes
+
         t0 = time.perf_counter()
         for _ in range(deep_repeat):
-            validate_paths(files, deep=True)
+            validate_deep(files)
         deep_per_s = len(files) * deep_repeat / (time.perf_counter() - t0)
     return {
         "files": len(files),

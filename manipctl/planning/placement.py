@@ -3,7 +3,7 @@
 The object rests on the support under the target: its lowest point `clearance` above the support's top, in the
 world orientation it had when it was picked, turned by a yaw about world z. The TCP pose follows from the grasp
 actually held (`T_tcp_object`). Pure functions of plain geometry, shared by the run (`manipctl.runtime`) and the
-kinematic dry run (`manipctl.spec.deep`), so that both aim at the same poses.
+kinematic dry run (`manipctl.deep`), so that both aim at the same poses.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """TCP targets from the file format's terms: rotations, `top_down`, and top-down grasps of an object.
 
-Shared by the run (`manipctl.runtime`) and the kinematic dry run (`manipctl.spec.deep`), so that both aim at the
+Shared by the run (`manipctl.runtime`) and the kinematic dry run (`manipctl.deep`), so that both aim at the
 same poses. Pure functions of their inputs; no simulation.
 """
 

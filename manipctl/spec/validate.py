@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
 from pydantic import ValidationError
 
@@ -62,9 +62,6 @@ from manipctl.spec.suggest import closest
 from manipctl.spec.sweep import Sweep
 from manipctl.spec.task import Task
 from manipctl.spec.validation import validate_model
-
-if TYPE_CHECKING:
-    from manipctl.spec.deep import DeepSession
 
 FileKind = Literal["task", "robot", "world", "sweep"]
 
@@ -850,30 +847,42 @@ def world_path(ref: str, base_dir: Path) -> Path | None:
     return p if regular_file_problem(p) != "file not found" else None
 
 
-def check_file(
-    path: Path, deep: bool = False, *, session: DeepSession | None = None, warnings: list[Diagnostic] | None = None
-) -> list[Diagnostic]:
+@dataclass(frozen=True)
+class CheckedFile:
+    """What the checks of one file found, and the loaded file when it is a task that passed them (what the
+    kinematic dry run of `validate --deep`, `manipctl.deep`, goes on with)."""
+
+    diagnostics: list[Diagnostic]
+    valid_task: LoadedYaml | None = None
+
+
+FileCheck = Callable[[Path, list[Diagnostic]], list[Diagnostic]]
+"""All diagnostics for one file (empty when it is valid); its warnings are appended to the list given."""
+
+
+def check_file(path: Path, *, warnings: list[Diagnostic] | None = None) -> list[Diagnostic]:
     """All diagnostics for one file (empty when it is valid).
 
-    `deep`: a task file without schema or semantic errors then also gets the kinematic dry run of
-    `manipctl.spec.deep` (robot model and collision world, no simulation); `session` shares its robot models
-    between files. `warnings`, when given, receives the file's warnings (they do not make it invalid).
+    `warnings`, when given, receives the file's warnings (they do not make it invalid).
     """
+    return inspect_file(path, warnings=warnings).diagnostics
+
+
+def inspect_file(path: Path, *, warnings: list[Diagnostic] | None = None) -> CheckedFile:
+    """`check_file`, keeping the loaded file of a valid task for further checks."""
     checker_warnings: list[Diagnostic] = []
     try:
-        return _check_file(path, deep, session, checker_warnings)
+        return _check_file(path, checker_warnings)
     finally:
         if warnings is not None:
             warnings += checker_warnings
 
 
-def _check_file(
-    path: Path, deep: bool, session: DeepSession | None, warnings: list[Diagnostic]
-) -> list[Diagnostic]:
+def _check_file(path: Path, warnings: list[Diagnostic]) -> CheckedFile:
     try:
         loaded = load_file(path)
     except DiagnosticError as exc:
-        return list(exc.diagnostics)
+        return CheckedFile(list(exc.diagnostics))
     kind = file_kind(path, loaded.data, loaded.source.lines)
     checker = _Checker(loaded)
     checker.warnings = warnings
@@ -883,7 +892,7 @@ def _check_file(
             try:
                 desc = load_description(str(path.resolve()))
             except DiagnosticError as exc:
-                return list(exc.diagnostics)
+                return CheckedFile(list(exc.diagnostics))
             checker.robot_file(desc)
         elif kind == "world":
             world = validate_model(World, loaded)
@@ -893,25 +902,20 @@ def _check_file(
         else:
             task = validate_model(Task, loaded)
             checker.task(task, path.parent)
-            if deep and not checker.errors:
-                from manipctl.spec.deep import DeepSession  # pinocchio and coal: only for --deep
-
-                return (session or DeepSession()).check(path, loaded)
+            if not checker.errors:
+                return CheckedFile([], loaded)
     except DiagnosticError as exc:
-        return list(exc.diagnostics)
-    return checker.errors
+        return CheckedFile(list(exc.diagnostics))
+    return CheckedFile(checker.errors)
 
 
-def validate_paths(paths: Sequence[Path], deep: bool = False) -> Report:
+def validate_paths(paths: Sequence[Path], check: FileCheck | None = None) -> Report:
+    """Check every file under `paths` (default: tasks/, robots/ and worlds/) with `check` (default:
+    `check_file`; `manipctl.deep` adds the dry run of valid tasks)."""
     report = Report()
-    session: DeepSession | None = None
-    if deep:
-        from manipctl.spec.deep import DeepSession
-
-        session = DeepSession()
     for path in collect(paths):
         report.files.append(path)
-        diags = check_file(path, deep, session=session, warnings=report.warnings)
+        diags = check(path, report.warnings) if check is not None else check_file(path, warnings=report.warnings)
         if diags:
             report.failed_files += 1
             report.diagnostics += diags

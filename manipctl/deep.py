@@ -32,8 +32,9 @@ and `remove_object` edit the world as in a run.
 Targets, IK and straight lines are `manipctl.planning.sequence.Kinematics`, the code `RunContext` uses (named
 orientations, grasp yaws, grasp offsets, the same iteration budget instead of a wall-clock IK timeout), and
 IK draws its seeds from a Generator seeded with the task's seed in the order of a run: the same file gives
-the same answers on any machine. This module imports pinocchio and coal; `manipctl.spec.validate` imports it
-only for `--deep`.
+the same answers on any machine. This module imports pinocchio and coal, so it sits above the planners and is
+imported only for `--deep`: `validate_deep` runs `manipctl.spec.validate`'s checks of every file, then the dry
+run of each task that passed them.
 """
 
 from __future__ import annotations
@@ -76,7 +77,7 @@ from manipctl.resolve import ResolvedTask, resolve_task
 from manipctl.robot.description import RobotDescription
 from manipctl.robot.kinematics import IkFailure, IkSolver, IkSuccess
 from manipctl.robot.model import Group, RobotModel
-from manipctl.spec.diagnostics import Diagnostic, FieldPath, format_path
+from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath, format_path
 from manipctl.spec.frames import AnchorKind
 from manipctl.spec.loader import LoadedYaml, load_file
 from manipctl.spec.poses import Pose
@@ -97,6 +98,7 @@ from manipctl.spec.steps.place import Place
 from manipctl.spec.steps.release import Release
 from manipctl.spec.steps.remove_object import RemoveObject
 from manipctl.spec.steps.retreat import Retreat
+from manipctl.spec.validate import Report, inspect_file, validate_paths
 
 FloatArray = np.ndarray
 
@@ -168,6 +170,24 @@ class DeepSession:
         loaded = loaded if loaded is not None else load_file(path)
         report = dry_run(resolve_task(path), self)
         return [loaded.diagnostic(f.path, f.message) for f in report.findings]
+
+
+def check_file_deep(path: Path, session: DeepSession, warnings: list[Diagnostic] | None = None) -> list[Diagnostic]:
+    """`validate --deep` of one file: the checks of `manipctl.spec.validate`, then the dry run of a task that
+    passed them. `warnings`, when given, receives the file's warnings."""
+    checked = inspect_file(path, warnings=warnings)
+    if checked.valid_task is None:
+        return checked.diagnostics
+    try:
+        return session.check(path, checked.valid_task)
+    except DiagnosticError as exc:
+        return list(exc.diagnostics)
+
+
+def validate_deep(paths: Sequence[Path]) -> Report:
+    """`manipctl validate --deep`: every file checked, valid tasks dry-run, robot models shared between files."""
+    session = DeepSession()
+    return validate_paths(paths, lambda path, warnings: check_file_deep(path, session, warnings))
 
 
 def check_task(path: Path, session: DeepSession | None = None) -> list[Diagnostic]:
