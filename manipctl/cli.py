@@ -11,8 +11,8 @@ from typing import Annotated, Any, Literal, Protocol, TypeVar
 
 import typer
 
-from manipctl.errors import DiagnosticError, ExitCode, UserError
-from manipctl.spec.diagnostics import Diagnostic, printable, render
+from manipctl.errors import ExitCode, UserError
+from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, printable, render
 
 app = typer.Typer(
     name="manipctl",
@@ -195,8 +195,8 @@ def robots(
 
     Example: manipctl robots --format json
     """
-    from manipctl.robot.description import load_description
-    from manipctl.robot.resources import available_robots
+    from manipctl.spec.description import load_description
+    from manipctl.spec.resources import available_robots
 
     def body() -> int:
         descs = [load_description(name) for name in available_robots()]

@@ -74,9 +74,9 @@ from manipctl.planning.targets import (
     start_poses,
 )
 from manipctl.resolve import ResolvedTask, resolve_task
-from manipctl.robot.description import RobotDescription
 from manipctl.robot.kinematics import IkFailure, IkSolver, IkSuccess
 from manipctl.robot.model import Group, RobotModel
+from manipctl.spec.description import RobotDescription
 from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath, format_path
 from manipctl.spec.frames import AnchorKind
 from manipctl.spec.loader import LoadedYaml, load_file

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from enum import IntEnum
 
-from manipctl.spec.diagnostics import DiagnosticError
-
 
 class ExitCode(IntEnum):
     OK = 0
@@ -21,4 +19,4 @@ class UserError(Exception):
     """Bad input that has no file position (a missing file, a bad option value): exit code 2."""
 
 
-__all__ = ["DiagnosticError", "ExitCode", "UserError"]
+__all__ = ["ExitCode", "UserError"]

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from manipctl.robot.description import RobotDescription, load_description
+from manipctl.spec.description import RobotDescription, load_description
 from manipctl.spec.diagnostics import DiagnosticError
 from manipctl.spec.loader import LoadedYaml, load_file
 from manipctl.spec.planning import (

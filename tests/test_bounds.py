@@ -16,8 +16,8 @@ from manipctl.planning.cartesian import CartesianFailure, CartesianSuccess, cart
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.joint import COMPILED_RRTCONNECT, JointPlanRequest, plan_joint
 from manipctl.planning.types import FailureReason, PlanFailure, PlanSuccess
-from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
+from manipctl.spec.description import load_description
 
 JOINT = "panda_joint1"
 

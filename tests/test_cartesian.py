@@ -24,9 +24,9 @@ from manipctl.planning.cartesian import (
     plan_lin,
     pose_error,
 )
-from manipctl.robot.description import load_description
 from manipctl.robot.model import Group, RobotModel
-from manipctl.robot.resources import share_dirs
+from manipctl.spec.description import load_description
+from manipctl.spec.resources import share_dirs
 
 Validity = Callable[[np.ndarray], bool]
 

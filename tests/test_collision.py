@@ -12,8 +12,8 @@ from manipctl.errors import UserError
 from manipctl.planning import kernels
 from manipctl.planning.collision import CollisionWorld, interpolate_path, world_from_reference
 from manipctl.planning.spheres import SphereChecker, fit_spheres, geometry_spheres, shape_sdf, shape_vertices
-from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
+from manipctl.spec.description import load_description
 from manipctl.spec.moveit_scene import load_planning_scene
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import BoxObject, SphereObject

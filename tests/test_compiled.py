@@ -9,8 +9,8 @@ import pytest
 
 from manipctl import compiled
 from manipctl.robot.chain import group_chain
-from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
+from manipctl.spec.description import load_description
 
 
 def test_the_random_stream_is_xoshiro256starstar() -> None:

@@ -30,9 +30,9 @@ TASKS = ROOT / "tasks"
 
 
 def _panda_shoulder_and_reach() -> tuple[np.ndarray, float]:
-    from manipctl.robot.description import load_description
     from manipctl.robot.kinematics import IkSolver
     from manipctl.robot.model import RobotModel
+    from manipctl.spec.description import load_description
 
     model = RobotModel(load_description("panda"))
     solver = IkSolver(model)

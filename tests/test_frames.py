@@ -254,9 +254,9 @@ def test_a_box_on_a_quarter_turned_tray_is_picked_and_placed_in_a_framed_region(
 def test_a_camera_on_a_free_object_rides_on_it_and_one_on_the_tcp_on_the_tcp_link() -> None:
     import mujoco
 
-    from manipctl.robot.description import load_description
     from manipctl.sim.scene import build_scene
     from manipctl.sim.session import Session
+    from manipctl.spec.description import load_description
     from manipctl.spec.scene import Camera, World
 
     desc = load_description("so101")

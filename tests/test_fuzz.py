@@ -18,7 +18,7 @@ from typer.testing import CliRunner
 
 from manipctl.bench import fuzz as F
 from manipctl.cli import app
-from manipctl.robot.description import clear_description_cache
+from manipctl.spec.description import clear_description_cache
 
 FUZZ = settings(derandomize=True, max_examples=30, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])

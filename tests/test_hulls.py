@@ -9,7 +9,6 @@ import pinocchio as pin
 import pytest
 
 from manipctl.planning import spheres
-from manipctl.robot.description import load_description
 from manipctl.robot.hulls import (
     HULL_TOLERANCE,
     collision_hull_urdf,
@@ -19,7 +18,8 @@ from manipctl.robot.hulls import (
     read_stl_vertices,
 )
 from manipctl.robot.model import RobotModel
-from manipctl.robot.resources import share_dirs
+from manipctl.spec.description import load_description
+from manipctl.spec.resources import share_dirs
 
 
 def _directions(n: int, rng: np.random.Generator) -> np.ndarray:

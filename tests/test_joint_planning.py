@@ -25,8 +25,8 @@ from manipctl.planning.joint import (
     setter_name,
 )
 from manipctl.planning.types import PlanFailure, PlanSuccess
-from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
+from manipctl.spec.description import load_description
 from manipctl.spec.moveit_scene import load_planning_scene
 from manipctl.spec.planning import PLANNER_PARAMETERS
 from manipctl.spec.poses import Pose

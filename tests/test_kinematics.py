@@ -15,7 +15,6 @@ from typer.testing import CliRunner
 
 from manipctl.cli import app
 from manipctl.failures import FailureReason
-from manipctl.robot.description import load_description
 from manipctl.robot.kinematics import (
     IkFailure,
     IkOptions,
@@ -26,7 +25,8 @@ from manipctl.robot.kinematics import (
     solver_kind,
 )
 from manipctl.robot.model import RobotModel
-from manipctl.robot.resources import robots_dir
+from manipctl.spec.description import load_description
+from manipctl.spec.resources import robots_dir
 
 TOL = 1e-5
 # Iteration budgets, never time budgets: the answers must not depend on the machine's speed or load.

@@ -13,7 +13,7 @@ import pytest
 from typer.testing import CliRunner
 
 from manipctl.cli import app
-from manipctl.robot.description import fold_mimic_joints, load_description
+from manipctl.spec.description import fold_mimic_joints, load_description
 from manipctl.spec.diagnostics import Diagnostic
 from manipctl.spec.planning import PlanningConfig
 from manipctl.spec.validate import check_file

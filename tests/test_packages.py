@@ -11,7 +11,7 @@ import pytest
 from typer.testing import CliRunner
 
 from manipctl.cli import app
-from manipctl.robot.resources import UnresolvedUri, find_package, locate, package_roots
+from manipctl.spec.resources import UnresolvedUri, find_package, locate, package_roots
 
 ROOT = Path(__file__).resolve().parents[1]
 MOVEIT = ROOT / "tests" / "fixtures" / "moveit"

@@ -13,15 +13,15 @@ from manipctl.perception.camera import DepthCamera, DepthImage, camera_pose
 from manipctl.perception.detector import AntipodalDetector, DetectedGrasp, GripperGeometry, to_tcp
 from manipctl.perception.pipeline import camera_in_world, candidates_in_world
 from manipctl.resolve import resolve_task
-from manipctl.robot.description import load_description
 from manipctl.robot.kinematics import IkSuccess
 from manipctl.robot.model import RobotModel
-from manipctl.robot.resources import worlds_dir
 from manipctl.runtime import RunContext, StepError
 from manipctl.sim.scene import Scene, build_scene, quat_xyzw_matrix, rpy_matrix, transform_matrix
 from manipctl.sim.session import Session
+from manipctl.spec.description import load_description
 from manipctl.spec.loader import load_file
 from manipctl.spec.poses import Pose
+from manipctl.spec.resources import worlds_dir
 from manipctl.spec.scene import BoxObject, Camera, World
 from manipctl.spec.steps.detect_grasps import DetectGrasps
 from manipctl.spec.validation import validate_model

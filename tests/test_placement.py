@@ -19,8 +19,8 @@ from manipctl.planning.placement import (
     symmetry_yaws,
     tcp_place_targets,
 )
-from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
+from manipctl.spec.description import load_description
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import BoxObject, CylinderObject, MeshObject, SphereObject
 

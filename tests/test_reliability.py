@@ -153,7 +153,7 @@ def test_srdf_group_state_value(tmp_path: Path, value: str) -> None:
 
 
 def test_urdf_limit_that_is_not_a_number(tmp_path: Path) -> None:
-    from manipctl.robot.resources import resolve_uri
+    from manipctl.spec.resources import resolve_uri
 
     src = resolve_uri("package://example-robot-data/robots/so_arm_description/urdf/so101.urdf", ROOT)
     text = src.read_text(encoding="utf-8")
@@ -383,8 +383,8 @@ def test_cartesian_path_caps_its_interpolated_states() -> None:
     import pinocchio as pin
 
     from manipctl.planning.cartesian import MAX_CARTESIAN_STEPS, CartesianFailure, cartesian_path
-    from manipctl.robot.description import load_description
     from manipctl.robot.model import RobotModel
+    from manipctl.spec.description import load_description
 
     robot = RobotModel(load_description("panda"))
     group = robot.group("arm")

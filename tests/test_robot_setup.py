@@ -132,7 +132,7 @@ def test_init_a_bare_urdf(tmp_path: Path) -> None:
     assert {r for _, _, r in pairs} <= {"Adjacent", "Default", "Always", "Never"}
     assert "Never" in reasons.values()
     # the arm skips the gripper's revolute jaw; every actuated joint has a servo
-    from manipctl.robot.description import load_description
+    from manipctl.spec.description import load_description
 
     desc = load_description(str(path))
     assert desc.groups["arm"] == ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")

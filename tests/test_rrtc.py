@@ -21,8 +21,8 @@ from manipctl.planning.joint import (
 )
 from manipctl.planning.spheres import SphereChecker
 from manipctl.planning.types import PlanSuccess
-from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
+from manipctl.spec.description import load_description
 from manipctl.spec.moveit_scene import load_planning_scene
 from manipctl.spec.planning import PlannerConfig
 

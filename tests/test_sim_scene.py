@@ -10,12 +10,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
-from manipctl.robot.resources import available_robots, available_worlds, worlds_dir
 from manipctl.sim.scene import SceneError, build_scene, rpy_matrix
 from manipctl.sim.session import Session
+from manipctl.spec.description import load_description
 from manipctl.spec.loader import load_file
+from manipctl.spec.resources import available_robots, available_worlds, worlds_dir
 from manipctl.spec.scene import BoxObject, Camera, World
 from manipctl.spec.validation import validate_model
 

@@ -7,9 +7,7 @@ import pinocchio as pin
 import pytest
 
 from manipctl.planning.timing import time_parameterize
-from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
-from manipctl.robot.resources import available_robots, worlds_dir
 from manipctl.sim.scene import RigidPose, Scene, build_scene
 from manipctl.sim.session import (
     ExecutionFailure,
@@ -19,7 +17,9 @@ from manipctl.sim.session import (
     Snapshot,
     sample_trajectory,
 )
+from manipctl.spec.description import load_description
 from manipctl.spec.loader import load_file
+from manipctl.spec.resources import available_robots, worlds_dir
 from manipctl.spec.scene import BoxObject, World
 from manipctl.spec.validation import validate_model
 from manipctl.trajectory import JointPath, Trajectory

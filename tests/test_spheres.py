@@ -15,8 +15,8 @@ from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.edges import edge_count, edge_states
 from manipctl.planning.joint import ExactChecker
 from manipctl.planning.spheres import SphereChecker, build_grid, shape_sdf
-from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
+from manipctl.spec.description import load_description
 from manipctl.spec.moveit_scene import load_planning_scene
 from manipctl.spec.poses import Pose
 from manipctl.spec.scene import BoxObject

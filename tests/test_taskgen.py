@@ -194,9 +194,9 @@ def test_generated_grasp_poses_are_reachable_by_the_robots_ik(generated: list[Ge
     """The annuli were measured with the project's IK: re-check the grasps and pre-grasps of some tasks."""
     pin = pytest.importorskip("pinocchio")
     from manipctl.planning.targets import top_down_rotation
-    from manipctl.robot.description import load_description
     from manipctl.robot.kinematics import IkOptions, IkSolver, IkSuccess
     from manipctl.robot.model import RobotModel
+    from manipctl.spec.description import load_description
 
     options = IkOptions(solver="trac", timeout=None, max_iterations=3000, attempts=3)
     rng = np.random.default_rng(0)

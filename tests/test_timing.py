@@ -17,8 +17,8 @@ from manipctl.planning.timing import (
     time_parameterize,
     time_parameterize_report,
 )
-from manipctl.robot.description import load_description
 from manipctl.robot.model import Group, RobotModel
+from manipctl.spec.description import load_description
 from manipctl.trajectory import JointPath, Trajectory
 
 

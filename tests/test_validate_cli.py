@@ -16,8 +16,8 @@ import pytest
 from typer.testing import CliRunner
 
 from manipctl.cli import app
-from manipctl.robot.resources import available_robots
 from manipctl.spec.diagnostics import MAX_SHOWN
+from manipctl.spec.resources import available_robots
 from manipctl.spec.steps.registry import STEPS, markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]

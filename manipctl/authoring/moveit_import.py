@@ -17,9 +17,9 @@ from typing import Any
 
 from manipctl.authoring.writer import WrittenRobot, home_values, relative, write_robot
 from manipctl.errors import UserError
-from manipctl.robot.description import JointInfo, parse_srdf, parse_urdf, read_xml
-from manipctl.robot.resources import find_package, package_roots, robots_dir
+from manipctl.spec.description import JointInfo, parse_srdf, parse_urdf, read_xml
 from manipctl.spec.loader import load_file
+from manipctl.spec.resources import find_package, package_roots, robots_dir
 
 PLANNING_FILES: dict[str, str] = {
     "ompl_planning.yaml": "ompl",

@@ -23,8 +23,8 @@ import yaml
 
 from manipctl.authoring.writer import WrittenRobot, home_values, relative, write_robot
 from manipctl.errors import UserError
-from manipctl.robot.description import JointInfo, parse_urdf, read_description, read_xml
-from manipctl.robot.resources import PACKAGE_PREFIX, locate, robots_dir, share_dirs
+from manipctl.spec.description import JointInfo, parse_urdf, read_description, read_xml
+from manipctl.spec.resources import PACKAGE_PREFIX, locate, robots_dir, share_dirs
 
 _GRIPPER_WORDS = re.compile(r"finger|gripper|jaw|claw|hand|knuckle", re.IGNORECASE)
 _NAME = re.compile(r"[^A-Za-z0-9_-]+")

@@ -16,7 +16,7 @@ from typing import Any
 import yaml
 
 from manipctl.errors import UserError
-from manipctl.robot.description import JointInfo, clear_description_cache, read_description
+from manipctl.spec.description import JointInfo, clear_description_cache, read_description
 from manipctl.spec.diagnostics import Diagnostic, DiagnosticError
 
 
@@ -118,7 +118,7 @@ def write_robot(config: dict[str, Any], output: Path, *, notes: list[str]) -> Wr
 
 
 def _schema_path() -> Path:
-    from manipctl.robot.resources import project_root
+    from manipctl.spec.resources import project_root
 
     return project_root() / "schema" / "robot.schema.json"
 

@@ -34,8 +34,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
 
-from manipctl.robot.resources import project_root
 from manipctl.spec.files import regular_file_problem
+from manipctl.spec.resources import project_root
 
 HOSTILE_VALUES: tuple[str, ...] = (
     "no", "off", "y", "0", "1", "-1", "0.0", "-0.0", "1e999", "-1e308", "1e308", ".nan", ".inf", "-.inf", '""',
@@ -226,7 +226,7 @@ def validate_exit_code(path: Path) -> int:
     """What `manipctl validate PATH` exits with, in-process; diagnostics are rendered as the CLI renders them.
 
     Raises what the CLI would show as a traceback (exit 70)."""
-    from manipctl.robot.description import clear_description_cache
+    from manipctl.spec.description import clear_description_cache
     from manipctl.spec.diagnostics import render
     from manipctl.spec.validate import validate_paths
 

@@ -17,9 +17,9 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
-from manipctl.robot.description import load_description
 from manipctl.robot.kinematics import IkOptions, IkSolver, solver_kind
 from manipctl.robot.model import RobotModel
+from manipctl.spec.description import load_description
 
 
 def run_ik_bench(

@@ -145,8 +145,8 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
     from manipctl.planning.collision import CollisionWorld
     from manipctl.planning.joint import JointPlanRequest, make_checker, plan_joint, prepare
     from manipctl.planning.types import PlanFailure, PlanSuccess
-    from manipctl.robot.description import load_description
     from manipctl.robot.model import RobotModel
+    from manipctl.spec.description import load_description
 
     problems = load_problems(archive, sets, per_set, indices)
     model = RobotModel(load_description(robot))

@@ -59,8 +59,8 @@ def run_timing_bench(
     import toppra.algorithm  # noqa: F401  (imported before the clock starts: the first import takes ~1 s)
 
     from manipctl.errors import UserError
-    from manipctl.robot.description import RobotNotFound, load_description
     from manipctl.robot.model import RobotModel
+    from manipctl.spec.description import RobotNotFound, load_description
 
     if samples < 1:
         raise UserError("samples must be >= 1")

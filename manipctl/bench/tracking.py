@@ -95,8 +95,8 @@ class TrackedMove:
 
 def _load_world(name: str) -> World:
     from manipctl.errors import UserError
-    from manipctl.robot.resources import available_worlds
     from manipctl.spec.loader import load_file
+    from manipctl.spec.resources import available_worlds
     from manipctl.spec.validate import world_path
     from manipctl.spec.validation import validate_model
 
@@ -205,9 +205,9 @@ def run_tracking_bench(
     """
     from manipctl.errors import UserError
     from manipctl.planning.timing import time_parameterize
-    from manipctl.robot.description import RobotNotFound, load_description
     from manipctl.robot.model import RobotModel
     from manipctl.sim.scene import build_scene
+    from manipctl.spec.description import RobotNotFound, load_description
 
     if moves < 1:
         raise UserError("moves must be >= 1")

@@ -750,9 +750,9 @@ def world_from_reference(robot: RobotModel, ref: str, padding: float | None = No
     """A CollisionWorld from a world name (worlds/<name>.yaml), a world YAML path or a MoveIt
     PlanningScene YAML path. Raises UserError (unknown name, missing file) or DiagnosticError (bad file)."""
     from manipctl.errors import UserError
-    from manipctl.robot.resources import available_worlds, worlds_dir
     from manipctl.spec.loader import load_file
     from manipctl.spec.moveit_scene import is_planning_scene, planning_scene_from, read_planning_scene
+    from manipctl.spec.resources import available_worlds, worlds_dir
     from manipctl.spec.scene import World
     from manipctl.spec.validation import validate_model
 

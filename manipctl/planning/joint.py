@@ -771,7 +771,7 @@ def parse_joint_state(text: str, robot: RobotModel, group: Group, base: Array) -
             if not isinstance(n, str) or isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise UserError(f"bad joint state entry {n!r}: {v!r}")
             values[n] = float(v)
-        from manipctl.robot.description import fold_mimic_joints
+        from manipctl.spec.description import fold_mimic_joints
 
         try:  # a ROS / MoveIt joint state lists mimic joints too (the Panda's panda_finger_joint2)
             values, _ = fold_mimic_joints(robot.description.joints, values)
@@ -802,8 +802,8 @@ def plan_command(robot_ref: str, world_ref: str, start: str, goal: str, planner:
     from manipctl.errors import UserError
     from manipctl.planning.collision import world_from_reference
     from manipctl.planning.repair import TIMED_PLAN_ATTEMPTS, RepairedTrajectory, sample_checker, time_collision_free
-    from manipctl.robot.description import RobotNotFound, load_description
     from manipctl.robot.model import RobotModel
+    from manipctl.spec.description import RobotNotFound, load_description
     from manipctl.spec.planning import PlanningConfig, PlanRequestParams
 
     try:

@@ -37,10 +37,10 @@ from manipctl.record import schemas as S
 from manipctl.record.scene3d import body_frames, scene_update
 from manipctl.record.writer import LogWriter, SignalGuard, log_target_problem, package_version
 from manipctl.report import RunReport, StepReport
-from manipctl.robot.description import robot_yaml_path
 from manipctl.runtime import RunContext, RunEvents
 from manipctl.sim.scene import RigidPose
 from manipctl.sim.session import DEFAULT_RECORD_PERIOD, Session, Snapshot
+from manipctl.spec.description import robot_yaml_path
 from manipctl.spec.diagnostics import printable
 from manipctl.spec.scene import MeshObject
 from manipctl.spec.validate import world_path

@@ -187,8 +187,8 @@ def scene_from_log(log: RunLog) -> Iterator[Scene]:
     """Compile the run's MuJoCo scene from the log alone (files are unpacked into a temporary directory)."""
     import yaml
 
-    from manipctl.robot.description import load_description
     from manipctl.sim.scene import build_scene
+    from manipctl.spec.description import load_description
     from manipctl.spec.scene import World
     from manipctl.spec.task import Task
 

@@ -1,1 +1,2 @@
-"""Robots: descriptions read from robot.yaml + URDF + SRDF, and (in model.py) the pinocchio model."""
+"""Robots: the pinocchio model built from a robot description (read by `manipctl.spec.description`), its
+kinematic chains, IK, collision hulls and self-collision."""

@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from manipctl.cache import cache_dir, cache_key, write_atomic
-from manipctl.robot.resources import PACKAGE_PREFIX, resolve_uri
 from manipctl.spec.files import UnreadableFile, read_regular
 from manipctl.spec.meshes import MAX_MESH_BYTES
+from manipctl.spec.resources import PACKAGE_PREFIX, resolve_uri
 
 _BINARY_STL_HEADER = 84
 _BINARY_STL_RECORD = 50

@@ -1017,7 +1017,7 @@ def solve_pose_file(
     Options not given come from the robot's kinematics config for the group. Every pose starts from `start`
     (a named state; default the robot's home), so the answers do not depend on the order of the poses.
     """
-    from manipctl.robot.description import load_description
+    from manipctl.spec.description import load_description
 
     targets = load_pose_targets(poses)
     if timeout_ms is not None and not timeout_ms > 0:

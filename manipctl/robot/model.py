@@ -14,10 +14,10 @@ import numpy as np
 import pinocchio as pin
 
 from manipctl.errors import UserError
-from manipctl.robot.description import RobotDescription
 from manipctl.robot.hulls import collision_hull_urdf
-from manipctl.robot.resources import share_dirs
 from manipctl.robot.se3 import se3_from_transform
+from manipctl.spec.description import RobotDescription
+from manipctl.spec.resources import share_dirs
 from manipctl.spec.suggest import closest
 
 FloatArray = np.ndarray

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import mujoco
 
-from manipctl.robot.description import RobotDescription
 from manipctl.robot.hulls import collision_hull_urdf
+from manipctl.spec.description import RobotDescription
 
 BANDWIDTH = 40.0
 """Servo bandwidth w [rad/s] (the shipped Panda's proximal joints: sqrt(4500 / ~3 kg m^2) ~ 39)."""

@@ -29,11 +29,11 @@ import numpy as np
 from manipctl.errors import UserError
 from manipctl.geometry import RigidPose, homogeneous, quat_matrix, rpy_matrix
 from manipctl.geometry import transform_matrix as geometry_transform_matrix
-from manipctl.robot.description import RobotDescription
 from manipctl.robot.hulls import collision_hull_urdf
-from manipctl.robot.resources import PACKAGE_PREFIX, resolve_uri, worlds_dir
+from manipctl.spec.description import RobotDescription
 from manipctl.spec.frames import FrameError, frame_chain
 from manipctl.spec.poses import Pose, Transform
+from manipctl.spec.resources import PACKAGE_PREFIX, resolve_uri, worlds_dir
 from manipctl.spec.robot import PrimitiveGeometry
 from manipctl.spec.scene import (
     BoxObject,

@@ -9,8 +9,7 @@ from typing import Any, Literal
 
 from pydantic import ValidationError
 
-from manipctl.robot.description import RobotDescription, RobotNotFound, fold_mimic_joints, load_description
-from manipctl.robot.resources import available_worlds, project_root, worlds_dir
+from manipctl.spec.description import RobotDescription, RobotNotFound, fold_mimic_joints, load_description
 from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, FieldPath, format_path, printable
 from manipctl.spec.files import path_problem, regular_file_problem
 from manipctl.spec.frames import FrameChain, FrameError, frame_chain
@@ -31,6 +30,7 @@ from manipctl.spec.planning import (
     unavailable_type,
 )
 from manipctl.spec.poses import Pose
+from manipctl.spec.resources import available_worlds, project_root, worlds_dir
 from manipctl.spec.robot import RobotConfig
 from manipctl.spec.scene import (
     Camera,

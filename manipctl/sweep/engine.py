@@ -109,7 +109,7 @@ def _ray_trial(job: TrialJob, logs: LogPolicy, command: tuple[str, ...]) -> Tria
 def ray_runtime_env() -> dict[str, Any]:
     """What every Ray worker gets: the manipctl package and the project's robots/, worlds/ and tasks/ (shipped
     through Ray's GCS as a working directory, no shared filesystem needed)."""
-    from manipctl.robot.resources import project_root
+    from manipctl.spec.resources import project_root
 
     root = project_root()
     return {

@@ -347,7 +347,7 @@ def load_sweep(path: Path) -> tuple[SweepPlan, list[tuple[dict[str, Any], Path, 
 
     Returns the plan and, per task, its data with absolute references, its directory and its arm group.
     """
-    from manipctl.robot.description import load_description
+    from manipctl.spec.description import load_description
     from manipctl.spec.validate import check_file
 
     diagnostics = check_file(path)

@@ -17,11 +17,11 @@ from typing import Any
 from xml.parsers import expat
 
 from manipctl.errors import UserError
-from manipctl.robot.resources import UnresolvedUri, available_robots, locate, package_roots, robots_dir
 from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, Mark, SourceText, display_name, printable
 from manipctl.spec.files import UnreadableFile, path_problem, read_regular, regular_file_problem
 from manipctl.spec.loader import LoadedYaml, load_file
 from manipctl.spec.planning import merge_planning, rename_groups
+from manipctl.spec.resources import UnresolvedUri, available_robots, locate, package_roots, robots_dir
 from manipctl.spec.robot import NamedState, RobotConfig
 from manipctl.spec.suggest import closest
 from manipctl.spec.validation import validate_model
