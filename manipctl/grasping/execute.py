@@ -3,8 +3,9 @@
 Policy after a failed attempt (documented in `manipctl.steps.pick.run`): an attempt that failed before reaching
 the pre-grasp needs no undo (the next plan starts from wherever the robot is). One that failed later reopens
 the gripper, lets go of the object and moves the TCP straight back along its approach axis by the pre-grasp
-distance. The pick stops when that retreat fails or when the object moved more than DISTURBED_TOLERANCE since
-the pick began (the remaining candidates were computed for the old pose).
+distance. The pick stops when that retreat fails or when the object moved more than the step's disturbance
+tolerance since the pick began (the remaining candidates were computed for the old pose). The step handler
+passes its model and tolerances down; nothing here imports a step handler.
 """
 
 from __future__ import annotations
@@ -24,13 +25,22 @@ from manipctl.robot.model import Group
 from manipctl.runtime import RunContext, StepError, StepOutcome
 from manipctl.spec.steps.base import CartesianOptions
 from manipctl.spec.steps.pick import Pick
-from manipctl.steps.pick import DISTURBED_TOLERANCE, SLIP_TOLERANCE
 
 SETTLE = 0.3
 """Time the grasp settles after closing and after the lift [s]."""
 MAX_LISTED = 12
 """Rejected candidates listed in a step message."""
 UNCHECKED = "not checked: enough feasible candidates were found first"
+
+
+@dataclass(frozen=True)
+class PickTolerances:
+    """How much a pick lets the object move."""
+
+    slip: float
+    """Largest move of the object in the hand during the lift that still counts as a firm grasp [m]."""
+    disturbed: float
+    """A failed attempt that moved the object farther than this [m] ends the pick: the candidates are stale."""
 
 
 class _AttemptFailed(Exception):
@@ -116,7 +126,8 @@ def _close(step: Pick, ctx: RunContext, name: str) -> tuple[float, bool]:
     return result.duration, width < 1e-3
 
 
-def _attempt(step: Pick, ctx: RunContext, label: str, group: Group, name: str, g: RankedGrasp) -> PickAttempt:
+def _attempt(step: Pick, ctx: RunContext, label: str, group: Group, name: str, g: RankedGrasp,
+             slip_tolerance: float) -> PickAttempt:
     line = CartesianOptions()
     # on the way to the pre-grasp the hand must keep clear of the object; from there on it may touch it
     ctx.allow_fingers(name, False)
@@ -153,9 +164,9 @@ def _attempt(step: Pick, ctx: RunContext, label: str, group: Group, name: str, g
     if not after.held:
         raise _AttemptFailed("lift", f"'{name}' slipped out of the gripper (rose {lifted:.3f} m)", True)
     moved, _ = slip(before, after)
-    if moved > SLIP_TOLERANCE:
+    if moved > slip_tolerance:
         raise _AttemptFailed(
-            "lift", f"'{name}' slipped {moved * 1e3:.1f} mm in the hand (tolerance {SLIP_TOLERANCE * 1e3:.0f} mm)", True
+            "lift", f"'{name}' slipped {moved * 1e3:.1f} mm in the hand (tolerance {slip_tolerance * 1e3:.0f} mm)", True
         )
     return PickAttempt(width, before, after, lifted)
 
@@ -176,7 +187,7 @@ def _recover(step: Pick, ctx: RunContext, label: str, group: Group, name: str) -
         raise StepError(f"retreat after a failed attempt: {exc}") from None
 
 
-def pick_object(step: Pick, ctx: RunContext, label: str) -> StepOutcome:
+def pick_object(step: Pick, ctx: RunContext, label: str, tolerances: PickTolerances) -> StepOutcome:
     """Carry out a `pick` step (see `manipctl.steps.pick.run`)."""
     cfg = ctx.resolved.robot.config.gripper
     if cfg is None:
@@ -194,14 +205,14 @@ def pick_object(step: Pick, ctx: RunContext, label: str) -> StepOutcome:
     outcomes: dict[int, tuple[CandidateStatus, str]] = {}
     _report(step, ctx, label, ranked, rejections, origin, outcomes, False)
     try:
-        return _try_in_order(step, ctx, label, group, ranked, rejections, origin, outcomes, planning_s0)
+        return _try_in_order(step, ctx, label, group, ranked, rejections, origin, outcomes, planning_s0, tolerances)
     finally:
         _report(step, ctx, label, ranked, rejections, origin, outcomes, True)
 
 
 def _try_in_order(step: Pick, ctx: RunContext, label: str, group: Group, ranked: list[tuple[str, RankedGrasp]],
                   rejections: _Rejected, origin: str, outcomes: dict[int, tuple[CandidateStatus, str]],
-                  planning_s0: float) -> StepOutcome:
+                  planning_s0: float, tolerances: PickTolerances) -> StepOutcome:
     """Attempt the ranked grasps in the look-ahead's order until one works; `outcomes` gets what became of each
     one tried (by its index in `ranked`)."""
     rejected = [f"{c.label}: {why}" for c, why in rejections if why != UNCHECKED]
@@ -214,14 +225,14 @@ def _try_in_order(step: Pick, ctx: RunContext, label: str, group: Group, ranked:
     for rank, (name, g) in zip(ranks, ordered, strict=True):
         tag = f"#{rank} {g.candidate.label} (score {g.candidate.score:.2f})"
         try:
-            result = _attempt(step, ctx, label, group, name, g)
+            result = _attempt(step, ctx, label, group, name, g, tolerances.slip)
         except _AttemptFailed as exc:
             failures.append(f"{tag}: {exc}")
             outcomes[rank - 1] = ("failed", str(exc))
             if exc.past_pre_grasp:
                 _recover(step, ctx, label, group, name)
             moved = float(np.linalg.norm(np.asarray(ctx.object_pose(name).xyz) - start.get(name, 0.0)))
-            if name in start and moved > DISTURBED_TOLERANCE:
+            if name in start and moved > tolerances.disturbed:
                 raise StepError(
                     f"stopped after {len(failures)} attempt(s): the object moved {moved * 1e3:.0f} mm; "
                     + "; ".join(failures)
@@ -305,4 +316,4 @@ def _message(
     return text
 
 
-__all__ = ["PickAttempt", "pick_object"]
+__all__ = ["PickAttempt", "PickTolerances", "pick_object"]

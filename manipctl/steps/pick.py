@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from manipctl.grasping.execute import PickTolerances, pick_object
 from manipctl.runtime import RunContext, StepOutcome
 from manipctl.spec.steps.pick import Pick
 
@@ -20,6 +21,4 @@ def run(step: Pick, ctx: RunContext, label: str) -> StepOutcome:
     DISTURBED_TOLERANCE, the pick stops: the remaining candidates were computed for the old object pose.
     The step message lists every rejected candidate with its reason.
     """
-    from manipctl.grasping.execute import pick_object
-
-    return pick_object(step, ctx, label)
+    return pick_object(step, ctx, label, PickTolerances(slip=SLIP_TOLERANCE, disturbed=DISTURBED_TOLERANCE))
