@@ -12,12 +12,13 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 import numpy as np
 import pinocchio as pin
 
-from manipctl.grasping.types import GraspCandidate, PickCandidates
+from manipctl.detection import Detection
+from manipctl.grasps import GraspCandidate, PickCandidates
 from manipctl.planning.bounds import DEFAULT_START_STATE_MAX_BOUNDS_ERROR, JointClamp
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions
 from manipctl.planning.collision import OVERLAP_DEPTH, CollisionWorld, Support, overlap_message
@@ -66,6 +67,7 @@ from manipctl.resolve import MotionSettings, ResolvedTask
 from manipctl.robot.kinematics import IkFailure, IkOptions, IkSolver, IkSuccess
 from manipctl.robot.model import Group, RobotModel
 from manipctl.robot.se3 import rigid, se3
+from manipctl.sim.hold import HoldState, measure_hold, slip
 from manipctl.sim.scene import RigidPose, build_scene
 from manipctl.sim.session import ExecutionFailure, ExecutionResult, Session
 from manipctl.spec.conditions import Condition
@@ -80,12 +82,10 @@ from manipctl.spec.steps.place import Place
 DIVERGED = 0.005
 """An object farther than this [m] from where the look-ahead assumed it makes the run plan again."""
 
-if TYPE_CHECKING:
-    from manipctl.perception.pipeline import Detection
-
-
 LONG_TRAJECTORY = 60.0
 """A planned motion longer than this [s] gets a warning in its step message (a scaling factor set far too low)."""
+HELD_SLIP_TOLERANCE = 0.01
+"""The `held` check: an object that moved more than this in the hand since the grasp [m] is not held firmly."""
 
 
 class StepError(Exception):
@@ -957,6 +957,28 @@ class RunContext:
         return rigid(self._start_poses[name])
 
     # --- conditions ------------------------------------------------------------------------------------
+    def held_check(self, obj: str) -> tuple[bool, str]:
+        """The `held` condition: both jaws touch `obj` and it has not slipped in the hand since it was attached.
+
+        The detail reports the grip force, the slip since the grasp and the weight the fingers carry (as a mass).
+        """
+        if self.sim.scene.gripper is None or obj not in self.sim.scene.objects:
+            return False, "not held"
+        state = measure_hold(self.sim, obj, self.tcp_world())
+        if not state.held:
+            return False, "not held"
+        detail = f"held: grip force {state.grip_force:.1f} N, estimated mass {state.mass_estimate * 1e3:.0f} g"
+        reference = self.state.grasped_at.get(obj)
+        if reference is None:
+            return True, detail
+        T_ref = HoldState(True, reference, 0.0, 0.0)
+        moved, _ = slip(T_ref, state)
+        if moved > HELD_SLIP_TOLERANCE:
+            return False, (
+                f"slipped {moved * 1e3:.1f} mm in the hand since the grasp (grip force {state.grip_force:.1f} N)"
+            )
+        return True, f"{detail}, slip {moved * 1e3:.1f} mm since the grasp"
+
     def evaluate(self, cond: Condition) -> tuple[bool, str]:
         """Whether `cond` holds on the simulated world now, and what was measured."""
         p = cond.predicate
@@ -981,9 +1003,7 @@ class RunContext:
             dz = float(xyz[2] - start.xyz[2])
             return dz >= cond.lifted, f"lifted {dz:.3f} m"
         if p == "held":
-            from manipctl.grasping.hold import held_check
-
-            held, detail = held_check(self, cond.object)
+            held, detail = self.held_check(cond.object)
             return held == cond.held, detail
         if p == "near":
             assert cond.near is not None

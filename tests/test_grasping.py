@@ -19,7 +19,7 @@ from manipctl.grasping.candidates import (
     sample_grasps,
 )
 from manipctl.grasping.planner import plan_grasps
-from manipctl.grasping.types import GraspCandidate
+from manipctl.grasps import GraspCandidate
 from manipctl.interpreter import run_task
 from manipctl.resolve import resolve_task
 from manipctl.runtime import RunContext, StepError

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from manipctl.perception.camera import DepthCamera, DepthImage, camera_pose
+from manipctl.detection import DepthImage
+from manipctl.perception.camera import DepthCamera, camera_pose
 from manipctl.perception.detector import AntipodalDetector, DetectedGrasp, GripperGeometry, to_tcp
 from manipctl.perception.pipeline import camera_in_world, candidates_in_world
 from manipctl.resolve import resolve_task

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from manipctl.grasping.types import GraspCandidate
+from manipctl.grasps import GraspCandidate
 
 _UP = np.array([0.0, 0.0, 1.0])
 

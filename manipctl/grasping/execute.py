@@ -17,12 +17,13 @@ import numpy as np
 import pinocchio as pin
 
 from manipctl.grasping.candidates import SamplingOptions
-from manipctl.grasping.hold import FULLY_CLOSED, HoldState, close_to_force, hold_state, slip
+from manipctl.grasping.hold import FULLY_CLOSED, close_to_force, hold_state
 from manipctl.grasping.planner import RankedGrasp, evaluate, plan_grasps
-from manipctl.grasping.types import CandidateState, CandidateStatus, GraspCandidate, PickCandidates
+from manipctl.grasps import CandidateState, CandidateStatus, GraspCandidate, PickCandidates
 from manipctl.planning.sequence import SequenceFailure
 from manipctl.robot.model import Group
 from manipctl.runtime import RunContext, StepError, StepOutcome
+from manipctl.sim.hold import HoldState, slip
 from manipctl.spec.steps.base import CartesianOptions
 from manipctl.spec.steps.pick import Pick
 

@@ -29,7 +29,7 @@ from manipctl.grasping.candidates import (
     pre_grasp_pose,
     sample_grasps,
 )
-from manipctl.grasping.types import GraspCandidate
+from manipctl.grasps import GraspCandidate
 from manipctl.planning.cartesian import CartesianFailure
 from manipctl.planning.sequence import LineSettings
 from manipctl.planning.types import FailureReason

@@ -11,14 +11,13 @@ headless with Mesa here), OSMesa is the fallback.
 
 from __future__ import annotations
 
-import math
 import os
-from dataclasses import dataclass
 from types import TracebackType
 
 import mujoco
 import numpy as np
 
+from manipctl.detection import DepthImage, Intrinsics
 from manipctl.sim.gl import OffscreenGLError, OffscreenTarget, offscreen_target
 from manipctl.sim.scene import CameraInfo, Scene
 
@@ -28,49 +27,6 @@ R_MJCAM_OPTICAL = np.diag([1.0, -1.0, -1.0])
 
 class PerceptionError(Exception):
     """Rendering or detection cannot be done (no OpenGL backend, unknown camera)."""
-
-
-@dataclass(frozen=True)
-class Intrinsics:
-    """Pinhole intrinsics [px]; pixel (u, v) covers [u, u + 1) x [v, v + 1), so its center is at u + 0.5."""
-
-    width: int
-    height: int
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-
-    @staticmethod
-    def from_fovy(width: int, height: int, fovy_deg: float) -> Intrinsics:
-        """MuJoCo's camera model: square pixels, vertical field of view `fovy_deg` [deg], centered principal point."""
-        f = 0.5 * height / math.tan(math.radians(fovy_deg) / 2.0)
-        return Intrinsics(width, height, f, f, 0.5 * width, 0.5 * height)
-
-
-@dataclass(frozen=True)
-class DepthImage:
-    """One depth frame with what is needed to turn it into points."""
-
-    camera: str
-    depth: np.ndarray
-    """(height, width) depth along the optical z axis [m], NaN: no return."""
-    intrinsics: Intrinsics
-    T_world_camera: np.ndarray
-    """4x4 pose of the optical frame in the world when the frame was rendered."""
-
-    def point_cloud(self) -> np.ndarray:
-        """(N, 3) points [m] in the optical frame, one per valid pixel (row-major order)."""
-        return depth_to_points(self.depth, self.intrinsics)
-
-
-def depth_to_points(depth: np.ndarray, k: Intrinsics) -> np.ndarray:
-    """Back-project a depth image (NaN = invalid) to (N, 3) optical-frame points [m]."""
-    v, u = np.nonzero(np.isfinite(depth))
-    z = depth[v, u].astype(float)
-    x = (u + 0.5 - k.cx) / k.fx * z
-    y = (v + 0.5 - k.cy) / k.fy * z
-    return np.stack([x, y, z], axis=1)
 
 
 def camera_pose(scene: Scene, data: mujoco.MjData, name: str) -> np.ndarray:
@@ -218,9 +174,6 @@ def _linearize(z: np.ndarray, near: float, far: float) -> np.ndarray:
 __all__ = [
     "R_MJCAM_OPTICAL",
     "DepthCamera",
-    "DepthImage",
-    "Intrinsics",
     "PerceptionError",
     "camera_pose",
-    "depth_to_points",
 ]

@@ -9,50 +9,18 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from manipctl.grasping.types import GraspCandidate
-from manipctl.perception.camera import DepthCamera, DepthImage, PerceptionError
+from manipctl.detection import Detection
+from manipctl.grasps import GraspCandidate
+from manipctl.perception.camera import DepthCamera, PerceptionError
 from manipctl.perception.detector import AntipodalDetector, DetectedGrasp, GripperGeometry, to_tcp
 from manipctl.sim.scene import transform_matrix
 
 if TYPE_CHECKING:
     from manipctl.runtime import RunContext
-
-
-@dataclass(frozen=True)
-class Detection:
-    """The outcome of one detection, with what the camera saw (for the log)."""
-
-    candidates: list[GraspCandidate]
-    """Kept grasps (score >= threshold, at most max_grasps), best first, TCP poses in the world."""
-    n_points: int
-    """Points of the cloud the detector saw."""
-    n_detected: int
-    """Grasps the detector returned before the score threshold."""
-    T_world_camera: np.ndarray
-    """4x4 optical-frame pose at the frame, from the frame tree."""
-    seconds: float
-    """Wall time of rendering plus detection [s]."""
-    camera: str
-    image: DepthImage
-    """The depth frame the cloud came from."""
-    points: np.ndarray
-    """(N, 3) the cloud the detector saw (after the region), optical frame [m]."""
-    detected: list[GraspCandidate]
-    """Every grasp the detector returned, best first, TCP poses in the world (`candidates` is a prefix of it)."""
-    score_threshold: float
-    max_grasps: int
-    color: np.ndarray | None = None
-    """(height, width, 3) uint8 color image of the same view, when the run asked for one."""
-
-    @property
-    def n_above(self) -> int:
-        """Grasps scoring at least the threshold (before the max_grasps cut)."""
-        return sum(1 for g in self.detected if g.score >= self.score_threshold)
 
 
 def camera_in_world(ctx: RunContext, name: str) -> np.ndarray:
@@ -132,4 +100,4 @@ def detect(
                      image, points, detected, score_threshold, max_grasps, color)
 
 
-__all__ = ["Detection", "camera_in_world", "candidates_in_world", "detect", "region_mask"]
+__all__ = ["camera_in_world", "candidates_in_world", "detect", "region_mask"]

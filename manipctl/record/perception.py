@@ -19,7 +19,7 @@ from typing import Any, Final
 
 import numpy as np
 
-from manipctl.grasping.types import CandidateState, GraspCandidate, PickCandidates
+from manipctl.grasps import CandidateState, GraspCandidate, PickCandidates
 from manipctl.record import schemas as S
 from manipctl.sim.scene import RigidPose
 

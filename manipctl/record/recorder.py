@@ -46,8 +46,8 @@ from manipctl.spec.scene import MeshObject
 from manipctl.spec.validate import world_path
 
 if TYPE_CHECKING:
-    from manipctl.grasping.types import PickCandidates
-    from manipctl.perception.pipeline import Detection
+    from manipctl.detection import Detection
+    from manipctl.grasps import PickCandidates
 
 PerceptionLevel = Literal["none", "clouds", "all"]
 PERCEPTION_LEVELS: tuple[PerceptionLevel, ...] = ("none", "clouds", "all")

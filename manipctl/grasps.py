@@ -1,6 +1,7 @@
-"""The grasp candidate record shared by the grasp planner, the grasp detector and the `pick` step.
+"""The grasp candidate records shared by the grasp planner, the grasp detector, the `pick` step, the run and its log.
 
-Kept free of heavy imports (numpy only) so perception and planning code can both depend on it.
+Kept free of heavy imports (numpy only), at the bottom of the layers, so that the run, perception, grasping and the
+recorder can all depend on it.
 """
 
 from __future__ import annotations
