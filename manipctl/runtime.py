@@ -18,6 +18,8 @@ import numpy as np
 import pinocchio as pin
 
 from manipctl.detection import Detection
+from manipctl.failures import FailureReason
+from manipctl.geometry import RigidPose
 from manipctl.grasps import GraspCandidate, PickCandidates
 from manipctl.planning.bounds import DEFAULT_START_STATE_MAX_BOUNDS_ERROR, JointClamp
 from manipctl.planning.cartesian import CartesianFailure, CartesianIkOptions
@@ -62,13 +64,13 @@ from manipctl.planning.targets import (
     start_poses,
 )
 from manipctl.planning.timing import TimingFailure, time_parameterize
-from manipctl.planning.types import FailureReason, JointPath, PlanFailure, Trajectory
+from manipctl.planning.types import PlanFailure
 from manipctl.resolve import MotionSettings, ResolvedTask
 from manipctl.robot.kinematics import IkFailure, IkOptions, IkSolver, IkSuccess
 from manipctl.robot.model import Group, RobotModel
 from manipctl.robot.se3 import rigid, se3
 from manipctl.sim.hold import HoldState, measure_hold, slip
-from manipctl.sim.scene import RigidPose, build_scene
+from manipctl.sim.scene import build_scene
 from manipctl.sim.session import ExecutionFailure, ExecutionResult, Session
 from manipctl.spec.conditions import Condition
 from manipctl.spec.diagnostics import DiagnosticError, FieldPath
@@ -78,6 +80,7 @@ from manipctl.spec.scene import SceneObject
 from manipctl.spec.steps.approach import Approach
 from manipctl.spec.steps.base import CartesianOptions, GraspGeometry, MotionOptions
 from manipctl.spec.steps.place import Place
+from manipctl.trajectory import JointPath, Trajectory
 
 DIVERGED = 0.005
 """An object farther than this [m] from where the look-ahead assumed it makes the run plan again."""

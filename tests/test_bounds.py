@@ -11,11 +11,12 @@ import pytest
 from typer.testing import CliRunner
 
 from manipctl.cli import app
+from manipctl.failures import FailureReason
 from manipctl.planning.bounds import JointClamp, StartClamped, StartOutOfBounds, check_start_bounds
 from manipctl.planning.cartesian import CartesianFailure, CartesianSuccess, cartesian_path, plan_lin
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.joint import COMPILED_RRTCONNECT, JointPlanRequest, plan_joint
-from manipctl.planning.types import FailureReason, PlanFailure, PlanSuccess
+from manipctl.planning.types import PlanFailure, PlanSuccess
 from manipctl.robot.model import RobotModel
 from manipctl.spec.description import load_description
 

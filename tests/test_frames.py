@@ -201,7 +201,8 @@ def test_objects_in_frames_stand_where_the_frames_put_them(tmp_path: Path) -> No
     """The collision world, the simulation and the dry run agree on a pose given in a rotated frame."""
     from manipctl.deep import dry_run
     from manipctl.resolve import resolve_task
-    from manipctl.runtime import RunContext, se3
+    from manipctl.robot.se3 import se3
+    from manipctl.runtime import RunContext
 
     path = tmp_path / "task.yaml"
     path.write_text(_TASK.replace("TRAY_PARENT", "world").replace("PLACE_FRAME", "zone"), encoding="utf-8")
@@ -339,7 +340,8 @@ objects:
 
 def test_the_robot_base_stands_in_a_frame_and_objects_on_its_base_link_follow(tmp_path: Path) -> None:
     from manipctl.resolve import resolve_task
-    from manipctl.runtime import RunContext, se3
+    from manipctl.robot.se3 import se3
+    from manipctl.runtime import RunContext
 
     task = """name: base
 robot: panda

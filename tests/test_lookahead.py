@@ -269,7 +269,7 @@ def test_bench_pick_reports_the_candidate_evaluation() -> None:
 def test_an_object_that_moved_makes_the_next_step_plan_again() -> None:
     """The plan assumed the cube where it was; moved by 1 cm (it slipped, something pushed it), the descent
     is planned again from the simulated state and aims at where the cube is now."""
-    from manipctl.sim.scene import RigidPose
+    from manipctl.geometry import RigidPose
 
     _, ctx, _ = _at_ready(FIXTURES / "narrow_gap.yaml")
     ctx.look_ahead()

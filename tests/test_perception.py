@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from manipctl.detection import DepthImage
+from manipctl.geometry import quat_matrix, rpy_matrix
 from manipctl.perception.camera import DepthCamera, camera_pose
 from manipctl.perception.detector import AntipodalDetector, DetectedGrasp, GripperGeometry, to_tcp
 from manipctl.perception.pipeline import camera_in_world, candidates_in_world
@@ -17,7 +18,7 @@ from manipctl.resolve import resolve_task
 from manipctl.robot.kinematics import IkSuccess
 from manipctl.robot.model import RobotModel
 from manipctl.runtime import RunContext, StepError
-from manipctl.sim.scene import Scene, build_scene, quat_xyzw_matrix, rpy_matrix, transform_matrix
+from manipctl.sim.scene import Scene, build_scene, transform_matrix
 from manipctl.sim.session import Session
 from manipctl.spec.description import load_description
 from manipctl.spec.loader import load_file
@@ -223,7 +224,7 @@ def test_wrist_camera_pose_through_the_hand_eye_frame() -> None:
     # by hand: T_world_base * FK(panda_hand) * the calibration's (xyz, quaternion)
     T_hand = (ctx.T_world_base * ctx.robot.fk(ctx.q(), "panda_hand")).homogeneous
     extrinsic = np.eye(4)
-    extrinsic[:3, :3] = quat_xyzw_matrix([0.0, -0.0741, 0.0, 0.99725])
+    extrinsic[:3, :3] = quat_matrix([0.0, -0.0741, 0.0, 0.99725])
     extrinsic[:3, 3] = [0.06, 0.0, 0.03]
     assert np.allclose(T_frame_tree, T_hand @ extrinsic, atol=1e-9)
     # the simulator's camera (mounted on the panda_hand body) agrees with the frame tree

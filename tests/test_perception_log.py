@@ -17,6 +17,7 @@ from PIL import Image
 from typer.testing import CliRunner
 
 from manipctl.cli import app
+from manipctl.geometry import quat_matrix
 from manipctl.interpreter import RunOptions
 from manipctl.record import perception as P
 from manipctl.record import schemas as S
@@ -25,7 +26,6 @@ from manipctl.record.detections import decode_cloud
 from manipctl.record.reader import RunLog, read_log
 from manipctl.record.recorder import RecordOptions, RunRecorder, record_run
 from manipctl.runtime import RunContext
-from manipctl.sim.scene import quat_xyzw_matrix
 
 ROOT = Path(__file__).resolve().parents[1]
 DETECT = ROOT / "tasks" / "panda_grasp_detect.yaml"
@@ -133,7 +133,7 @@ def test_logged_cloud_reprojects_onto_the_logged_depth_image(log: RunLog) -> Non
     assert np.max(np.abs(depth_mm[v, u] - sample[:, 2] * 1000.0)) <= 0.5 + 1e-3
     # in the world (through the logged camera pose) the cloud is the table top and the cube's top face
     pose = detection["camera_pose"]
-    R = quat_xyzw_matrix([pose["orientation"][k] for k in "xyzw"])
+    R = quat_matrix([pose["orientation"][k] for k in "xyzw"])
     world = points @ R.T + np.array([pose["position"][k] for k in "xyz"])
     cube = np.array([0.5, -0.2])
     on_cube = np.linalg.norm(world[:, :2] - cube, axis=1) < 0.015
@@ -145,7 +145,7 @@ def test_logged_cloud_reprojects_onto_the_logged_depth_image(log: RunLog) -> Non
 
 def _matrix(pose: dict[str, Any]) -> np.ndarray:
     T = np.eye(4)
-    T[:3, :3] = quat_xyzw_matrix([pose["orientation"][k] for k in "xyzw"])
+    T[:3, :3] = quat_matrix([pose["orientation"][k] for k in "xyzw"])
     T[:3, 3] = [pose["position"][k] for k in "xyz"]
     return T
 

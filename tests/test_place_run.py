@@ -12,7 +12,8 @@ import pytest
 
 from manipctl.interpreter import run_task
 from manipctl.report import RunReport
-from manipctl.runtime import RunContext, se3
+from manipctl.robot.se3 import se3
+from manipctl.runtime import RunContext
 
 PANDA_HEADER = """name: {name}
 robot: panda

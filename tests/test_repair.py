@@ -5,12 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from manipctl.failures import FailureReason
 from manipctl.planning.collision import interpolate_path
 from manipctl.planning.repair import SampleCheck, SampleCollisions, pin_corners, time_collision_free
 from manipctl.planning.timing import BlendedPolyline, TimingFailure, time_parameterize, time_parameterize_report
-from manipctl.planning.types import FailureReason, JointPath
 from manipctl.robot.model import Group, RobotModel
 from manipctl.spec.description import load_description
+from manipctl.trajectory import JointPath
 
 
 @pytest.fixture(scope="module")

@@ -10,8 +10,9 @@ import mujoco
 import numpy as np
 import pytest
 
+from manipctl.geometry import rpy_matrix
 from manipctl.robot.model import RobotModel
-from manipctl.sim.scene import SceneError, build_scene, rpy_matrix
+from manipctl.sim.scene import SceneError, build_scene
 from manipctl.sim.session import Session
 from manipctl.spec.description import load_description
 from manipctl.spec.loader import load_file

@@ -6,9 +6,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from manipctl.geometry import RigidPose
 from manipctl.planning.timing import time_parameterize
 from manipctl.robot.model import RobotModel
-from manipctl.sim.scene import RigidPose, Scene, build_scene
+from manipctl.sim.scene import Scene, build_scene
 from manipctl.sim.session import (
     ExecutionFailure,
     ExecutionFailureReason,

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
+from manipctl.failures import FailureReason
 from manipctl.grasping.candidates import (
     BoxShape,
     CylinderShape,
@@ -32,7 +33,6 @@ from manipctl.grasping.candidates import (
 from manipctl.grasps import GraspCandidate
 from manipctl.planning.cartesian import CartesianFailure
 from manipctl.planning.sequence import LineSettings
-from manipctl.planning.types import FailureReason
 from manipctl.robot.kinematics import IkFailure
 from manipctl.runtime import StepError
 from manipctl.spec.scene import BoxObject, CylinderObject, MeshObject, SceneObject, SphereObject

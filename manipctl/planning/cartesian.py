@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Literal, NamedTuple, Protocol
 import numpy as np
 import pinocchio as pin
 
+from manipctl.failures import FailureReason
 from manipctl.planning.bounds import (
     DEFAULT_START_STATE_MAX_BOUNDS_ERROR,
     JointClamp,
@@ -44,8 +45,8 @@ from manipctl.planning.timing import (
     TimingReport,
     time_parameterize_report,
 )
-from manipctl.planning.types import FailureReason, JointPath, Trajectory
 from manipctl.robot.model import Group, RobotModel
+from manipctl.trajectory import JointPath, Trajectory
 
 if TYPE_CHECKING:
     from manipctl.robot.kinematics import IkSolver

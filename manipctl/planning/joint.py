@@ -30,12 +30,14 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from manipctl.failures import FailureReason
 from manipctl.planning.bounds import JointClamp, StartOutOfBounds, check_start_bounds
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.edges import edge_count, edge_states
-from manipctl.planning.types import FailureReason, JointPath, PlanFailure, PlanResult, PlanSuccess
+from manipctl.planning.types import PlanFailure, PlanResult, PlanSuccess
 from manipctl.robot.model import Group, RobotModel
 from manipctl.spec.planning import PLANNER_PARAMETERS, planner_type
+from manipctl.trajectory import JointPath
 
 if TYPE_CHECKING:
     from manipctl.planning.spheres import SphereChecker
@@ -172,7 +174,8 @@ its construction costs (distance grid, spheres and, first in a process, loading 
 
 def _sphere_checker(world: CollisionWorld, group: Group, q_base: Array) -> StateChecker | None:
     """The sphere checker, or None when the robot or world has something it cannot model."""
-    from manipctl.planning.spheres import SphereChecker, UnsupportedModel
+    from manipctl.planning.spheres import SphereChecker
+    from manipctl.robot.chain import UnsupportedModel
 
     try:
         return SphereChecker(world, group, q_base)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from manipctl.failures import FailureReason
 from manipctl.planning.collision import CollisionWorld, interpolate_path
 from manipctl.planning.timing import (
     DEFAULT_PATH_TOLERANCE,
@@ -24,8 +25,8 @@ from manipctl.planning.timing import (
     polyline_distance,
     time_parameterize,
 )
-from manipctl.planning.types import FailureReason, JointPath, Trajectory
 from manipctl.robot.model import Group
+from manipctl.trajectory import JointPath, Trajectory
 
 DEFAULT_MAX_REPAIRS = 6
 """Rounds of corner pinning before giving up (each shrinks the offending blends eightfold)."""

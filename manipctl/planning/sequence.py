@@ -26,6 +26,7 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
+from manipctl.failures import FailureReason
 from manipctl.planning.bounds import DEFAULT_START_STATE_MAX_BOUNDS_ERROR
 from manipctl.planning.cartesian import (
     CartesianFailure,
@@ -44,7 +45,6 @@ from manipctl.planning.targets import (
     top_down_rotation,
     yaw_of,
 )
-from manipctl.planning.types import FailureReason
 from manipctl.robot.kinematics import IkFailure, IkOptions, IkSolver, IkSuccess, solver_kind
 from manipctl.robot.model import Group, RobotModel
 from manipctl.spec.planning import KinematicsConfig

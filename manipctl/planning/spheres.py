@@ -880,7 +880,6 @@ __all__ = [
     "DistanceGrid",
     "SphereChecker",
     "SphereSet",
-    "UnsupportedModel",
     "build_grid",
     "fit_spheres",
     "geometry_spheres",

@@ -15,8 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from manipctl import geometry
-from manipctl.geometry import quat_matrix as quat_matrix  # re-exported: runtime, spec.deep (phase 2: from geometry)
-from manipctl.geometry import rot_z
+from manipctl.geometry import quat_matrix, rot_z
 from manipctl.robot.se3 import se3_from_transform
 from manipctl.spec.frames import AnchorKind, FrameChain, frame_chain
 from manipctl.spec.poses import Pose, Transform

@@ -32,8 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from manipctl.planning.types import FailureReason, JointPath, Trajectory
+from manipctl.failures import FailureReason
 from manipctl.robot.model import Group
+from manipctl.trajectory import JointPath, Trajectory
 
 DEFAULT_SAMPLE_DT = 0.002
 """Sample interval of the output trajectory [s] (the simulation time step)."""

@@ -1,7 +1,5 @@
-"""Typed results shared by the planners.
-
-`FailureReason`, `JointPath` and `Trajectory` live below planning/ (`manipctl.failures`,
-`manipctl.trajectory`); they are importable from here too for the modules that have not moved yet."""
+"""Typed results shared by the planners (their failure reasons and paths: `manipctl.failures`,
+`manipctl.trajectory`, below planning/)."""
 
 from __future__ import annotations
 
@@ -9,7 +7,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from manipctl.failures import FailureReason
-from manipctl.trajectory import JointPath, Trajectory
+from manipctl.trajectory import JointPath
 
 if TYPE_CHECKING:
     from manipctl.planning.bounds import JointClamp
@@ -39,4 +37,4 @@ class PlanFailure:
 
 PlanResult = PlanSuccess | PlanFailure
 
-__all__ = ["FailureReason", "JointPath", "PlanFailure", "PlanResult", "PlanSuccess", "Trajectory"]
+__all__ = ["PlanFailure", "PlanResult", "PlanSuccess"]

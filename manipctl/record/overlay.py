@@ -17,11 +17,11 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from manipctl.geometry import quat_matrix
 from manipctl.record import schemas as S
 from manipctl.record.detections import decode_cloud
 from manipctl.record.perception import ARROW_LENGTH, CHOSEN_ARROW_LENGTH, gripper_outline
 from manipctl.record.reader import RunLog
-from manipctl.sim.scene import quat_xyzw_matrix
 
 POINT_SIZE = 0.0018
 """Half edge of the cube drawn for a cloud point [m]."""
@@ -89,7 +89,7 @@ class PerceptionOverlay:
             try:
                 T = np.eye(4)
                 pose = d["camera_pose"]
-                T[:3, :3] = quat_xyzw_matrix([pose["orientation"][k] for k in "xyzw"])
+                T[:3, :3] = quat_matrix([pose["orientation"][k] for k in "xyzw"])
                 T[:3, 3] = _vec(pose["position"])
                 cloud = clouds.get((m.log_time, d["frame_id"]))
                 local = decode_cloud(cloud) if cloud is not None else np.zeros((0, 3))

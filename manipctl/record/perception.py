@@ -19,9 +19,9 @@ from typing import Any, Final
 
 import numpy as np
 
+from manipctl.geometry import RigidPose
 from manipctl.grasps import CandidateState, GraspCandidate, PickCandidates
 from manipctl.record import schemas as S
-from manipctl.sim.scene import RigidPose
 
 MAX_CLOUD_POINTS: Final = 6000
 """A logged cloud keeps at most this many points (one per voxel of the coarsest grid needed)."""

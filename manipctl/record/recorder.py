@@ -30,20 +30,20 @@ import numpy as np
 
 import manipctl
 from manipctl.errors import UserError
+from manipctl.geometry import RigidPose
 from manipctl.interpreter import ProgressFn, RunOptions, run_task
-from manipctl.planning.types import Trajectory
 from manipctl.record import perception as P
 from manipctl.record import schemas as S
 from manipctl.record.scene3d import body_frames, scene_update
 from manipctl.record.writer import LogWriter, SignalGuard, log_target_problem, package_version
 from manipctl.report import RunReport, StepReport
 from manipctl.runtime import RunContext, RunEvents
-from manipctl.sim.scene import RigidPose
 from manipctl.sim.session import DEFAULT_RECORD_PERIOD, Session, Snapshot
 from manipctl.spec.description import robot_yaml_path
 from manipctl.spec.diagnostics import printable
 from manipctl.spec.scene import MeshObject
 from manipctl.spec.validate import world_path
+from manipctl.trajectory import Trajectory
 
 if TYPE_CHECKING:
     from manipctl.detection import Detection

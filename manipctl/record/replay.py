@@ -293,7 +293,7 @@ class VerifyResult:
 def _trajectory(data: dict[str, Any]) -> Any:
     import numpy as np
 
-    from manipctl.planning.types import Trajectory
+    from manipctl.trajectory import Trajectory
 
     return Trajectory(tuple(data["joint_names"]), np.asarray(data["t"], dtype=float),
                       np.asarray(data["q"], dtype=float), np.asarray(data["qd"], dtype=float),
@@ -303,7 +303,7 @@ def _trajectory(data: dict[str, Any]) -> Any:
 def _pose(p: Any) -> Any:
     import numpy as np
 
-    from manipctl.sim.scene import RigidPose
+    from manipctl.geometry import RigidPose
 
     return RigidPose(np.asarray(p["xyz"], dtype=float), np.asarray(p["quat_xyzw"], dtype=float))
 

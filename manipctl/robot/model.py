@@ -239,4 +239,4 @@ class RobotModel:
         return total
 
 
-__all__ = ["Group", "RobotModel", "se3_from_transform"]
+__all__ = ["Group", "RobotModel"]

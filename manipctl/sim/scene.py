@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 
 from manipctl.errors import UserError
-from manipctl.geometry import RigidPose, homogeneous, quat_matrix, rpy_matrix
+from manipctl.geometry import homogeneous, quat_matrix, rpy_matrix
 from manipctl.geometry import transform_matrix as geometry_transform_matrix
 from manipctl.robot.hulls import collision_hull_urdf
 from manipctl.spec.description import RobotDescription
@@ -74,7 +74,6 @@ class SceneError(UserError):
 
 
 # --- rotations: manipctl.geometry (quaternions are [x, y, z, w] like the file format unless named wxyz) ------
-quat_xyzw_matrix = quat_matrix
 
 
 def matrix_quat_wxyz(rotation: np.ndarray) -> np.ndarray:
@@ -322,7 +321,7 @@ class _Frames:
     def local(self, pose: Pose) -> np.ndarray:
         """T_frame_pose of a file-format Pose (a named orientation taken in the frame's axes)."""
         if pose.quat_xyzw is not None:
-            rot = quat_xyzw_matrix(pose.quat_xyzw)
+            rot = quat_matrix(pose.quat_xyzw)
         elif pose.rpy is not None:
             rot = rpy_matrix(*pose.rpy)
         elif pose.orientation == "top_down":
@@ -492,7 +491,7 @@ def robot_spec(robot: RobotDescription, T_world_base: np.ndarray | None = None) 
     if T_world_base is not None:
         # the base link is a root of the URDF tree: every top-level robot body moves with the base
         for body in spec.worldbody.bodies:
-            T_body = homogeneous(quat_xyzw_matrix([*body.quat[1:], body.quat[0]]), body.pos)
+            T_body = homogeneous(quat_matrix([*body.quat[1:], body.quat[0]]), body.pos)
             _set_frame(body, T_world_base @ T_body)
     return spec
 
@@ -764,7 +763,6 @@ __all__ = [
     "GripperInfo",
     "MimicJoint",
     "ObjectInfo",
-    "RigidPose",
     "Scene",
     "SceneError",
     "add_cameras",
@@ -772,9 +770,6 @@ __all__ = [
     "add_objects",
     "add_world",
     "build_scene",
-    "homogeneous",
     "matrix_quat_wxyz",
-    "quat_xyzw_matrix",
-    "rpy_matrix",
     "transform_matrix",
 ]
