@@ -43,3 +43,18 @@ def test_shipped_files_carry_the_schema_modeline() -> None:
     for path in sorted((ROOT / "worlds").glob("*.yaml")):
         first = path.read_text(encoding="utf-8").splitlines()[0]
         assert first == "# yaml-language-server: $schema=../schema/world.schema.json", path
+
+
+def test_readme_layer_picture_is_the_layers_contract() -> None:
+    """The Development section draws the layers of `pyproject.toml`, top to bottom, and no contract has exceptions."""
+    import tomllib
+
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["importlinter"]
+    contracts = config["contracts"]
+    assert all("ignore_imports" not in c and "ignored_imports" not in c for c in contracts)
+    layers = next(c for c in contracts if c["id"] == "layers")["layers"]
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    picture = readme[readme.index("```\ncli ") + 4:]
+    picture = picture[: picture.index("```")]
+    drawn = [line.split("  ")[0].strip() for line in picture.splitlines() if line and not line.startswith(" ")]
+    assert drawn == [layer.replace("manipctl.", "") for layer in layers]
