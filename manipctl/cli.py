@@ -11,8 +11,8 @@ from typing import Annotated, Any, Literal, Protocol, TypeVar
 
 import typer
 
-from manipctl.errors import DiagnosticError, ExitCode, UserError
-from manipctl.spec.diagnostics import Diagnostic, printable, render
+from manipctl.errors import ExitCode, UserError
+from manipctl.spec.diagnostics import Diagnostic, DiagnosticError, printable, render
 
 app = typer.Typer(
     name="manipctl",
@@ -120,7 +120,12 @@ def validate(
         raise fail(f"unknown format '{fmt}': use text, json or github")
 
     def body() -> int:
-        report = validate_paths(paths or [], deep=deep)
+        if deep:
+            from manipctl.deep import validate_deep  # pinocchio and coal: only for --deep
+
+            report = validate_deep(paths or [])
+        else:
+            report = validate_paths(paths or [])
         if fmt == "json":
             print_json([d.as_dict() for d in [*report.diagnostics, *report.warnings]])
         else:
@@ -168,7 +173,7 @@ def steps(
 
     Example: manipctl steps --format markdown
     """
-    from manipctl.steps.registry import STEPS, markdown_table
+    from manipctl.spec.steps.registry import STEPS, markdown_table
 
     rows = [(name, spec.summary) for name, spec in STEPS.items()]
     if fmt == "json":
@@ -190,8 +195,8 @@ def robots(
 
     Example: manipctl robots --format json
     """
-    from manipctl.robot.description import load_description
-    from manipctl.robot.resources import available_robots
+    from manipctl.spec.description import load_description
+    from manipctl.spec.resources import available_robots
 
     def body() -> int:
         descs = [load_description(name) for name in available_robots()]

@@ -11,13 +11,14 @@ import pytest
 from typer.testing import CliRunner
 
 from manipctl.cli import app
+from manipctl.failures import FailureReason
 from manipctl.planning.bounds import JointClamp, StartClamped, StartOutOfBounds, check_start_bounds
 from manipctl.planning.cartesian import CartesianFailure, CartesianSuccess, cartesian_path, plan_lin
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.joint import COMPILED_RRTCONNECT, JointPlanRequest, plan_joint
-from manipctl.planning.types import FailureReason, PlanFailure, PlanSuccess
-from manipctl.robot.description import load_description
+from manipctl.planning.types import PlanFailure, PlanSuccess
 from manipctl.robot.model import RobotModel
+from manipctl.spec.description import load_description
 
 JOINT = "panda_joint1"
 
@@ -118,9 +119,9 @@ def test_plan_command_clamps_a_start_a_hair_outside_and_rejects_one_beyond_the_t
 
 def test_a_run_step_reports_the_clamp_and_fails_clearly_beyond_it(tmp_path: Path) -> None:
     from manipctl.resolve import resolve_task
-    from manipctl.runtime import RunContext
-    from manipctl.steps.base import CartesianOptions, StepError
-    from manipctl.steps.move import Move
+    from manipctl.runtime import RunContext, StepError
+    from manipctl.spec.steps.base import CartesianOptions
+    from manipctl.spec.steps.move import Move
 
     task = tmp_path / "clamp.yaml"
     task.write_text("name: clamp\nrobot: panda\nworld: tabletop\nsteps:\n  - move: ready\n")
@@ -147,7 +148,7 @@ def test_a_run_step_reports_the_clamp_and_fails_clearly_beyond_it(tmp_path: Path
 
 def test_the_tolerance_is_the_pipelines_start_state_max_bounds_error(tmp_path: Path) -> None:
     from manipctl.resolve import resolve_task
-    from manipctl.steps.move import Move
+    from manipctl.spec.steps.move import Move
 
     task = tmp_path / "tolerance.yaml"
     task.write_text("name: tolerance\nrobot: panda\nworld: tabletop\n"

@@ -36,9 +36,9 @@ def _tight_gap(tmp_path: Path) -> Path:
 def _at_ready(path: Path, approach: int = 2):  # type: ignore[no-untyped-def]
     """A run context and a dry run of `path`, both with the arm at the state the dry run reaches before step
     `approach` (the steps before it are a move and a gripper command), the fingers allowed on the cube."""
+    from manipctl import deep
     from manipctl.resolve import resolve_task
     from manipctl.runtime import RunContext
-    from manipctl.spec import deep
 
     resolved = resolve_task(path)
     ctx = RunContext(resolved, np.random.default_rng(resolved.task.seed))
@@ -89,9 +89,9 @@ def test_look_ahead_is_deterministic() -> None:
 
 
 def test_without_a_feasible_yaw_the_look_ahead_says_why_for_each(tmp_path: Path) -> None:
+    from manipctl.deep import dry_run
     from manipctl.planning.sequence import SequenceFailure
     from manipctl.resolve import resolve_task
-    from manipctl.spec.deep import dry_run
 
     path = _tight_gap(tmp_path)
     _, ctx, _ = _at_ready(path)
@@ -269,7 +269,7 @@ def test_bench_pick_reports_the_candidate_evaluation() -> None:
 def test_an_object_that_moved_makes_the_next_step_plan_again() -> None:
     """The plan assumed the cube where it was; moved by 1 cm (it slipped, something pushed it), the descent
     is planned again from the simulated state and aims at where the cube is now."""
-    from manipctl.sim.scene import RigidPose
+    from manipctl.geometry import RigidPose
 
     _, ctx, _ = _at_ready(FIXTURES / "narrow_gap.yaml")
     ctx.look_ahead()
@@ -295,7 +295,7 @@ def test_pick_look_ahead_puts_a_placeable_candidate_first() -> None:
     import manipctl.grasping.execute as execute
     from manipctl.resolve import resolve_task
     from manipctl.runtime import RunContext
-    from manipctl.steps.pick import Pick
+    from manipctl.spec.steps.pick import Pick
 
     resolved = resolve_task(FIXTURES / "place_between_walls.yaml")
     ctx = RunContext(resolved, np.random.default_rng(0))

@@ -9,20 +9,23 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from manipctl.perception.camera import DepthCamera, DepthImage, camera_pose
+from manipctl.detection import DepthImage
+from manipctl.geometry import quat_matrix, rpy_matrix
+from manipctl.perception.camera import DepthCamera, camera_pose
 from manipctl.perception.detector import AntipodalDetector, DetectedGrasp, GripperGeometry, to_tcp
 from manipctl.perception.pipeline import camera_in_world, candidates_in_world
 from manipctl.resolve import resolve_task
-from manipctl.robot.description import load_description
 from manipctl.robot.kinematics import IkSuccess
 from manipctl.robot.model import RobotModel
-from manipctl.robot.resources import worlds_dir
-from manipctl.runtime import RunContext
-from manipctl.sim.scene import Scene, build_scene, quat_xyzw_matrix, rpy_matrix, transform_matrix
+from manipctl.runtime import RunContext, StepError
+from manipctl.sim.scene import Scene, build_scene, transform_matrix
 from manipctl.sim.session import Session
+from manipctl.spec.description import load_description
 from manipctl.spec.loader import load_file
 from manipctl.spec.poses import Pose
+from manipctl.spec.resources import worlds_dir
 from manipctl.spec.scene import BoxObject, Camera, World
+from manipctl.spec.steps.detect_grasps import DetectGrasps
 from manipctl.spec.validation import validate_model
 from manipctl.steps import detect_grasps
 
@@ -221,7 +224,7 @@ def test_wrist_camera_pose_through_the_hand_eye_frame() -> None:
     # by hand: T_world_base * FK(panda_hand) * the calibration's (xyz, quaternion)
     T_hand = (ctx.T_world_base * ctx.robot.fk(ctx.q(), "panda_hand")).homogeneous
     extrinsic = np.eye(4)
-    extrinsic[:3, :3] = quat_xyzw_matrix([0.0, -0.0741, 0.0, 0.99725])
+    extrinsic[:3, :3] = quat_matrix([0.0, -0.0741, 0.0, 0.99725])
     extrinsic[:3, 3] = [0.06, 0.0, 0.03]
     assert np.allclose(T_frame_tree, T_hand @ extrinsic, atol=1e-9)
     # the simulator's camera (mounted on the panda_hand body) agrees with the frame tree
@@ -232,7 +235,7 @@ def test_wrist_camera_pose_through_the_hand_eye_frame() -> None:
 
 def test_detect_grasps_step_stores_world_grasps_for_pick() -> None:
     ctx = wrist_context()
-    step = detect_grasps.DetectGrasps.model_validate({"camera": "wrist", "max_grasps": 4, "store": "seen"})
+    step = DetectGrasps.model_validate({"camera": "wrist", "max_grasps": 4, "store": "seen"})
     outcome = detect_grasps.run(step, ctx, "detect")
     stored = ctx.state.detections["seen"]
     assert 0 < len(stored) <= 4 and "seen" in outcome.message
@@ -242,5 +245,5 @@ def test_detect_grasps_step_stores_world_grasps_for_pick() -> None:
     assert np.linalg.norm(best.position - cube) < 0.005
     # the Panda's TCP approaches along its z axis: straight down onto the table
     assert angle_deg(best.rotation[:, 2], np.array([0.0, 0.0, -1.0])) < 10.0
-    with pytest.raises(detect_grasps.StepError, match="unknown camera"):
-        detect_grasps.run(detect_grasps.DetectGrasps.model_validate({"camera": "nope"}), ctx, "detect")
+    with pytest.raises(StepError, match="unknown camera"):
+        detect_grasps.run(DetectGrasps.model_validate({"camera": "nope"}), ctx, "detect")

@@ -12,7 +12,8 @@ import pytest
 
 from manipctl.interpreter import run_task
 from manipctl.report import RunReport
-from manipctl.runtime import RunContext, se3
+from manipctl.robot.se3 import se3
+from manipctl.runtime import RunContext
 
 PANDA_HEADER = """name: {name}
 robot: panda
@@ -198,8 +199,8 @@ success:
 
 
 def test_the_dry_run_checks_the_place_the_run_will_make(tmp_path: Path) -> None:
+    from manipctl.deep import DeepSession, dry_run
     from manipctl.resolve import resolve_task
-    from manipctl.spec.deep import DeepSession, dry_run
 
     def report_of(target: str) -> tuple[dict[tuple[str, str], str], list[tuple[str, str]]]:
         path = tmp_path / "dry.yaml"

@@ -194,9 +194,9 @@ def test_generated_grasp_poses_are_reachable_by_the_robots_ik(generated: list[Ge
     """The annuli were measured with the project's IK: re-check the grasps and pre-grasps of some tasks."""
     pin = pytest.importorskip("pinocchio")
     from manipctl.planning.targets import top_down_rotation
-    from manipctl.robot.description import load_description
     from manipctl.robot.kinematics import IkOptions, IkSolver, IkSuccess
     from manipctl.robot.model import RobotModel
+    from manipctl.spec.description import load_description
 
     options = IkOptions(solver="trac", timeout=None, max_iterations=3000, attempts=3)
     rng = np.random.default_rng(0)
@@ -225,14 +225,14 @@ def test_deep_validation_finds_nothing_where_todays_rules_suffice(
     obstacles (today's first reachable grasp yaw may be a blocked one, issue 13 section 3), side grasps (IK
     solutions at a joint limit, sections 2-3) and task frames (section 4)."""
     pytest.importorskip("pinocchio")
-    from manipctl.spec.deep import DeepSession
+    from manipctl.deep import DeepSession, check_file_deep
 
     session = DeepSession()
     plain = ("pick_place", "multi_object", "platform", "planners", "pick_step")
     checked = 0
     for task, path in zip(generated, written, strict=True):
         if task.category in plain and checked < 12:
-            assert check_file(path, deep=True, session=session) == [], task.name
+            assert check_file_deep(path, session) == [], task.name
             checked += 1
     assert checked == 12
 

@@ -170,8 +170,8 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
     None when unsolved) and its planning time [ms], for writing the paths out (`bench mbm --paths-out`)."""
     from manipctl.planning.joint import JointPlanRequest, make_checker, plan_joint, prepare
     from manipctl.planning.types import PlanFailure, PlanSuccess
-    from manipctl.robot.description import load_description
     from manipctl.robot.model import RobotModel
+    from manipctl.spec.description import load_description
 
     problems = load_problems(archive, sets, per_set, indices)
     model = RobotModel(load_description(robot))

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
+from manipctl.failures import FailureReason
 from manipctl.grasping.candidates import (
     BoxShape,
     CylinderShape,
@@ -29,13 +30,12 @@ from manipctl.grasping.candidates import (
     pre_grasp_pose,
     sample_grasps,
 )
-from manipctl.grasping.types import GraspCandidate
+from manipctl.grasps import GraspCandidate
 from manipctl.planning.cartesian import CartesianFailure
 from manipctl.planning.sequence import LineSettings
-from manipctl.planning.types import FailureReason
 from manipctl.robot.kinematics import IkFailure
+from manipctl.runtime import StepError
 from manipctl.spec.scene import BoxObject, CylinderObject, MeshObject, SceneObject, SphereObject
-from manipctl.steps.base import StepError
 
 if TYPE_CHECKING:
     from manipctl.robot.model import Group

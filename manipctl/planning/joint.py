@@ -30,12 +30,14 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from manipctl.failures import FailureReason
 from manipctl.planning.bounds import JointClamp, StartOutOfBounds, check_start_bounds
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.edges import edge_count, edge_states
-from manipctl.planning.types import FailureReason, JointPath, PlanFailure, PlanResult, PlanSuccess
+from manipctl.planning.types import PlanFailure, PlanResult, PlanSuccess
 from manipctl.robot.model import Group, RobotModel
 from manipctl.spec.planning import PLANNER_PARAMETERS, planner_type
+from manipctl.trajectory import JointPath
 
 if TYPE_CHECKING:
     from manipctl.planning.spheres import SphereChecker
@@ -172,7 +174,8 @@ its construction costs (distance grid, spheres and, first in a process, loading 
 
 def _sphere_checker(world: CollisionWorld, group: Group, q_base: Array) -> StateChecker | None:
     """The sphere checker, or None when the robot or world has something it cannot model."""
-    from manipctl.planning.spheres import SphereChecker, UnsupportedModel
+    from manipctl.planning.spheres import SphereChecker
+    from manipctl.robot.chain import UnsupportedModel
 
     try:
         return SphereChecker(world, group, q_base)
@@ -771,7 +774,7 @@ def parse_joint_state(text: str, robot: RobotModel, group: Group, base: Array) -
             if not isinstance(n, str) or isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise UserError(f"bad joint state entry {n!r}: {v!r}")
             values[n] = float(v)
-        from manipctl.robot.description import fold_mimic_joints
+        from manipctl.spec.description import fold_mimic_joints
 
         try:  # a ROS / MoveIt joint state lists mimic joints too (the Panda's panda_finger_joint2)
             values, _ = fold_mimic_joints(robot.description.joints, values)
@@ -802,8 +805,8 @@ def plan_command(robot_ref: str, world_ref: str, start: str, goal: str, planner:
     from manipctl.errors import UserError
     from manipctl.planning.collision import world_from_reference
     from manipctl.planning.repair import TIMED_PLAN_ATTEMPTS, RepairedTrajectory, sample_checker, time_collision_free
-    from manipctl.robot.description import RobotNotFound, load_description
     from manipctl.robot.model import RobotModel
+    from manipctl.spec.description import RobotNotFound, load_description
     from manipctl.spec.planning import PlanningConfig, PlanRequestParams
 
     try:

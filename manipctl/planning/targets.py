@@ -1,6 +1,6 @@
 """TCP targets from the file format's terms: rotations, `top_down`, and top-down grasps of an object.
 
-Shared by the run (`manipctl.runtime`) and the kinematic dry run (`manipctl.spec.deep`), so that both aim at the
+Shared by the run (`manipctl.runtime`) and the kinematic dry run (`manipctl.deep`), so that both aim at the
 same poses. Pure functions of their inputs; no simulation.
 """
 
@@ -15,8 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from manipctl import geometry
-from manipctl.geometry import quat_matrix as quat_matrix  # re-exported: runtime, spec.deep (phase 2: from geometry)
-from manipctl.geometry import rot_z
+from manipctl.geometry import quat_matrix, rot_z
 from manipctl.robot.se3 import se3_from_transform
 from manipctl.spec.frames import AnchorKind, FrameChain, frame_chain
 from manipctl.spec.poses import Pose, Transform
