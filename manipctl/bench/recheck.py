@@ -49,8 +49,8 @@ from manipctl.bench.mbm import (
     problem_world,
 )
 from manipctl.planning.collision import CollisionWorld
-from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
+from manipctl.spec.description import load_description
 from manipctl.spec.suggest import closest
 
 END_TOLERANCE = 0.05
