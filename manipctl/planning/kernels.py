@@ -261,7 +261,7 @@ def _overlap(X: Array, i: int, j: int, sphere_prove: Array) -> bool:
     return bool(dx * dx + dy * dy + dz * dz < r * r)
 
 
-@kernel
+@leaf
 def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Array, motion: Array,
              joint_terms: Array, joint_links: Array, sphere_frame: Array, sphere_center: Array, sphere_reach: Array,
              sphere_prove: Array, geom_index: Array, grid_values: Array, grid_origin: Array, grid_index: Array,
@@ -275,7 +275,8 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
     done, deferred are scratch (frame poses (G + 1, 12), a joint transform (12,), sphere centers (S, 3),
     centers done per geometry (NE,), the spheres whose margins are made tight at the end (GG + GM, 2)).
     Arrays are passed one by one, not in tuples: unpacking a tuple of arrays per state costs reference
-    counting of each.
+    counting of each. Inlined into its callers (the walks of `edge_pass`, `rrtc._edge_free`): a call
+    passing ~30 arrays cost ~15 % of a state (measured on MBM edges: 1256 -> 1095 ns a state).
 
     A MAYBE does not end the scan: a later sphere may still prove a collision, which spares the exact
     check. `want_clearance`: make the clearance tight. The grid's margin of a sphere it clears is a lower
