@@ -367,3 +367,40 @@ def test_a_constant_contact_sends_every_state_to_the_exact_check(panda: RobotMod
     assert checker.undecided_pairs(Qg[:1]) == [None]  # all of them
     ab = np.ascontiguousarray(Qg[:2])
     assert not checker.valid_edge(ab, edge_count(ab, 0.01, 0.05), 1)
+
+
+def test_the_clearance_cap_keeps_what_a_clear_state_covers(panda: RobotModel,
+                                                           cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
+    """`_verdict` computes the clearance only up to the cap it is given (a walk of m states passes m + 1):
+    the verdict is the same as without a cap, and so are the states a clear state covers (all m from m
+    steps on, else ceil(steps) - 1), while the capped count never exceeds the cap."""
+    _, checker = cluttered
+    group = panda.group()
+    model = checker._model
+    T, A, X, done, clearance, deferred = kernels._scratch(model[0], model[2], model[6], model[10], model[12])
+    pending = np.empty(kernels.PENDING_PAIRS + 1, dtype=np.int64)
+
+    def cover(steps: float, m: int) -> int:
+        return m if steps >= m else max(0, int(np.ceil(steps)) - 1)
+
+    rng = np.random.default_rng(21)
+    clear = below = 0
+    for _ in range(600):
+        a = rng.uniform(group.lower, group.upper)
+        ab = np.array((a, np.clip(a + rng.uniform(-0.3, 0.3, group.dof), group.lower, group.upper)))
+        m = int(rng.integers(1, 10))
+        motion = kernels._edge_motion(ab, m, model[1], checker._joint_reach)
+        q = ab[0] + (ab[1] - ab[0]) * rng.random()
+        found = []
+        for cap in (np.inf, m + 1.0):
+            clearance[0] = cap
+            verdict = kernels._verdict(q, T, A, X, done, clearance, motion, *model, True, pending, deferred)
+            found.append((verdict, float(clearance[0])))
+        (verdict, free), (capped_verdict, capped) = found
+        assert verdict == capped_verdict
+        if verdict == kernels.CLEAR:
+            clear += 1
+            below += free < m
+            assert capped <= m + 1.0
+            assert cover(capped, m) == cover(free, m)
+    assert clear > 150 and 0 < below < clear  # both sides of the cap occur

@@ -148,6 +148,7 @@ def _edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array
         first_pick = False
         kernels._edge_state(borrowed(ab), n, mid, borrowed(q))
         stats[1] += 1
+        clearance[0] = n + 1.0  # the cap (see `kernels._verdict`): n steps or more cover the whole edge
         v = kernels._verdict(borrowed(q), borrowed(T), borrowed(A), borrowed(X), borrowed(done), borrowed(clearance),
                              borrowed(motion), joint_terms, joint_links, sphere_frame,
                              sphere_center, sphere_reach, sphere_prove, geom_index, grid_values, grid_origin,
