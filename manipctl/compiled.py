@@ -30,7 +30,8 @@ F = TypeVar("F", bound=Callable[..., Any])
 _NUMBA: Any = numba_config  # its options are set at import, from the environment: untyped
 
 
-COMPILED_SOURCES = ("compiled.py", "planning/kernels.py", "planning/rrtc.py", "robot/ik_kernels.py")
+COMPILED_SOURCES = ("compiled.py", "planning/convex.py", "planning/kernels.py", "planning/rrtc.py",
+                    "robot/ik_kernels.py")
 """Every module of the package with compiled functions (paths in the package); a test keeps it complete."""
 
 

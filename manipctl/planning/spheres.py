@@ -44,7 +44,7 @@ import pinocchio as pin
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError  # type: ignore[import-untyped]
 
 from manipctl.cache import cache_dir, cache_key, write_atomic
-from manipctl.planning import kernels
+from manipctl.planning import convex, kernels
 from manipctl.planning.collision import CollisionWorld, GeometryInfo
 from manipctl.robot.chain import UnsupportedModel, group_chain
 from manipctl.robot.model import Group
@@ -270,6 +270,48 @@ def geometry_spheres(geometry: coal.CollisionGeometry, spacing: float = DEFAULT_
         depth = -shape_sdf(geometry, spheres.centers)
         return SphereSet(spheres.centers, spheres.radii, np.where(depth > 0.0, depth, -np.inf))
     return spheres
+
+
+# --- exact bodies ----------------------------------------------------------------------------------------
+def body_shape(geometry: coal.CollisionGeometry) -> tuple[int, list[float], Array]:
+    """A coal shape as `manipctl.planning.convex` takes it: its kind, three parameters and its vertices
+    (a hull's, else none); NONE for a shape without a support function there."""
+    if isinstance(geometry, coal.Box):
+        return convex.BOX, [float(x) for x in np.asarray(geometry.halfSide, dtype=float)], np.zeros((0, 3))
+    if isinstance(geometry, coal.Sphere):
+        return convex.SPHERE, [float(geometry.radius), 0.0, 0.0], np.zeros((0, 3))
+    if isinstance(geometry, coal.Cylinder):
+        return convex.CYLINDER, [float(geometry.radius), float(geometry.halfLength), 0.0], np.zeros((0, 3))
+    if isinstance(geometry, coal.Capsule):
+        return convex.CAPSULE, [float(geometry.radius), float(geometry.halfLength), 0.0], np.zeros((0, 3))
+    if isinstance(geometry, coal.ConvexBase):
+        # coal's GJK treats a convex shape as the solid hull of its points, whose support is the best point
+        return convex.HULL, [0.0, 0.0, 0.0], np.asarray(geometry.points(), dtype=float).reshape(-1, 3)
+    return convex.NONE, [0.0, 0.0, 0.0], np.zeros((0, 3))
+
+
+def exact_bodies(bodies: Sequence[tuple[coal.CollisionGeometry, int, pin.SE3]], self_pairs: Sequence[tuple[int, int]],
+                 padding: float) -> convex.Exact:
+    """The arrays of `manipctl.planning.convex` for bodies (shape, frame, pose in that frame) and the
+    self-collision pairs (two body indices each)."""
+    body: list[list[int]] = []
+    params: list[list[float]] = []
+    poses: list[Array] = []
+    vertices: list[Array] = []
+    count = 0
+    for geometry, frame, pose in bodies:
+        kind, param, V = body_shape(geometry)
+        body.append([kind, count, count + len(V), frame])
+        params.append(param)
+        poses.append(np.c_[np.asarray(pose.rotation, dtype=float), np.asarray(pose.translation, dtype=float)].ravel())
+        vertices.append(V)
+        count += len(V)
+    return (np.array(body, dtype=np.int64).reshape(-1, 4),
+            np.array(params, dtype=np.float64).reshape(-1, 3),
+            np.ascontiguousarray(np.array(poses, dtype=np.float64).reshape(-1, 12)),
+            np.ascontiguousarray(np.concatenate([np.zeros((0, 3)), *vertices]), dtype=np.float64),
+            np.array(self_pairs, dtype=np.int64).reshape(-1, 2),
+            np.array([padding, convex.BAND], dtype=np.float64))
 
 
 # --- world distance grid --------------------------------------------------------------------------------
