@@ -1,6 +1,6 @@
 """The compiled convex test (`manipctl.planning.convex`) against coal: the same verdict for every pair it
-decides (random shapes of each kind at random poses), and ties within the band of the padding left to
-coal."""
+decides (random shapes of each kind at random poses, and the pairs the sphere model leaves undecided on
+MotionBenchMaker scenes), and ties within the band of the padding left to coal."""
 
 from __future__ import annotations
 
@@ -10,10 +10,11 @@ import coal
 import numpy as np
 import pinocchio as pin
 import pytest
+from mbm_problems import mbm_problem
 
-from manipctl.planning import convex
+from manipctl.planning import convex, kernels
 from manipctl.planning.collision import CollisionWorld
-from manipctl.planning.spheres import exact_bodies
+from manipctl.planning.spheres import SphereChecker, exact_bodies
 from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
 
@@ -150,3 +151,52 @@ def test_the_band_sends_ties_to_coal(hulls: list[coal.CollisionGeometry], paddin
             assert verdict == expected, (a, b, gap)
             if verdict != convex.UNDECIDED:
                 assert (verdict == convex.COLLIDES) == _coal_collides(a, Ta, b, Tb, padding)
+
+
+def _pair_distance(world: CollisionWorld, q: np.ndarray, k: int) -> float:
+    """coal's signed distance of checked pair k at full configuration q."""
+    built = world._build()
+    pin.updateGeometryPlacements(world.robot.model, built.data, built.gmodel, built.gdata, q)
+    i, j = built.pairs[k]
+    gi, gj = built.gmodel.geometryObjects[i].geometry, built.gmodel.geometryObjects[j].geometry
+    Ti, Tj = built.gdata.oMg[i], built.gdata.oMg[j]
+    return _coal_distance(gi, Ti, gj, Tj)
+
+
+@pytest.mark.parametrize(("name", "padding"), [("bookshelf_thin_0004", 0.0), ("box_0002", 0.0),
+                                               ("cage_0001", 0.01), ("table_pick_0001", 0.01)])
+def test_undecided_pairs_on_mbm_scenes_get_coals_verdict(panda: RobotModel, name: str, padding: float) -> None:
+    """Every pair the spheres leave undecided, at states near contact: the convex test's verdict (per
+    pair) is coal's wherever it decides, and it decides all but the ties."""
+    world, _, _, q_base = mbm_problem(panda, name)
+    world.padding = padding
+    group = panda.group()
+    checker = SphereChecker(world, group, q_base)
+    rng = np.random.default_rng(8)
+    A = rng.uniform(group.lower, group.upper, size=(150, group.dof))
+    B = np.clip(A + rng.uniform(-0.3, 0.3, size=A.shape), group.lower, group.upper)
+    Qg = np.vstack([a + (b - a) * t for a, b in zip(A, B, strict=True) for t in np.linspace(0, 1, 10)])
+    verdicts, pending = checker._verdicts(Qg)
+    maybe = np.flatnonzero(verdicts == kernels.MAYBE)
+    rows = [(r, int(c)) for r in maybe if pending[r, 0] > 0 for c in pending[r, 1:pending[r, 0] + 1]]
+    assert len(rows) > 100
+    single = np.zeros((len(rows), kernels.PENDING_PAIRS + 1), dtype=np.int64)
+    single[:, 0] = 1
+    single[:, 1] = [c for _, c in rows]
+    model, exact = checker._model, checker._exact_model
+    ours = convex.decide_states(np.ascontiguousarray(Qg[[r for r, _ in rows]]), single, model[0], model[1],
+                                len(model[6]), len(model[15]), exact)
+    Q = checker.full(Qg)
+    counts = {convex.FREE: 0, convex.COLLIDES: 0, convex.UNDECIDED: 0}
+    for (r, c), verdict in zip(rows, ours, strict=True):
+        counts[int(verdict)] += 1
+        k = int(checker._pair_of_code[c])
+        theirs = bool(world.pairs_in_collision(Q[r:r + 1], [np.array([k])])[0])
+        if verdict == convex.UNDECIDED:
+            assert abs(_pair_distance(world, Q[r], k) - padding) < 1e-3  # near contact, never far
+        else:
+            assert (verdict == convex.COLLIDES) == theirs, (r, c)
+    assert counts[convex.FREE] > 0 and counts[convex.COLLIDES] > 0
+    assert counts[convex.UNDECIDED] < 0.02 * len(rows)
+    # the checker's verdicts with the convex test in front of coal: still the exact ones
+    assert np.array_equal(checker.valid_states(Qg), ~world.in_collision_batch(Q))

@@ -500,6 +500,7 @@ class SphereChecker:
         frames: list[list[tuple[Array, float, int, float]]] = [[] for _ in range(len(joint_ids) + 1)]
         geom_frame: dict[int, int] = {}
         geom_T: dict[int, pin.SE3] = {}
+        frame_pose: dict[int, pin.SE3] = {}  # a moving geometry's pose in its frame
         moving_geoms: list[GeometryInfo] = []
         static_objects: list[GeometryInfo] = []
         for info in snap.geometries:
@@ -510,6 +511,7 @@ class SphereChecker:
             geom_T[info.index] = T_base_geom
             if info.is_robot or info.parent_joint > 0:
                 moving_geoms.append(info)
+                frame_pose[info.index] = T_frame_geom
                 spheres = geometry_spheres(info.geometry, spacing)
                 centers = spheres.centers @ np.asarray(T_frame_geom.rotation).T + np.asarray(T_frame_geom.translation)
                 for c, r, depth in zip(centers, spheres.radii, spheres.inner, strict=True):
@@ -654,6 +656,12 @@ class SphereChecker:
         for (gi, gj), k in world_pair.items():
             self._pair_of_code[geom_of[gi] * n_objects + object_row[gj]] = k
         self._pair_of_code[len(spheres_of) * n_objects:] = self_pair
+        # the convex test's bodies: the geometries in the kernels' order, then the static objects in theirs
+        geometry_of = {g.index: g.geometry for g in snap.geometries}
+        self._exact_model = exact_bodies(
+            [(geometry_of[g], geom_frame[g], frame_pose[g]) for g in spheres_of]
+            + [(o.geometry, 0, geom_T[o.index]) for o in static_objects],
+            [(geom_of[a], geom_of[b]) for a, b in pairs_self], padding)
         self._q_index = np.asarray(group.q_indices, dtype=np.int64)
         self._calls = 0
         self._states = 0
