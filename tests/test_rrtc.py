@@ -7,14 +7,13 @@ import numpy as np
 import pytest
 from mbm_problems import FIXTURES, mbm_problem
 
-from manipctl.planning import kernels, rrtc
+from manipctl.planning import convex, kernels, rrtc
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.edges import edge_count
 from manipctl.planning.joint import (
     COMPILED_RRTCONNECT,
     ExactChecker,
     JointPlanRequest,
-    make_checker,
     path_is_valid,
     plan_joint,
     resolve_planner_type,
@@ -85,22 +84,34 @@ def test_compiled_paths_are_collision_free_and_reproducible(panda: RobotModel, n
     assert np.array_equal(first.path.waypoints, second.path.waypoints)
 
 
-def test_undecided_edges_go_to_the_exact_check(panda: RobotModel) -> None:
-    # the narrow shelf needs motions close to contact: some edges reach coal, and the result is still exact
+def test_undecided_edges_are_decided_by_the_convex_test_with_the_exact_verdicts(panda: RobotModel) -> None:
+    """The narrow shelf needs motions close to contact. With the convex test declining every pair, the
+    states the spheres leave undecided go to coal (round trips); with it, compiled code decides them and
+    the paths are the same (the same verdicts), with few or no round trips left."""
     world, start, goal, q_base = mbm_problem(panda, "bookshelf_thin_0004")
     group = panda.group()
-    checker = make_checker(world, group, q_base, eager=True)
-    assert isinstance(checker, SphereChecker)
-    total = 0.0
-    for seed in range(3):
-        request = JointPlanRequest(start, goal, planner=COMPILED_RRTCONNECT, params={"range": 1.0},
-                                   planning_time=20.0, seed=seed)
-        result = plan_joint(world, group, request, q_base=q_base, checker=checker)
-        assert isinstance(result, PlanSuccess), result
-        assert path_is_valid(world, group, result.path, q_base, max_step=0.01)
-        total += result.details["exact_edges"]
-    assert total > 0
-    assert checker.stats.exact_states > 0
+    paths: dict[bool, list[np.ndarray]] = {True: [], False: []}
+    trips = {True: 0.0, False: 0.0}
+    coal_states: dict[bool, int] = {}
+    for decline in (True, False):
+        checker = SphereChecker(world, group, q_base)
+        if decline:
+            body, *rest = checker._exact_model
+            body = body.copy()
+            body[:, 0] = convex.NONE
+            checker._exact_model = (body, *rest)
+        for seed in range(3):
+            request = JointPlanRequest(start, goal, planner=COMPILED_RRTCONNECT, params={"range": 1.0},
+                                       planning_time=20.0, seed=seed)
+            result = plan_joint(world, group, request, q_base=q_base, checker=checker)
+            assert isinstance(result, PlanSuccess), result
+            assert path_is_valid(world, group, result.path, q_base, max_step=0.01)
+            paths[decline].append(result.path.waypoints)
+            trips[decline] += result.details["exact_edges"]
+        coal_states[decline] = checker.stats.exact_states
+    assert all(np.array_equal(a, b) for a, b in zip(paths[True], paths[False], strict=True))
+    assert trips[True] > 0 and coal_states[True] > 0
+    assert trips[False] < 0.2 * trips[True] and coal_states[False] < 0.1 * coal_states[True]
 
 
 def test_restarts_from_an_edge_budget_are_reproducible(panda: RobotModel) -> None:

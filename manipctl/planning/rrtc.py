@@ -15,11 +15,15 @@ by a linear scan (fast for the trees these problems grow; the trees are capped).
 Edges are checked by the sphere model first: an edge is free when every state is CLEAR (no sphere can
 touch anything) or covered by a clear state's clearance (each clear state covers its neighbours on both
 sides; the uncovered runs are bisected, coarse to fine), and blocked at a state that certainly collides.
-The states the spheres cannot decide (MAYBE, near contact) are collected; the search then returns to
-Python, the exact check (coal) decides them, and the search resumes with the answer. So every verdict is
-the exact checker's (see `manipctl.planning.spheres` for why CLEAR and COLLIDES are sound), and the states
-are the ones `manipctl.planning.edges.edge_states` gives (the same cut as the exact planner's).
-Shortcutting counts an undecided state as blocked: it only gives up a shortcut.
+The states the spheres cannot decide (MAYBE, near contact) are collected, and the convex test
+(`manipctl.planning.convex`: GJK on the hulls and primitives, coal's verdict wherever the distance is
+not within 10 um of the padding) decides their undecided pairs in compiled code. Only what it leaves (ties,
+a state with too many undecided pairs) sends the search back to Python: the exact check (coal) decides
+those, and the search resumes with the answer. So every verdict is the exact checker's (see
+`manipctl.planning.spheres` for why CLEAR and COLLIDES are sound), and the states are the ones
+`manipctl.planning.edges.edge_states` gives (the same cut as the exact planner's). Shortcutting counts
+a state the spheres cannot decide as blocked: it only gives up a shortcut (and keeps the paths what they
+were before the convex test).
 
 Randomness comes from the caller's `numpy.random.Generator`, through the kernels' random stream seeded
 from it (`manipctl.compiled.random_state`), so the same seed gives the same path. The search also returns to
@@ -37,7 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from manipctl.compiled import borrowed, kernel, random_state, uniform
-from manipctl.planning import kernels
+from manipctl.planning import convex, kernels
+from manipctl.planning.convex import Exact, borrowed_exact
 from manipctl.planning.edges import edge_count
 from manipctl.planning.kernels import CLEAR, COLLIDES, Model, borrowed_model
 
@@ -96,7 +101,7 @@ def borrowed_work(work: Work) -> Work:
 
 @kernel
 def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array, undecided: Array,
-              pending: Array, joint_reach: Array, model: Model) -> int:
+              pending: Array, joint_reach: Array, model: Model, exact: Exact) -> int:
     """The motion a -> b (a excluded) by the spheres: FREE when every state of `edge_states((a, b), n, 1)`
     is CLEAR or covered by a clear state's clearance (see `kernels.edge_pass` for the motion bound),
     BLOCKED at the first state that certainly collides, UNSURE when the exact check must decide.
@@ -106,14 +111,17 @@ def edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array,
     on, since a later state may prove a collision; UNSURE then means: free unless one of the stats[2]
     states in `undecided` collides (in one of its pending pairs). With no room left in `undecided` (or none
     given), UNSURE comes at the first such state with stats[2] = -1: the whole edge needs the exact check.
+    Before UNSURE, the convex test (`manipctl.planning.convex`, the bodies `exact`) decides the collected
+    states' pairs: BLOCKED when one certainly collides, FREE when all are certainly apart, else UNSURE with
+    only the states and pairs left (those within the test's band of the padding, or all of a state's pairs).
     stats[0] += 1 (edges), stats[1] += evaluated states."""
     work = edge_work(a.shape[0], _edge_count(a, b, max_step, segment), joint_reach, model)
-    return _edge_free(a, b, max_step, segment, stats, undecided, pending, joint_reach, model, work)
+    return _edge_free(a, b, max_step, segment, stats, undecided, pending, joint_reach, model, exact, work)
 
 
 @kernel
 def _edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array, undecided: Array,
-               pending: Array, joint_reach: Array, model: Model, work: Work) -> int:
+               pending: Array, joint_reach: Array, model: Model, exact: Exact, work: Work) -> int:
     """`edge_free` with its scratch `work` (`edge_work`)."""
     a, b, stats, undecided = borrowed(a), borrowed(b), borrowed(stats), borrowed(undecided)
     pending, joint_reach = borrowed(pending), borrowed(joint_reach)
@@ -177,7 +185,35 @@ def _edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array
             runs[tail % (n + 1), 0] = mid + cover + 1
             runs[tail % (n + 1), 1] = hi
             tail += 1
-    return UNSURE if stats[2] > 0 else FREE
+    if stats[2] > 0:
+        return _decide_undecided(undecided, pending, stats, joint_terms, joint_links, T, A, geom_index.shape[0],
+                                 objects.shape[0], exact)
+    return FREE
+
+
+@kernel
+def _decide_undecided(undecided: Array, pending: Array, stats: Array, joint_terms: Array, joint_links: Array,
+                      T: Array, A: Array, n_geoms: int, n_objects: int, exact: Exact) -> int:
+    """The verdict of an edge free unless one of its stats[2] undecided states (rows of `undecided`, their
+    pairs in `pending`) collides, by the convex test: BLOCKED when a pair certainly collides, FREE when
+    every pair is certainly apart, else UNSURE with the states left moved to the first stats[2] rows, each
+    with only its pairs left (see `convex.decide_state`). T, A: scratch."""
+    undecided, pending, stats = borrowed(undecided), borrowed(pending), borrowed(stats)
+    body, body_param, body_pose, vertices, self_pairs, limits = borrowed_exact(exact)
+    P, W, v, u = convex.exact_scratch()
+    left = 0
+    for r in range(stats[2]):
+        verdict = convex.decide_state(undecided[r], pending[r], joint_terms, joint_links, T, A, body, body_param,
+                                      body_pose, vertices, self_pairs, limits, n_geoms, n_objects, P, W, v, u)
+        if verdict == convex.COLLIDES:
+            return BLOCKED
+        if verdict == convex.UNDECIDED:
+            if left != r:
+                undecided[left, :] = undecided[r]
+                pending[left, :] = pending[r]
+            left += 1
+    stats[2] = left
+    return UNSURE if left > 0 else FREE
 
 
 @kernel
@@ -199,7 +235,7 @@ def _nearest(trees: Array, size: int, t: int, x: Array) -> int:
 def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array, step: float,
            max_step: float, segment: float, chunk: int, answer: int, trees: Array, parents: Array, sizes: Array,
            state: Array, buf: Array, undecided: Array, pending: Array, work: Work, joint_reach: Array,
-           model: Model) -> int:
+           model: Model, exact: Exact) -> int:
     """Grow the trees for at most about `chunk` more edge checks: SOLVED, BUDGET, FULL or NEED_EXACT.
 
     trees (2, cap, dof) and parents (2, cap) int64 hold the start tree (0) and the goal tree (1); sizes
@@ -225,6 +261,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
     trees, parents, sizes, state = borrowed(trees), borrowed(parents), borrowed(sizes), borrowed(state)
     buf, undecided, pending, joint_reach = borrowed(buf), borrowed(undecided), borrowed(pending), borrowed(joint_reach)
     model = borrowed_model(model)
+    exact = borrowed_exact(exact)
     work = borrowed_work(work)
     dof = start.shape[0]
     first = state[0]
@@ -237,7 +274,8 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
         sizes[0] = 1
         sizes[1] = 1
         state[4] = 0
-        verdict = _edge_free(start, goal, max_step, segment, stats, undecided, pending, joint_reach, model, work)
+        verdict = _edge_free(start, goal, max_step, segment, stats, undecided, pending, joint_reach, model, exact,
+                             work)
         if verdict == UNSURE:
             state[7] = _DIRECT
             state[9] = 0
@@ -267,7 +305,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
                 for c in range(dof):
                     buf[0, c] = lower[c] + (upper[c] - lower[c]) * uniform(random)
             grown, k = _advance(trees, parents, sizes, t, buf[0], resume, answer, state, buf, step, max_step,
-                                segment, stats, undecided, pending, work, joint_reach, model)
+                                segment, stats, undecided, pending, work, joint_reach, model, exact)
             resume = False
             if grown == PENDING:
                 return NEED_EXACT
@@ -281,7 +319,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
             state[7] = _CONNECT
         o = 1 - t
         reached, j = _advance(trees, parents, sizes, o, buf[2], resume, answer, state, buf, step, max_step, segment,
-                              stats, undecided, pending, work, joint_reach, model)
+                              stats, undecided, pending, work, joint_reach, model, exact)
         resume = False
         if reached == PENDING:
             return NEED_EXACT
@@ -302,13 +340,14 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
 @kernel
 def _advance(trees: Array, parents: Array, sizes: Array, t: int, target: Array, resume: bool, answer: int,
              state: Array, buf: Array, step: float, max_step: float, segment: float, stats: Array,
-             undecided: Array, pending: Array, work: Work, joint_reach: Array, model: Model) -> tuple[int, int]:
+             undecided: Array, pending: Array, work: Work, joint_reach: Array, model: Model,
+             exact: Exact) -> tuple[int, int]:
     """Grow tree t toward `target` (`_grow`), or with `resume` settle the pending extension with the exact
     check's `answer`. A new pending extension keeps its near node in state[9] (its end is in buf[1])."""
     if resume:
         return _settle(trees, parents, sizes, t, state[9], buf[1], target, answer == 1)
     outcome, node = _grow(trees, parents, sizes, t, target, step, max_step, segment, buf[1], stats, undecided,
-                          pending, work, joint_reach, model)
+                          pending, work, joint_reach, model, exact)
     if outcome == PENDING:
         state[9] = node
     return outcome, node
@@ -334,7 +373,7 @@ def _settle(trees: Array, parents: Array, sizes: Array, t: int, near: int, new: 
 @kernel
 def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, step: float, max_step: float,
           segment: float, new: Array, stats: Array, undecided: Array, pending: Array, work: Work,
-          joint_reach: Array, model: Model) -> tuple[int, int]:
+          joint_reach: Array, model: Model, exact: Exact) -> tuple[int, int]:
     """Grow tree t toward `target` by at most `step` (the new state in `new`): (TRAPPED | ADVANCED |
     REACHED, the new node), (NO_ROOM, -1), or (PENDING, the near node) when the exact check must decide."""
     size = sizes[t]
@@ -352,7 +391,8 @@ def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, ste
     f = 1.0 if reach else step / d
     for c in range(target.shape[0]):
         new[c] = target[c] if reach else trees[t, near, c] + (target[c] - trees[t, near, c]) * f
-    verdict = _edge_free(trees[t, near], new, max_step, segment, stats, undecided, pending, joint_reach, model, work)
+    verdict = _edge_free(trees[t, near], new, max_step, segment, stats, undecided, pending, joint_reach, model,
+                         exact, work)
     if verdict == UNSURE:
         return PENDING, near
     return _settle(trees, parents, sizes, t, near, new, target, verdict == FREE)
@@ -360,7 +400,7 @@ def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, ste
 
 @kernel
 def shortcut(path: Array, random: Array, budget: int, max_step: float, segment: float, stats: Array,
-             joint_reach: Array, model: Model) -> Array:
+             joint_reach: Array, model: Model, exact: Exact) -> Array:
     """Shorten a free path with at most `budget` tries, checked by the spheres as in the search: greedy
     vertex reduction (from each kept vertex, the farthest vertex it connects to, trying the direct
     start-goal edge first; a try checks one edge), then random shortcuts between two points on different
@@ -369,6 +409,7 @@ def shortcut(path: Array, random: Array, budget: int, max_step: float, segment: 
     (`compiled.random_state`, advanced)."""
     stats, joint_reach = borrowed(stats), borrowed(joint_reach)
     model = borrowed_model(model)
+    exact = borrowed_exact(exact)
     m = path.shape[0]
     dof = path.shape[1]
     # no edge of the result is longer than the path: room for the states of any of them
@@ -394,7 +435,8 @@ def shortcut(path: Array, random: Array, budget: int, max_step: float, segment: 
                 j = i + 1
                 break
             used += 1
-            if _edge_free(path[i], path[j], max_step, segment, stats, none, no_pairs, joint_reach, model, own) == FREE:
+            if _edge_free(path[i], path[j], max_step, segment, stats, none, no_pairs, joint_reach, model, exact,
+                          own) == FREE:
                 break
             j -= 1
         keep[kept] = j
@@ -426,9 +468,10 @@ def shortcut(path: Array, random: Array, budget: int, max_step: float, segment: 
             continue
         a = P[ia] + (P[ia + 1] - P[ia]) * ((u - s[ia]) / max(s[ia + 1] - s[ia], 1e-12))
         b = P[ib] + (P[ib + 1] - P[ib]) * ((v - s[ib]) / max(s[ib + 1] - s[ib], 1e-12))
-        if not (_edge_free(P[ia], a, max_step, segment, stats, none, no_pairs, joint_reach, model, own) == FREE
-                and _edge_free(a, b, max_step, segment, stats, none, no_pairs, joint_reach, model, own) == FREE
-                and _edge_free(b, P[ib + 1], max_step, segment, stats, none, no_pairs, joint_reach, model,
+        if not (_edge_free(P[ia], a, max_step, segment, stats, none, no_pairs, joint_reach, model, exact,
+                           own) == FREE
+                and _edge_free(a, b, max_step, segment, stats, none, no_pairs, joint_reach, model, exact, own) == FREE
+                and _edge_free(b, P[ib + 1], max_step, segment, stats, none, no_pairs, joint_reach, model, exact,
                                own) == FREE):
             continue
         Q = np.empty((ia + 3 + (n - ib - 1), dof))
@@ -473,12 +516,12 @@ def _branch(trees: Array, parents: Array, t: int, k: int) -> list[Array]:
     return out
 
 
-def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, upper: Array, step: float,
+def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: Array, upper: Array, step: float,
           max_step: float, segment: float, time_limit: float, rng: np.random.Generator,
           exact_edge: Callable[[Array], bool], exact_states: Callable[[Array, Array], bool],
           restart_edges: int | None = None, capacity: int = NODE_CAPACITY) -> SearchResult:
     """Run the compiled RRTConnect from `start` to `goal` (group configurations, both collision-free)
-    within `time_limit` [s]; `model`: the sphere checker's lever arms and kernel model arrays
+    within `time_limit` [s]; `model`: the sphere checker's lever arms, kernel model arrays and exact bodies
     (`SphereChecker.kernel_model`); `exact_states(Qg, pending)`: whether the group configurations Qg
     (k, dof) are all collision-free by the exact check in their undecided pairs (`pending`, see
     `kernels._verdict`), asked for the states the spheres cannot decide;
@@ -499,7 +542,7 @@ def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, u
                 math.ceil(step / segment) + 1)
     undecided = np.empty((n_max, dof))
     pending = np.empty((n_max, kernels.PENDING_PAIRS + 1), dtype=np.int64)
-    work = edge_work(dof, n_max, *model)
+    work = edge_work(dof, n_max, model[0], model[1])
     random = random_state(rng)
     while True:
         trees = np.empty((2, capacity, dof))
@@ -542,7 +585,7 @@ def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, u
         restarts += 1
 
 
-def shorten(model: tuple[Array, Model], path: Array, rng: np.random.Generator, budget: int, max_step: float,
+def shorten(model: tuple[Array, Model, Exact], path: Array, rng: np.random.Generator, budget: int, max_step: float,
             segment: float) -> tuple[Array, int, int]:
     """`shortcut` of a free path with at most `budget` tries: (path, edges checked, states evaluated)."""
     stats = np.zeros(3, dtype=np.int64)

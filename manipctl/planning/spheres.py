@@ -774,10 +774,10 @@ class SphereChecker:
         contact: then every state goes to the exact check)."""
         return not self._always_exact
 
-    def kernel_model(self) -> tuple[Array, tuple[Array, ...]]:
-        """What the compiled planner (`manipctl.planning.rrtc`) takes: the lever arms and the kernels'
-        model arrays."""
-        return self._joint_reach, self._model
+    def kernel_model(self) -> tuple[Array, tuple[Array, ...], convex.Exact]:
+        """What the compiled planner (`manipctl.planning.rrtc`) takes: the lever arms, the kernels' model
+        arrays and the convex test's bodies."""
+        return self._joint_reach, self._model, self._exact_model
 
     def exact_free(self, Qg: Array, pending: Array) -> bool:
         """Whether the group configurations Qg (k, dof), states the spheres left undecided, are all
