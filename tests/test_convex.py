@@ -198,5 +198,7 @@ def test_undecided_pairs_on_mbm_scenes_get_coals_verdict(panda: RobotModel, name
             assert (verdict == convex.COLLIDES) == theirs, (r, c)
     assert counts[convex.FREE] > 0 and counts[convex.COLLIDES] > 0
     assert counts[convex.UNDECIDED] < 0.02 * len(rows)
-    # the checker's verdicts with the convex test in front of coal: still the exact ones
+    # the checker's verdicts with the convex test in front of coal: still the exact ones, with few states
+    # left to coal
     assert np.array_equal(checker.valid_states(Qg), ~world.in_collision_batch(Q))
+    assert checker.stats.exact_states <= max(2, 0.02 * len(maybe))

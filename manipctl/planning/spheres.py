@@ -1,6 +1,7 @@
 """A fast validity checker with exact verdicts: spheres fitted to the robot, a distance grid of the world,
-exact distances to primitive objects, compiled per-edge queries (`manipctl.planning.kernels`), and coal
-for every state the spheres cannot decide.
+exact distances to primitive objects, compiled per-edge queries (`manipctl.planning.kernels`), and for
+the pairs the spheres cannot decide, a compiled convex test (`manipctl.planning.convex`), then coal for
+the ties it leaves.
 
 Why: a per-state Python callback into pinocchio + coal costs 16-100 us, and OMPL's RRTConnect plus path
 shortcutting asks for thousands of states per query. Here one compiled call walks a whole edge (forward
@@ -26,7 +27,10 @@ MAYBE (coal decides):
   far: each joint step moves a sphere by at most |dq| times its distance from the joint's axis, bounded
   over all configurations by the chain's link lengths (`_lever_arms`). Two spheres of a self-collision
   pair approach each other only through the joints below their frames' common ancestor.
-So the verdict equals the exact check's; the spheres only decide how many states reach coal.
+- A MAYBE state's undecided pairs go to the convex test (GJK on the hulls and primitives), whose verdict
+  is coal's outside a band around the padding; the pairs within it go to coal.
+So the verdict equals the exact check's; the spheres and the convex test only decide how many states
+reach coal.
 """
 
 from __future__ import annotations
@@ -858,9 +862,28 @@ class SphereChecker:
                 pairs.append(ks)
         return some, pairs, rest
 
+    def _convex(self, Q: Array, pending: Array) -> tuple[Array, Array]:
+        """The convex test's verdicts (`convex.FREE`, COLLIDES or UNDECIDED, int8 (k,)) of full configurations
+        Q (k, nq) in their undecided pairs, and those pairs cut down to the ones left for coal."""
+        left = np.ascontiguousarray(pending, dtype=np.int64).copy()
+        Qg = np.ascontiguousarray(Q[:, self._q_index], dtype=np.float64)
+        verdicts = convex.decide_states(Qg, left, self._model[0], self._model[1], len(self._model[6]),
+                                        len(self._model[15]), self._exact_model)
+        return np.asarray(verdicts), left
+
     def _exact_states(self, Q: Array, pending: Array) -> Array:
         """Exact verdicts (True: collides) of full configurations Q (k, nq), each in the pairs the spheres
-        left undecided (`pending` rows); the other pairs are apart."""
+        left undecided (`pending` rows); the other pairs are apart. The convex test decides what it can,
+        coal the rest."""
+        verdicts, pending = self._convex(Q, pending)
+        out = verdicts == convex.COLLIDES
+        left = np.flatnonzero(verdicts == convex.UNDECIDED)
+        if len(left):
+            out[left] = self._coal_states(Q[left], pending[left])
+        return np.asarray(out)
+
+    def _coal_states(self, Q: Array, pending: Array) -> Array:
+        """coal's verdicts (True: collides) of full configurations Q (k, nq) in their `pending` pairs."""
         self._exact += len(Q)
         some, pairs, rest = self._split(pending)
         out = np.zeros(len(Q), dtype=bool)
@@ -871,7 +894,15 @@ class SphereChecker:
         return out
 
     def _collides(self, Q: Array, pending: Array) -> bool:
-        """Exact check of full configurations Q (k, nq) in their undecided pairs: whether any collides."""
+        """Exact check of full configurations Q (k, nq) in their undecided pairs: whether any collides (the
+        convex test first, coal for what it leaves)."""
+        verdicts, pending = self._convex(Q, pending)
+        if np.any(verdicts == convex.COLLIDES):
+            return True
+        left = verdicts == convex.UNDECIDED
+        Q, pending = Q[left], pending[left]
+        if not len(Q):
+            return False
         self._exact += len(Q)
         some, pairs, rest = self._split(pending)
         if some and self.world.pairs_in_collision(Q[some], pairs, stop_at_first=True).any():
