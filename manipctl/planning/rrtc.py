@@ -248,14 +248,14 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
     edges of up to undecided.shape[0] states); `random`: the stream the samples are drawn from
     (`compiled.random_state`, advanced).
 
-    NEED_EXACT: the spheres cannot decide the motion from node state[9] of the pending tree (the
-    iteration's tree while extending, the other one while connecting, the start tree for the direct
-    motion) to buf[1]: it is free unless one of its first state[2] undecided states collides (state[2]
-    = -1: the whole motion needs the exact check, see `edge_free`). Call again with `answer` 1 (free)
-    or 0 (collides), else -1. On SOLVED the path
-    runs from the start tree's root to its node state[5], then from the goal tree's node state[6] to its
-    root (the same configuration, or the two roots joined by the direct motion). `step` is the range
-    [rad]; `max_step` [rad] and `segment` [rad] cut the edges (see `edges.edge_count`)."""
+    NEED_EXACT: the spheres and the convex test cannot decide the motion from node state[9] of the
+    pending tree (the iteration's tree while extending, the other one while connecting, the start tree for
+    the direct motion) to buf[1]: it is free unless one of its first state[2] undecided states collides
+    in one of its pairs left in `pending` (state[2] = -1: the whole motion needs the exact check, see
+    `edge_free`). Call again with `answer` 1 (free) or 0 (collides), else -1. On SOLVED the path runs
+    from the start tree's root to its node state[5], then from the goal tree's node state[6] to its root
+    (the same configuration, or the two roots joined by the direct motion). `step` is the range [rad];
+    `max_step` [rad] and `segment` [rad] cut the edges (see `edges.edge_count`)."""
     start, goal, lower, upper = borrowed(start), borrowed(goal), borrowed(lower), borrowed(upper)
     random = borrowed(random)
     trees, parents, sizes, state = borrowed(trees), borrowed(parents), borrowed(sizes), borrowed(state)
