@@ -1,6 +1,7 @@
 """A fast validity checker with exact verdicts: spheres fitted to the robot, a distance grid of the world,
-exact distances to primitive objects, compiled per-edge queries (`manipctl.planning.kernels`), and coal
-for every state the spheres cannot decide.
+exact distances to primitive objects, compiled per-edge queries (`manipctl.planning.kernels`), and for
+the pairs the spheres cannot decide, a compiled convex test (`manipctl.planning.convex`), then coal for
+the ties it leaves.
 
 Why: a per-state Python callback into pinocchio + coal costs 16-100 us, and OMPL's RRTConnect plus path
 shortcutting asks for thousands of states per query. Here one compiled call walks a whole edge (forward
@@ -26,7 +27,10 @@ MAYBE (coal decides):
   far: each joint step moves a sphere by at most |dq| times its distance from the joint's axis, bounded
   over all configurations by the chain's link lengths (`_lever_arms`). Two spheres of a self-collision
   pair approach each other only through the joints below their frames' common ancestor.
-So the verdict equals the exact check's; the spheres only decide how many states reach coal.
+- A MAYBE state's undecided pairs go to the convex test (GJK on the hulls and primitives), whose verdict
+  is coal's outside a band around the padding; the pairs within it go to coal.
+So the verdict equals the exact check's; the spheres and the convex test only decide how many states
+reach coal.
 """
 
 from __future__ import annotations
@@ -44,7 +48,7 @@ import pinocchio as pin
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError  # type: ignore[import-untyped]
 
 from manipctl.cache import cache_dir, cache_key, write_atomic
-from manipctl.planning import kernels
+from manipctl.planning import convex, kernels
 from manipctl.planning.collision import CollisionWorld, GeometryInfo
 from manipctl.robot.chain import UnsupportedModel, group_chain
 from manipctl.robot.model import Group
@@ -272,6 +276,48 @@ def geometry_spheres(geometry: coal.CollisionGeometry, spacing: float = DEFAULT_
     return spheres
 
 
+# --- exact bodies ----------------------------------------------------------------------------------------
+def body_shape(geometry: coal.CollisionGeometry) -> tuple[int, list[float], Array]:
+    """A coal shape as `manipctl.planning.convex` takes it: its kind, three parameters and its vertices
+    (a hull's, else none); NONE for a shape without a support function there."""
+    if isinstance(geometry, coal.Box):
+        return convex.BOX, [float(x) for x in np.asarray(geometry.halfSide, dtype=float)], np.zeros((0, 3))
+    if isinstance(geometry, coal.Sphere):
+        return convex.SPHERE, [float(geometry.radius), 0.0, 0.0], np.zeros((0, 3))
+    if isinstance(geometry, coal.Cylinder):
+        return convex.CYLINDER, [float(geometry.radius), float(geometry.halfLength), 0.0], np.zeros((0, 3))
+    if isinstance(geometry, coal.Capsule):
+        return convex.CAPSULE, [float(geometry.radius), float(geometry.halfLength), 0.0], np.zeros((0, 3))
+    if isinstance(geometry, coal.ConvexBase):
+        # coal's GJK treats a convex shape as the solid hull of its points, whose support is the best point
+        return convex.HULL, [0.0, 0.0, 0.0], np.asarray(geometry.points(), dtype=float).reshape(-1, 3)
+    return convex.NONE, [0.0, 0.0, 0.0], np.zeros((0, 3))
+
+
+def exact_bodies(bodies: Sequence[tuple[coal.CollisionGeometry, int, pin.SE3]], self_pairs: Sequence[tuple[int, int]],
+                 padding: float) -> convex.Exact:
+    """The arrays of `manipctl.planning.convex` for bodies (shape, frame, pose in that frame) and the
+    self-collision pairs (two body indices each)."""
+    body: list[list[int]] = []
+    params: list[list[float]] = []
+    poses: list[Array] = []
+    vertices: list[Array] = []
+    count = 0
+    for geometry, frame, pose in bodies:
+        kind, param, V = body_shape(geometry)
+        body.append([kind, count, count + len(V), frame])
+        params.append(param)
+        poses.append(np.c_[np.asarray(pose.rotation, dtype=float), np.asarray(pose.translation, dtype=float)].ravel())
+        vertices.append(V)
+        count += len(V)
+    return (np.array(body, dtype=np.int64).reshape(-1, 4),
+            np.array(params, dtype=np.float64).reshape(-1, 3),
+            np.ascontiguousarray(np.array(poses, dtype=np.float64).reshape(-1, 12)),
+            np.ascontiguousarray(np.concatenate([np.zeros((0, 3)), *vertices]), dtype=np.float64),
+            np.array(self_pairs, dtype=np.int64).reshape(-1, 2),
+            np.array([padding, convex.BAND], dtype=np.float64))
+
+
 # --- world distance grid --------------------------------------------------------------------------------
 def _box_sdf(P: Array, half: Array) -> Array:
     q = np.abs(P) - half
@@ -458,6 +504,7 @@ class SphereChecker:
         frames: list[list[tuple[Array, float, int, float]]] = [[] for _ in range(len(joint_ids) + 1)]
         geom_frame: dict[int, int] = {}
         geom_T: dict[int, pin.SE3] = {}
+        frame_pose: dict[int, pin.SE3] = {}  # a moving geometry's pose in its frame
         moving_geoms: list[GeometryInfo] = []
         static_objects: list[GeometryInfo] = []
         for info in snap.geometries:
@@ -468,6 +515,7 @@ class SphereChecker:
             geom_T[info.index] = T_base_geom
             if info.is_robot or info.parent_joint > 0:
                 moving_geoms.append(info)
+                frame_pose[info.index] = T_frame_geom
                 spheres = geometry_spheres(info.geometry, spacing)
                 centers = spheres.centers @ np.asarray(T_frame_geom.rotation).T + np.asarray(T_frame_geom.translation)
                 for c, r, depth in zip(centers, spheres.radii, spheres.inner, strict=True):
@@ -612,6 +660,12 @@ class SphereChecker:
         for (gi, gj), k in world_pair.items():
             self._pair_of_code[geom_of[gi] * n_objects + object_row[gj]] = k
         self._pair_of_code[len(spheres_of) * n_objects:] = self_pair
+        # the convex test's bodies: the geometries in the kernels' order, then the static objects in theirs
+        geometry_of = {g.index: g.geometry for g in snap.geometries}
+        self._exact_model = exact_bodies(
+            [(geometry_of[g], geom_frame[g], frame_pose[g]) for g in spheres_of]
+            + [(o.geometry, 0, geom_T[o.index]) for o in static_objects],
+            [(geom_of[a], geom_of[b]) for a, b in pairs_self], padding)
         self._q_index = np.asarray(group.q_indices, dtype=np.int64)
         self._calls = 0
         self._states = 0
@@ -724,10 +778,10 @@ class SphereChecker:
         contact: then every state goes to the exact check)."""
         return not self._always_exact
 
-    def kernel_model(self) -> tuple[Array, tuple[Array, ...]]:
-        """What the compiled planner (`manipctl.planning.rrtc`) takes: the lever arms and the kernels'
-        model arrays."""
-        return self._joint_reach, self._model
+    def kernel_model(self) -> tuple[Array, tuple[Array, ...], convex.Exact]:
+        """What the compiled planner (`manipctl.planning.rrtc`) takes: the lever arms, the kernels' model
+        arrays and the convex test's bodies."""
+        return self._joint_reach, self._model, self._exact_model
 
     def exact_free(self, Qg: Array, pending: Array) -> bool:
         """Whether the group configurations Qg (k, dof), states the spheres left undecided, are all
@@ -808,9 +862,28 @@ class SphereChecker:
                 pairs.append(ks)
         return some, pairs, rest
 
+    def _convex(self, Q: Array, pending: Array) -> tuple[Array, Array]:
+        """The convex test's verdicts (`convex.FREE`, COLLIDES or UNDECIDED, int8 (k,)) of full configurations
+        Q (k, nq) in their undecided pairs, and those pairs cut down to the ones left for coal."""
+        left = np.ascontiguousarray(pending, dtype=np.int64).copy()
+        Qg = np.ascontiguousarray(Q[:, self._q_index], dtype=np.float64)
+        verdicts = convex.decide_states(Qg, left, self._model[0], self._model[1], len(self._model[6]),
+                                        len(self._model[15]), self._exact_model)
+        return np.asarray(verdicts), left
+
     def _exact_states(self, Q: Array, pending: Array) -> Array:
         """Exact verdicts (True: collides) of full configurations Q (k, nq), each in the pairs the spheres
-        left undecided (`pending` rows); the other pairs are apart."""
+        left undecided (`pending` rows); the other pairs are apart. The convex test decides what it can,
+        coal the rest."""
+        verdicts, pending = self._convex(Q, pending)
+        out = verdicts == convex.COLLIDES
+        left = np.flatnonzero(verdicts == convex.UNDECIDED)
+        if len(left):
+            out[left] = self._coal_states(Q[left], pending[left])
+        return np.asarray(out)
+
+    def _coal_states(self, Q: Array, pending: Array) -> Array:
+        """coal's verdicts (True: collides) of full configurations Q (k, nq) in their `pending` pairs."""
         self._exact += len(Q)
         some, pairs, rest = self._split(pending)
         out = np.zeros(len(Q), dtype=bool)
@@ -821,7 +894,15 @@ class SphereChecker:
         return out
 
     def _collides(self, Q: Array, pending: Array) -> bool:
-        """Exact check of full configurations Q (k, nq) in their undecided pairs: whether any collides."""
+        """Exact check of full configurations Q (k, nq) in their undecided pairs: whether any collides (the
+        convex test first, coal for what it leaves)."""
+        verdicts, pending = self._convex(Q, pending)
+        if np.any(verdicts == convex.COLLIDES):
+            return True
+        left = verdicts == convex.UNDECIDED
+        Q, pending = Q[left], pending[left]
+        if not len(Q):
+            return False
         self._exact += len(Q)
         some, pairs, rest = self._split(pending)
         if some and self.world.pairs_in_collision(Q[some], pairs, stop_at_first=True).any():
