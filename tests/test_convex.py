@@ -15,8 +15,8 @@ from mbm_problems import mbm_problem
 from manipctl.planning import convex, kernels
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.spheres import SphereChecker, exact_bodies
-from manipctl.robot.description import load_description
 from manipctl.robot.model import RobotModel
+from manipctl.spec.description import load_description
 
 KINDS = ("box", "sphere", "cylinder", "capsule", "hull")
 IDENTITY = np.array([[1.0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0]])
