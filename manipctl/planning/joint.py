@@ -290,6 +290,14 @@ def resolve_planner_type(name: str) -> str:
     return full
 
 
+def _attempt_rng(seed: int, attempt: int) -> np.random.Generator:
+    """The generator of one planning attempt: `np.random.default_rng([seed mod 2**32, attempt, 1])`, built
+    from the entropy as uint32 words, which is the same seed sequence (the same stream) in 6 us instead of 12
+    (numpy converts a list of Python ints word by word)."""
+    entropy = np.array((int(seed) & 0xFFFFFFFF, attempt, 1), dtype=np.uint32)
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(entropy)))
+
+
 def _seed_ompl(seed: int) -> None:
     """Re-seed OMPL's process-wide seed generator (see the module docstring)."""
     from ompl import util as ou
@@ -355,12 +363,6 @@ class _Edges:
     def valid(self, a: Array, b: Array, *, include_start: bool = False) -> bool:
         """Whether the motion a -> b is collision-free (b included; a too with include_start)."""
         return self.valid_ab(np.array((a, b), dtype=np.float64), include_start=include_start)
-
-    def mark_valid(self, path: Array) -> None:
-        """Record every motion between consecutive waypoints of `path` (k, dof) as found valid at this cut
-        (by a planner that checked them itself)."""
-        P = np.ascontiguousarray(path, dtype=np.float64)
-        self._valid.update(P[k:k + 2].tobytes() for k in range(len(P) - 1))
 
     def checked(self, ab: Array) -> bool:
         """Whether the motion ab[0] -> ab[1] ((2, dof) float64, either direction) was checked valid, at
@@ -432,10 +434,10 @@ class _Prepared:
 
 def _check_bounds(q: Array, group: Group, tolerance: float, what: str) -> tuple[Array, str | None]:
     """Clamp q onto the group's bounds when within `tolerance` outside; else an error message."""
-    low = q < group.lower
-    high = q > group.upper
-    bad = [k for k in range(len(q)) if (low[k] and group.lower[k] - q[k] > tolerance)
-           or (high[k] and q[k] - group.upper[k] > tolerance)]
+    # on Python floats: a query's fixed cost, where numpy's scalar indexing took 5 us for seven joints
+    values, lower, upper = q.tolist(), group.lower.tolist(), group.upper.tolist()
+    bad = [k for k, (x, lo, hi) in enumerate(zip(values, lower, upper, strict=True))
+           if (x < lo and lo - x > tolerance) or (x > hi and x - hi > tolerance)]
     if bad:
         parts = [f"{group.joint_names[k]} = {q[k]:.4f} outside [{group.lower[k]:.4f}, {group.upper[k]:.4f}]"
                  for k in bad]
@@ -454,7 +456,7 @@ def prepare(world: CollisionWorld, group: Group, request: JointPlanRequest,
     for name, q in (("start", start), ("goal", goal)):
         if q.shape != (group.dof,):
             raise ValueError(f"{name} must have {group.dof} values ({', '.join(group.joint_names)}), got {q.size}")
-        if not np.all(np.isfinite(q)):
+        if not all(map(math.isfinite, q.tolist())):  # Python floats: 0.5 us, numpy's isfinite and all 3.5 us
             raise ValueError(f"{name} has non-finite values")
     bounds = check_start_bounds(start, group.joint_names, group.lower, group.upper,
                                 request.start_state_max_bounds_error)
@@ -465,14 +467,18 @@ def prepare(world: CollisionWorld, group: Group, request: JointPlanRequest,
     if message is not None:
         return PlanFailure(FailureReason.GOAL_OUT_OF_BOUNDS, message)
     ends = np.array((start, goal))
-    full = np.repeat(base[None, :], 2, axis=0)
-    full[:, group.q_indices] = ends
-    # both in one call: the start, then the goal
-    free = ~world.in_collision_batch(full) if checker is None else checker.valid_states(ends)
+
+    def full() -> Array:
+        Q = np.repeat(base[None, :], 2, axis=0)
+        Q[:, group.q_indices] = ends
+        return Q
+
+    # both in one call: the start, then the goal (full configurations only when the checker needs them)
+    free = ~world.in_collision_batch(full()) if checker is None else checker.valid_states(ends)
     for k, (name, reason) in enumerate((("start", FailureReason.START_IN_COLLISION),
                                         ("goal", FailureReason.GOAL_IN_COLLISION))):
         if not free[k]:
-            return PlanFailure(reason, f"{name} state is in collision: {world.check(full[k]).describe()}")
+            return PlanFailure(reason, f"{name} state is in collision: {world.check(full()[k]).describe()}")
     return _Prepared(start, goal, base, bounds.clamps)
 
 
@@ -613,9 +619,11 @@ def _solve_restarting(planner_type: str, request: JointPlanRequest, group: Group
 
 
 def _solve_compiled(spheres: SphereChecker, request: JointPlanRequest, group: Group, start: Array, goal: Array,
-                    segment: float, edges: _Edges, rng: np.random.Generator, counts: dict[str, float]) -> Array | None:
-    """One attempt of the compiled RRTConnect (`manipctl.planning.rrtc`): the raw path, or None. Undecided
-    edges get the exact verdict through `edges`, undecided states through the sphere checker."""
+                    segment: float, edges: _Edges, rng: np.random.Generator,
+                    counts: dict[str, float]) -> tuple[Array | None, bool]:
+    """One attempt of the compiled RRTConnect (`manipctl.planning.rrtc`): the raw path, or None, and whether
+    the spheres found the direct start-goal motion free. Undecided edges get the exact verdict through
+    `edges`, undecided states through the sphere checker."""
     from manipctl.planning import rrtc
 
     found = rrtc.solve(spheres.kernel_model(), start, goal, group.lower, group.upper, _range(request.params, group),
@@ -625,16 +633,17 @@ def _solve_compiled(spheres: SphereChecker, request: JointPlanRequest, group: Gr
     counts["compiled_edges"] += found.edges
     counts["restarts"] += found.restarts
     counts["exact_edges"] += found.exact_edges
-    return found.path if found.solved else None
+    return (found.path if found.solved else None), found.direct_free
 
 
 def _shorten_compiled(spheres: SphereChecker, raw: Array, request: JointPlanRequest, segment: float,
-                      rng: np.random.Generator, counts: dict[str, float]) -> Array:
-    """The compiled shortcutting of a path the compiled planner found."""
+                      rng: np.random.Generator, counts: dict[str, float], direct_free: bool) -> Array:
+    """The compiled shortcutting of a path the compiled planner found (`direct_free`: whether the spheres
+    found its direct start-goal motion free; when not, the shortcutting does not check it again)."""
     from manipctl.planning import rrtc
 
     path, used, visited = rrtc.shorten(spheres.kernel_model(), raw, rng, request.simplify_checks, request.max_step,
-                                       segment)
+                                       segment, direct_blocked=not direct_free)
     spheres.count(used, visited)
     counts["compiled_edges"] += used
     return path
@@ -684,9 +693,10 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
         counts["ompl_fallback"] = 1.0  # the spheres cannot model this robot or world
     for attempt in range(attempts):
         t1 = time.perf_counter()
-        rng = np.random.default_rng([int(request.seed) & 0xFFFFFFFF, attempt, 1])
+        rng = _attempt_rng(request.seed, attempt)
+        direct_free = False
         if spheres is not None:
-            raw = _solve_compiled(spheres, request, group, start, goal, segment, edges, rng, counts)
+            raw, direct_free = _solve_compiled(spheres, request, group, start, goal, segment, edges, rng, counts)
         else:
             raw = _solve_restarting(planner_type, request, group, start, goal, edges, attempt,
                                     request.planning_time, counts)
@@ -698,14 +708,14 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
         path = raw
         if spheres is not None:
             if request.simplify:
-                path = _shorten_compiled(spheres, raw, request, segment, rng, counts)
-            # every edge of the compiled planner's path was found free at the planner's cut
-            edges.mark_valid(path)
+                path = _shorten_compiled(spheres, raw, request, segment, rng, counts, direct_free)
         elif request.simplify:
             path = _shortcut(raw, edges, request.simplify_checks, rng)
         t3 = time.perf_counter()
         spent["simplify_time"] += t3 - t2
-        ok, _ = _validate(edges, path)
+        # every edge of the compiled planner's path was found free at the planner's cut, which is at least as
+        # fine as the response check's: nothing is left to check
+        ok = spheres is not None or _validate(edges, path)[0]
         if not ok and path is not raw:
             # a shortcut splice cuts a checked edge at new points, so its states differ from the ones that
             # were checked: a grazing contact can show up there. The planner's own path is all checked edges.

@@ -69,7 +69,8 @@ def _edge_count(a: Array, b: Array, max_step: float, segment: float) -> int:
 
 
 Work = tuple[Array, ...]
-"""The scratch of the edge walk (`edge_work`), allocated once a search or a shortcutting, not once an edge."""
+"""The scratch of the edge walk (`edge_work`), allocated once a search call or a shortcutting, not once an
+edge."""
 
 
 @kernel
@@ -198,19 +199,20 @@ def _nearest(trees: Array, size: int, t: int, x: Array) -> int:
 @kernel
 def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array, step: float,
            max_step: float, segment: float, chunk: int, answer: int, trees: Array, parents: Array, sizes: Array,
-           state: Array, buf: Array, undecided: Array, pending: Array, work: Work, joint_reach: Array,
-           model: Model) -> int:
+           state: Array, buf: Array, undecided: Array, pending: Array, joint_reach: Array, model: Model) -> int:
     """Grow the trees for at most about `chunk` more edge checks: SOLVED, BUDGET, FULL or NEED_EXACT.
 
     trees (2, cap, dof) and parents (2, cap) int64 hold the start tree (0) and the goal tree (1); sizes
     (2,) their node counts (0 before the first call: the roots and the direct motion come first). `state`
-    (10,) int64: edges checked, states evaluated, the undecided states of the pending edge, iterations,
+    (11,) int64: edges checked, states evaluated, the undecided states of the pending edge, iterations,
     the tree this iteration extends, the join nodes (below), the phase, the node the other tree connects
-    to, and the pending edge's tree node; buf (3, dof): the sample, the pending edge's end, the state the
-    other tree connects to; `undecided` (m, dof) and `pending` (m, PENDING_PAIRS + 1): room for the states
-    the spheres cannot decide and their undecided pairs; `work`: the edge walk's scratch (`edge_work`, for
-    edges of up to undecided.shape[0] states); `random`: the stream the samples are drawn from
-    (`compiled.random_state`, advanced).
+    to, the pending edge's tree node, and the spheres' verdict of the direct motion (FREE, BLOCKED or
+    UNSURE); buf (3, dof): the sample, the pending edge's end, the state the other tree connects to;
+    `undecided` (m, dof) and `pending` (m, PENDING_PAIRS + 1): room for the states the spheres cannot
+    decide and their undecided pairs; `random`: the stream the samples are drawn from
+    (`compiled.random_state`, advanced). The edge walk's scratch (`edge_work`, for edges of up to
+    undecided.shape[0] states) is allocated here, each call: ~1 us, where handing it to Python and back
+    cost ~8 us a query (11 arrays boxed, then unboxed at every call).
 
     NEED_EXACT: the spheres cannot decide the motion from node state[9] of the pending tree (the
     iteration's tree while extending, the other one while connecting, the start tree for the direct
@@ -220,6 +222,17 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
     runs from the start tree's root to its node state[5], then from the goal tree's node state[6] to its
     root (the same configuration, or the two roots joined by the direct motion). `step` is the range
     [rad]; `max_step` [rad] and `segment` [rad] cut the edges (see `edges.edge_count`)."""
+    work = edge_work(start.shape[0], undecided.shape[0], joint_reach, model)
+    return _search(start, goal, lower, upper, random, step, max_step, segment, chunk, answer, trees, parents, sizes,
+                   state, buf, undecided, pending, work, joint_reach, model)
+
+
+@kernel
+def _search(start: Array, goal: Array, lower: Array, upper: Array, random: Array, step: float,
+            max_step: float, segment: float, chunk: int, answer: int, trees: Array, parents: Array, sizes: Array,
+            state: Array, buf: Array, undecided: Array, pending: Array, work: Work, joint_reach: Array,
+            model: Model) -> int:
+    """`search` with its scratch `work` (`edge_work`)."""
     start, goal, lower, upper = borrowed(start), borrowed(goal), borrowed(lower), borrowed(upper)
     random = borrowed(random)
     trees, parents, sizes, state = borrowed(trees), borrowed(parents), borrowed(sizes), borrowed(state)
@@ -238,6 +251,7 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
         sizes[1] = 1
         state[4] = 0
         verdict = _edge_free(start, goal, max_step, segment, stats, undecided, pending, joint_reach, model, work)
+        state[10] = verdict
         if verdict == UNSURE:
             state[7] = _DIRECT
             state[9] = 0
@@ -359,14 +373,60 @@ def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, ste
 
 
 @kernel
+def joined_path(trees: Array, parents: Array, k0: int, k1: int) -> Array:
+    """The path of a solved search (`search`): from the start tree's root to its node k0, then from the
+    goal tree's node k1 to its root, without repeated waypoints (the join node is in both trees)."""
+    dof = trees.shape[2]
+    n0 = 0
+    k = k0
+    while k >= 0:
+        n0 += 1
+        k = parents[0, k]
+    n1 = 0
+    k = k1
+    while k >= 0:
+        n1 += 1
+        k = parents[1, k]
+    raw = np.empty((n0 + n1, dof))
+    r = n0 - 1
+    k = k0
+    while k >= 0:
+        raw[r, :] = trees[0, k]
+        r -= 1
+        k = parents[0, k]
+    r = n0
+    k = k1
+    while k >= 0:
+        raw[r, :] = trees[1, k]
+        r += 1
+        k = parents[1, k]
+    m = 1
+    for r in range(1, n0 + n1):
+        same = True
+        for c in range(dof):
+            same = same and raw[r, c] == raw[r - 1, c]
+        if not same:
+            raw[m, :] = raw[r]
+            m += 1
+    return raw[:m].copy()
+
+
+@kernel
 def shortcut(path: Array, random: Array, budget: int, max_step: float, segment: float, stats: Array,
-             joint_reach: Array, model: Model) -> Array:
+             direct_blocked: bool, joint_reach: Array, model: Model) -> Array:
     """Shorten a free path with at most `budget` tries, checked by the spheres as in the search: greedy
     vertex reduction (from each kept vertex, the farthest vertex it connects to, trying the direct
     start-goal edge first; a try checks one edge), then random shortcuts between two points on different
     segments (a try checks the three edges the shortcut puts in, so that every edge of the result was
     found free). stats[0] counts the edges checked; `random`: the stream the shortcuts are drawn from
-    (`compiled.random_state`, advanced)."""
+    (`compiled.random_state`, advanced).
+
+    What is already known is not checked again, which changes no decision (every verdict is a function of
+    the edge alone): with `direct_blocked` the direct edge path[0] -> path[-1] counts as a try that failed
+    (the search's direct motion, which the spheres did not find free; a path of more than two waypoints
+    from `search` says so), and of a random shortcut's three edges the new one (a -> b, the one that
+    usually is blocked) is checked first, then the piece to the next vertex (where an undecided vertex, a
+    goal near contact, ends it at its first state), then the piece from the previous vertex."""
     stats, joint_reach = borrowed(stats), borrowed(joint_reach)
     model = borrowed_model(model)
     m = path.shape[0]
@@ -394,6 +454,9 @@ def shortcut(path: Array, random: Array, budget: int, max_step: float, segment: 
                 j = i + 1
                 break
             used += 1
+            if i == 0 and j == m - 1 and direct_blocked:
+                j -= 1
+                continue
             if _edge_free(path[i], path[j], max_step, segment, stats, none, no_pairs, joint_reach, model, own) == FREE:
                 break
             j -= 1
@@ -426,10 +489,10 @@ def shortcut(path: Array, random: Array, budget: int, max_step: float, segment: 
             continue
         a = P[ia] + (P[ia + 1] - P[ia]) * ((u - s[ia]) / max(s[ia + 1] - s[ia], 1e-12))
         b = P[ib] + (P[ib + 1] - P[ib]) * ((v - s[ib]) / max(s[ib + 1] - s[ib], 1e-12))
-        if not (_edge_free(P[ia], a, max_step, segment, stats, none, no_pairs, joint_reach, model, own) == FREE
-                and _edge_free(a, b, max_step, segment, stats, none, no_pairs, joint_reach, model, own) == FREE
+        if not (_edge_free(a, b, max_step, segment, stats, none, no_pairs, joint_reach, model, own) == FREE
                 and _edge_free(b, P[ib + 1], max_step, segment, stats, none, no_pairs, joint_reach, model,
-                               own) == FREE):
+                               own) == FREE
+                and _edge_free(P[ia], a, max_step, segment, stats, none, no_pairs, joint_reach, model, own) == FREE):
             continue
         Q = np.empty((ia + 3 + (n - ib - 1), dof))
         Q[: ia + 1] = P[: ia + 1]
@@ -463,14 +526,8 @@ class SearchResult:
     """Edges the spheres could not decide (checked by the exact checker)."""
     full: bool
     """Whether a tree reached NODE_CAPACITY (and the search restarted)."""
-
-
-def _branch(trees: Array, parents: Array, t: int, k: int) -> list[Array]:
-    out = []
-    while k >= 0:
-        out.append(trees[t, k])
-        k = int(parents[t, k])
-    return out
+    direct_free: bool
+    """Whether the spheres found the direct start-goal motion free (`shortcut`'s `direct_blocked` when not)."""
 
 
 def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, upper: Array, step: float,
@@ -499,20 +556,19 @@ def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, u
                 math.ceil(step / segment) + 1)
     undecided = np.empty((n_max, dof))
     pending = np.empty((n_max, kernels.PENDING_PAIRS + 1), dtype=np.int64)
-    work = edge_work(dof, n_max, *model)
     random = random_state(rng)
     while True:
         trees = np.empty((2, capacity, dof))
         parents = np.empty((2, capacity), dtype=np.int64)
         sizes = np.zeros(2, dtype=np.int64)
-        state = np.zeros(10, dtype=np.int64)
+        state = np.zeros(11, dtype=np.int64)
         buf = np.zeros((3, dof))
         answer = -1
         status = BUDGET
         while True:
             chunk = CHUNK_EDGES if restart_edges is None else min(CHUNK_EDGES, restart_edges - int(state[0]))
             status = search(s0, g0, lo, hi, random, step, max_step, segment, chunk, answer, trees, parents, sizes,
-                            state, buf, undecided, pending, work, *model)
+                            state, buf, undecided, pending, *model)
             answer = -1
             if status == NEED_EXACT:
                 exact += 1
@@ -530,24 +586,24 @@ def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, u
         edges += int(state[0])
         visited += int(state[1])
         iterations += int(state[3])
+        direct_free = int(state[10]) == FREE
         if status == SOLVED:
-            raw = np.array(_branch(trees, parents, 0, int(state[5]))[::-1] + _branch(trees, parents, 1, int(state[6])))
-            # the join node is in both trees: drop repeated waypoints
-            keep = np.ones(len(raw), dtype=bool)
-            keep[1:] = np.any(raw[1:] != raw[:-1], axis=1)
-            return SearchResult(True, raw[keep], edges, visited, iterations, restarts, exact, full)
+            raw = joined_path(trees, parents, int(state[5]), int(state[6]))
+            return SearchResult(True, raw, edges, visited, iterations, restarts, exact, full, direct_free)
         full = full or status == FULL
         if time.perf_counter() - t0 >= time_limit or (restart_edges is None and status != FULL):
-            return SearchResult(False, np.empty((0, dof)), edges, visited, iterations, restarts, exact, full)
+            return SearchResult(False, np.empty((0, dof)), edges, visited, iterations, restarts, exact, full,
+                                direct_free)
         restarts += 1
 
 
 def shorten(model: tuple[Array, Model], path: Array, rng: np.random.Generator, budget: int, max_step: float,
-            segment: float) -> tuple[Array, int, int]:
-    """`shortcut` of a free path with at most `budget` tries: (path, edges checked, states evaluated)."""
+            segment: float, *, direct_blocked: bool = False) -> tuple[Array, int, int]:
+    """`shortcut` of a free path with at most `budget` tries: (path, edges checked, states evaluated).
+    `direct_blocked`: the spheres did not find the motion path[0] -> path[-1] free (see `shortcut`)."""
     stats = np.zeros(3, dtype=np.int64)
     out = shortcut(np.ascontiguousarray(path, dtype=np.float64), random_state(rng), budget, max_step, segment, stats,
-                   *model)
+                   direct_blocked, *model)
     return np.asarray(out), int(stats[0]), int(stats[1])
 
 
@@ -565,6 +621,7 @@ __all__ = [
     "SearchResult",
     "edge_free",
     "edge_work",
+    "joined_path",
     "search",
     "shortcut",
     "shorten",
