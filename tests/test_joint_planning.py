@@ -266,3 +266,13 @@ def test_a_bad_parameter_value_is_an_error_for_every_planner(panda: RobotModel) 
     for planner in ("AORRTC", "RRTConnect"):
         with pytest.raises(ValueError):
             plan_joint(world, panda.group(), JointPlanRequest(start, goal, planner=planner, params={"range": "far"}))
+
+
+def test_an_attempts_generator_is_numpys_default_for_its_seed() -> None:
+    from manipctl.planning.joint import _attempt_rng
+
+    for seed, attempt in [(0, 0), (1, 0), (7, 2), (2**32 + 5, 1), (2**31 - 1, 0), (-3, 1)]:
+        expected = np.random.default_rng([seed & 0xFFFFFFFF, attempt, 1])
+        got = _attempt_rng(seed, attempt)
+        assert np.array_equal(got.bit_generator.random_raw(16), expected.bit_generator.random_raw(16))
+        assert got.uniform() == expected.uniform()

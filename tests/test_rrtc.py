@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from mbm_problems import FIXTURES, mbm_problem
 
+from manipctl.compiled import random_state
 from manipctl.planning import kernels, rrtc
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.edges import edge_count
@@ -158,3 +159,108 @@ def test_a_group_the_spheres_cannot_model_gets_ompl(panda: RobotModel) -> None:
     assert isinstance(result, PlanSuccess), result
     assert result.details["ompl_fallback"] == 1.0 and result.details["compiled_edges"] == 0
     assert path_is_valid(world, hand, result.path, panda.neutral())
+
+
+def _reference_shortcut(path: np.ndarray, random: np.ndarray, budget: int, model: tuple[np.ndarray, tuple[
+        np.ndarray, ...]]) -> tuple[np.ndarray, int]:
+    """The shortcutting as first written (every try checks its edges, a random shortcut's in path order), one
+    edge at a time through `rrtc.edge_free`: (path, edges checked)."""
+    from manipctl.compiled import uniform
+
+    stats = np.zeros(3, dtype=np.int64)
+    none = np.empty((0, path.shape[1]))
+    no_pairs = np.empty((0, kernels.PENDING_PAIRS + 1), dtype=np.int64)
+
+    def free(a: np.ndarray, b: np.ndarray) -> bool:
+        return bool(rrtc.edge_free(np.ascontiguousarray(a), np.ascontiguousarray(b), 0.01, 0.05, stats, none,
+                                   no_pairs, *model) == rrtc.FREE)
+
+    m, used, i, keep = len(path), 0, 0, [0]
+    while i < m - 1:
+        j = m - 1
+        while j > i + 1:
+            if used >= budget:
+                j = i + 1
+                break
+            used += 1
+            if free(path[i], path[j]):
+                break
+            j -= 1
+        keep.append(j)
+        i = j
+    P = path[keep]
+    while used < budget and len(P) > 2:
+        s = np.concatenate([[0.0], np.cumsum(np.sqrt(np.sum(np.diff(P, axis=0) ** 2, axis=1)))])
+        u, v = uniform(random) * s[-1], uniform(random) * s[-1]
+        u, v = min(u, v), max(u, v)
+        ia = min(int(np.searchsorted(s, u, side="right")) - 1, len(P) - 2)
+        ib = min(int(np.searchsorted(s, v, side="right")) - 1, len(P) - 2)
+        used += 1
+        if ib <= ia:
+            continue
+        a = P[ia] + (P[ia + 1] - P[ia]) * ((u - s[ia]) / max(s[ia + 1] - s[ia], 1e-12))
+        b = P[ib] + (P[ib + 1] - P[ib]) * ((v - s[ib]) / max(s[ib + 1] - s[ib], 1e-12))
+        if free(P[ia], a) and free(a, b) and free(b, P[ib + 1]):
+            P = np.vstack([P[: ia + 1], a[None], b[None], P[ib + 1:]])
+    return P, int(stats[0])
+
+
+@pytest.mark.parametrize("name", ["box_0002", "table_pick_0001", "bookshelf_thin_0004"])
+def test_the_shortcut_skips_known_verdicts_and_decides_the_same(panda: RobotModel, name: str) -> None:
+    # the direct edge the search found blocked is not checked again, and a random shortcut's new edge is
+    # checked before the pieces of the old ones: fewer checks, the same decisions, the same path
+    world, start, goal, q_base = mbm_problem(panda, name)
+    group = panda.group()
+    checker = SphereChecker(world, group, q_base)
+    model = checker.kernel_model()
+    exact = ExactChecker(world, group, q_base)
+    fewer = 0
+    for seed in range(4):
+        found = rrtc.solve(model, start, goal, group.lower, group.upper, 1.0, 0.01, 0.05, 20.0,
+                           np.random.default_rng(seed), lambda ab: exact.valid_edge(ab, edge_count(ab, 0.01, 0.05), 1),
+                           checker.exact_free)
+        assert found.solved and len(found.path) > 2
+        # a path of more than two waypoints: the direct motion was not free by the spheres
+        assert not found.direct_free
+        stats = np.zeros(3, dtype=np.int64)
+        no_room = np.empty((0, group.dof))
+        assert rrtc.edge_free(found.path[0], found.path[-1], 0.01, 0.05, stats, no_room,
+                              np.empty((0, kernels.PENDING_PAIRS + 1), dtype=np.int64), *model) != rrtc.FREE
+        rng = np.random.default_rng(100 + seed)
+        expected, checked = _reference_shortcut(found.path, random_state(np.random.default_rng(100 + seed)), 8,
+                                                model)
+        path, used, _ = rrtc.shorten(model, found.path, rng, 8, 0.01, 0.05, direct_blocked=True)
+        assert np.array_equal(path, expected)
+        assert used < checked
+        again, _, _ = rrtc.shorten(model, found.path, np.random.default_rng(100 + seed), 8, 0.01, 0.05)
+        assert np.array_equal(again, expected)
+        fewer += checked - used
+    assert fewer >= 4
+
+
+def test_a_free_direct_motion_is_the_path(panda: RobotModel) -> None:
+    world, start, _, q_base = mbm_problem(panda, "box_0002")
+    group = panda.group()
+    checker = SphereChecker(world, group, q_base)
+    goal = start + 0.02
+    found = rrtc.solve(checker.kernel_model(), start, goal, group.lower, group.upper, 1.0, 0.01, 0.05, 5.0,
+                       np.random.default_rng(0), lambda ab: False, checker.exact_free)
+    assert found.solved and found.direct_free and found.edges == 1
+    assert np.array_equal(found.path, np.array((start, goal)))
+
+
+def test_the_joined_path_drops_the_repeated_join_node() -> None:
+    rng = np.random.default_rng(3)
+    trees = rng.uniform(-1.0, 1.0, size=(2, 12, 3))
+    # start tree: 0 <- 1 <- 4 <- 7; goal tree: 0 <- 2 <- 5, node 5 at the start tree's node 7
+    parents = np.full((2, 12), -1, dtype=np.int64)
+    parents[0, [1, 4, 7]] = [0, 1, 4]
+    parents[1, [2, 5]] = [0, 2]
+    trees[1, 5] = trees[0, 7]
+    path = rrtc.joined_path(trees, parents, 7, 5)
+    assert np.array_equal(path, np.array([trees[0, 0], trees[0, 1], trees[0, 4], trees[0, 7], trees[1, 2],
+                                          trees[1, 0]]))
+    # the direct motion: both roots, and a single waypoint when they are the same configuration
+    assert np.array_equal(rrtc.joined_path(trees, parents, 0, 0), np.array([trees[0, 0], trees[1, 0]]))
+    trees[1, 0] = trees[0, 0]
+    assert np.array_equal(rrtc.joined_path(trees, parents, 0, 0), trees[0, :1])
