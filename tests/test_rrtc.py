@@ -264,3 +264,15 @@ def test_the_joined_path_drops_the_repeated_join_node() -> None:
     assert np.array_equal(rrtc.joined_path(trees, parents, 0, 0), np.array([trees[0, 0], trees[1, 0]]))
     trees[1, 0] = trees[0, 0]
     assert np.array_equal(rrtc.joined_path(trees, parents, 0, 0), trees[0, :1])
+
+
+def test_a_two_waypoint_path_is_not_shortened_and_the_stream_goes_on_the_same(panda: RobotModel) -> None:
+    world, start, _, q_base = mbm_problem(panda, "box_0002")
+    model = SphereChecker(world, panda.group(), q_base).kernel_model()
+    path = np.array((start, start + 0.02))
+    rng, again = np.random.default_rng(4), np.random.default_rng(4)
+    out, used, visited = rrtc.shorten(model, path, rng, 8, 0.01, 0.05)
+    assert np.array_equal(out, path) and out is not path and used == visited == 0
+    kernel = rrtc.shortcut(path, random_state(again), 8, 0.01, 0.05, np.zeros(3, dtype=np.int64), False, *model)
+    assert np.array_equal(kernel, path)
+    assert rng.uniform() == again.uniform()

@@ -601,9 +601,12 @@ def shorten(model: tuple[Array, Model], path: Array, rng: np.random.Generator, b
             segment: float, *, direct_blocked: bool = False) -> tuple[Array, int, int]:
     """`shortcut` of a free path with at most `budget` tries: (path, edges checked, states evaluated).
     `direct_blocked`: the spheres did not find the motion path[0] -> path[-1] free (see `shortcut`)."""
+    P = np.ascontiguousarray(path, dtype=np.float64)
+    random = random_state(rng)  # drawn in any case: `rng` goes on the same
+    if len(P) <= 2:
+        return P.copy(), 0, 0  # no vertex to drop and no two segments to join: nothing to try (~5 us)
     stats = np.zeros(3, dtype=np.int64)
-    out = shortcut(np.ascontiguousarray(path, dtype=np.float64), random_state(rng), budget, max_step, segment, stats,
-                   direct_blocked, *model)
+    out = shortcut(P, random, budget, max_step, segment, stats, direct_blocked, *model)
     return np.asarray(out), int(stats[0]), int(stats[1])
 
 
