@@ -38,7 +38,6 @@ import numpy as np
 
 from manipctl.compiled import borrowed, kernel, random_state, uniform
 from manipctl.planning import kernels
-from manipctl.planning.edges import edge_count
 from manipctl.planning.kernels import CLEAR, COLLIDES, Model, borrowed_model
 
 Array = np.ndarray
@@ -552,8 +551,7 @@ def solve(model: tuple[Array, Model], start: Array, goal: Array, lower: Array, u
     edges = visited = iterations = restarts = exact = 0
     full = False
     # room for every state of the longest edge the search checks: the direct motion, or one of `step`
-    n_max = max(edge_count(np.array((s0, g0)), max_step, segment), math.ceil(step / max_step) + 1,
-                math.ceil(step / segment) + 1)
+    n_max = max(_edge_count(s0, g0, max_step, segment), math.ceil(step / max_step) + 1, math.ceil(step / segment) + 1)
     undecided = np.empty((n_max, dof))
     pending = np.empty((n_max, kernels.PENDING_PAIRS + 1), dtype=np.int64)
     random = random_state(rng)
