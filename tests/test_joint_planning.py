@@ -89,8 +89,10 @@ def test_rrtconnect_on_an_mbm_problem_is_valid_and_deterministic(panda: RobotMod
 def test_narrow_shelf_problem(panda: RobotModel) -> None:
     world, start, goal, q_base = mbm_problem(panda, "bookshelf_thin_0004")
     group = panda.group()
+    # the budget is generous because it holds the sphere tier's first compile (~25 s alone, more on a loaded
+    # machine) when no earlier test has compiled the current kernels; the search itself takes ~0.1 s
     result = plan_joint(world, group, JointPlanRequest(start, goal, params={"range": 1.0}, seed=2,
-                                                       planning_time=20.0), q_base=q_base)
+                                                       planning_time=180.0), q_base=q_base)
     assert isinstance(result, PlanSuccess), result
     assert path_is_valid(world, group, result.path, q_base, max_step=0.01)
 
