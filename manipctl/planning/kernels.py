@@ -112,32 +112,45 @@ def _geometry_centers(e: int, T: Array, sphere_frame: Array, sphere_center: Arra
         _center(T, sphere_frame, sphere_center, i, X)
 
 
-@leaf
-def _node(u: float, n: int) -> int:
-    # the nearest node along one axis (u is in node units, shifted by 0.5); points outside the grid are
-    # clipped onto its border (branch-free: min/max, then truncation, which is the floor for u >= 0)
-    return int(min(max(u, 0.0), float(n - 1)))
+Grid = tuple[float, float, float, float, float, float, float, float, float, int, int, int]
+"""One grid's lookup constants (`_grid`), read once a state instead of once a lookup."""
 
 
 @leaf
-def _margin(X: Array, s: int, g: int, clear: float, fast: float, grid_values: Array, grid_origin: Array,
-            grid_index: Array) -> float:
-    """A lower bound of (distance to grid g's objects - `clear`) for sphere s (center X[s]) [m]; positive:
-    the grid clears the sphere (`fast`: clear + the grid's slack)."""
+def _grid(grid_origin: Array, grid_index: Array, g: int) -> Grid:
+    """Grid g's origin xyz, 1 / step, step, unit, its last node per axis (as floats), and its node counts
+    y, z and offset in grid_values. Why: read per lookup, the compiler reloads them after every store
+    (it cannot tell the model arrays from the scratch), ~15 % of a lookup (measured on MBM states)."""
+    return (grid_origin[g, 0], grid_origin[g, 1], grid_origin[g, 2], grid_origin[g, 3], grid_origin[g, 4],
+            grid_origin[g, 5], float(grid_index[g, 0] - 1), float(grid_index[g, 1] - 1), float(grid_index[g, 2] - 1),
+            grid_index[g, 1], grid_index[g, 2], grid_index[g, 3])
+
+
+@leaf
+def _node(u: float, top: float) -> int:
+    # the nearest node along one axis (u is in node units, shifted by 0.5; top: the last node); points
+    # outside the grid are clipped onto its border (branch-free: min/max, then truncation, which is the
+    # floor for u >= 0)
+    return int(min(max(u, 0.0), top))
+
+
+@leaf
+def _margin(X: Array, s: int, clear: float, fast: float, grid_values: Array, grid: Grid) -> float:
+    """A lower bound of (distance to the objects of the grid `grid` (`_grid`) - `clear`) for sphere s
+    (center X[s]) [m]; positive: the grid clears the sphere (`fast`: clear + the grid's slack)."""
     x, y, z = X[s, 0], X[s, 1], X[s, 2]
-    inv = grid_origin[g, 3]
-    i = _node((x - grid_origin[g, 0]) * inv + 0.5, grid_index[g, 0])
-    j = _node((y - grid_origin[g, 1]) * inv + 0.5, grid_index[g, 1])
-    k = _node((z - grid_origin[g, 2]) * inv + 0.5, grid_index[g, 2])
-    d = grid_values[grid_index[g, 3] + (i * grid_index[g, 1] + j) * grid_index[g, 2] + k] * grid_origin[g, 5]
+    ox, oy, oz, inv, step, unit, top_x, top_y, top_z, ny, nz, offset = grid
+    i = _node((x - ox) * inv + 0.5, top_x)
+    j = _node((y - oy) * inv + 0.5, top_y)
+    k = _node((z - oz) * inv + 0.5, top_z)
+    d = grid_values[offset + (i * ny + j) * nz + k] * unit
     if d > fast:
         return float(d - fast)
     if d <= clear:
         return float(d - clear)
-    step = grid_origin[g, 4]
-    dx = x - (grid_origin[g, 0] + step * i)
-    dy = y - (grid_origin[g, 1] + step * j)
-    dz = z - (grid_origin[g, 2] + step * k)
+    dx = x - (ox + step * i)
+    dy = y - (oy + step * j)
+    dz = z - (oz + step * k)
     return float(d - clear - math.sqrt(dx * dx + dy * dy + dz * dz))
 
 
@@ -237,16 +250,23 @@ def _refine(X: Array, s: int, g: int, clear: float, prove: float, objects: Array
     steps of motion[0, s]), else MAYBE, with the pairs it cannot decide noted in `pending` (codes: `code`
     + the object's row)."""
     out = CLEAR
+    # the center, the motion and the clearance in locals: kept in memory, every store to `pending` or
+    # `clearance` would reload them, and the clearance would chain each object's minimum through memory
+    x, y, z = X[s, 0], X[s, 1], X[s, 2]
+    per_step = motion[0, s]
+    steps = clearance[0]
     for r in range(grid_objects[g, 0], grid_objects[g, 1]):
         o = class_objects[r]
-        d = _object_distance(objects, o, X[s, 0], X[s, 1], X[s, 2])
+        d = _object_distance(objects, o, x, y, z)
         if d < prove:
+            clearance[0] = steps
             return COLLIDES
         if d > clear:
-            clearance[0] = min(clearance[0], _steps(d - clear, motion[0, s]))
+            steps = min(steps, _steps(d - clear, per_step))
         else:  # within reach, or no exact distance (nan)
             out = MAYBE
             _note(pending, code + o)
+    clearance[0] = steps
     return out
 
 
@@ -311,10 +331,11 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
         _center(T, sphere_frame, sphere_center, geom_index[e, 0], X)
     for g in range(n_grids):
         tighten = want_clearance and grid_objects[g, 2]
+        grid = _grid(grid_origin, grid_index, g)
         for r in range(grid_index[g, 4], grid_index[g, 5]):
             e = grid_geoms[r, 0]
             b = geom_index[e, 0]
-            m = _margin(X, b, g, grid_geom_clear[r, 0], grid_geom_clear[r, 1], grid_values, grid_origin, grid_index)
+            m = _margin(X, b, grid_geom_clear[r, 0], grid_geom_clear[r, 1], grid_values, grid)
             if tighten and not m > 0.0 and not math.isfinite(grid_geom_clear[r, 0]):
                 # the bounding sphere is too large for the grid: the exact distances can clear it
                 m = max(m, _exact_margin(X, b, g, grid_geom_clear[r, 2], objects, grid_objects, class_objects))
@@ -330,7 +351,7 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
             _geometry_centers(e, T, sphere_frame, sphere_center, geom_index, X, done)
             for t in range(grid_geoms[r, 1], grid_geoms[r, 2]):
                 s = grid_members[t]
-                m = _margin(X, s, g, member_clear[t, 0], member_clear[t, 1], grid_values, grid_origin, grid_index)
+                m = _margin(X, s, member_clear[t, 0], member_clear[t, 1], grid_values, grid)
                 if tighten and m > 0.0:
                     deferred[n_deferred, 0] = (n_rows + t) * n_grids + g
                     deferred[n_deferred, 1] = _steps(m, motion[0, s])
@@ -570,12 +591,12 @@ def fill_grid(values: Array, lo: Array, step: float, unit: float, cap: float, ob
 def grid_lookup(P: Array, grid_values: Array, grid_origin: Array, grid_index: Array, g: int) -> Array:
     """Values of the nearest nodes of grid g to the points P (k, 3) [m] (uint8 (k,))."""
     out = np.empty(P.shape[0], dtype=np.uint8)
+    ox, oy, oz, inv, _, _, top_x, top_y, top_z, ny, nz, offset = _grid(grid_origin, grid_index, g)
     for r in range(P.shape[0]):
-        inv = grid_origin[g, 3]
-        i = _node((P[r, 0] - grid_origin[g, 0]) * inv + 0.5, grid_index[g, 0])
-        j = _node((P[r, 1] - grid_origin[g, 1]) * inv + 0.5, grid_index[g, 1])
-        k = _node((P[r, 2] - grid_origin[g, 2]) * inv + 0.5, grid_index[g, 2])
-        out[r] = grid_values[grid_index[g, 3] + (i * grid_index[g, 1] + j) * grid_index[g, 2] + k]
+        i = _node((P[r, 0] - ox) * inv + 0.5, top_x)
+        j = _node((P[r, 1] - oy) * inv + 0.5, top_y)
+        k = _node((P[r, 2] - oz) * inv + 0.5, top_z)
+        out[r] = grid_values[offset + (i * ny + j) * nz + k]
     return out
 
 
