@@ -371,9 +371,10 @@ def test_a_constant_contact_sends_every_state_to_the_exact_check(panda: RobotMod
 
 def test_the_clearance_cap_keeps_what_a_clear_state_covers(panda: RobotModel,
                                                            cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
-    """`_verdict` computes the clearance only up to the cap it is given (a walk of m states passes m + 1):
-    the verdict is the same as without a cap, and so are the states a clear state covers (all m from m
-    steps on, else ceil(steps) - 1), while the capped count never exceeds the cap."""
+    """`_verdict` computes the clearance only up to the cap it is given (a walk of m states passes m + 1,
+    the bisection of `rrtc._edge_free` c + 1 for a state c states from the far end of its run): the verdict
+    is the same as without a cap, and so are the states a clear state covers (all m from m steps on, else
+    ceil(steps) - 1) up to c, while the capped count never exceeds the cap."""
     _, checker = cluttered
     group = panda.group()
     model = checker._model
@@ -384,23 +385,26 @@ def test_the_clearance_cap_keeps_what_a_clear_state_covers(panda: RobotModel,
         return m if steps >= m else max(0, int(np.ceil(steps)) - 1)
 
     rng = np.random.default_rng(21)
-    clear = below = 0
+    clear = below = run_below = 0
     for _ in range(600):
         a = rng.uniform(group.lower, group.upper)
         ab = np.array((a, np.clip(a + rng.uniform(-0.3, 0.3, group.dof), group.lower, group.upper)))
         m = int(rng.integers(1, 10))
         motion = kernels._edge_motion(ab, m, model[1], checker._joint_reach)
         q = ab[0] + (ab[1] - ab[0]) * rng.random()
+        c = int(rng.integers(0, m + 1))
         found = []
-        for cap in (np.inf, m + 1.0):
+        for cap in (np.inf, m + 1.0, c + 1.0):
             clearance[0] = cap
             verdict = kernels._verdict(q, T, A, X, done, clearance, motion, *model, True, pending, deferred)
             found.append((verdict, float(clearance[0])))
-        (verdict, free), (capped_verdict, capped) = found
-        assert verdict == capped_verdict
+        (verdict, free), (capped_verdict, capped), (run_verdict, run_capped) = found
+        assert verdict == capped_verdict == run_verdict
         if verdict == kernels.CLEAR:
             clear += 1
             below += free < m
-            assert capped <= m + 1.0
+            run_below += free < c
+            assert capped <= m + 1.0 and run_capped <= c + 1.0
             assert cover(capped, m) == cover(free, m)
-    assert clear > 150 and 0 < below < clear  # both sides of the cap occur
+            assert min(cover(run_capped, m), c) == min(cover(free, m), c)
+    assert clear > 150 and 0 < below < clear and 0 < run_below < clear  # both sides of the caps occur

@@ -156,7 +156,11 @@ def _edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array
         first_pick = False
         kernels._edge_state(borrowed(ab), n, mid, borrowed(q))
         stats[1] += 1
-        clearance[0] = n + 1.0  # the cap (see `kernels._verdict`): n steps or more cover the whole edge
+        # the cap (see `kernels._verdict`): with c = max(mid - lo, hi - mid), a clearance of c steps or more
+        # covers the whole run, which is all a clear state can add (the states beyond it are covered or
+        # visited already), so c + 1 (ceil(steps) - 1 reaches c) leaves the walk as it is and spares the
+        # exact distances and square roots that only a longer clearance would need
+        clearance[0] = max(mid - lo, hi - mid) + 1.0
         v = kernels._verdict(borrowed(q), borrowed(T), borrowed(A), borrowed(X), borrowed(done), borrowed(clearance),
                              borrowed(motion), joint_terms, joint_links, sphere_frame,
                              sphere_center, sphere_reach, sphere_prove, geom_index, grid_values, grid_origin,
