@@ -158,7 +158,7 @@ def test_plan_and_bench_commands_take_the_compiled_planner(panda: RobotModel) ->
     data = json.loads(bench.stdout)
     total = data["total"]
     assert total["valid"] == total["solved"] == 2 and total["invalid_paths"] == 0
-    assert data["warmup_ms"] > 0
+    assert data["warmup_ms"] > 0 and data["warmup_queries"] in (1, 2)  # until a path was shortcut, or both
 
 
 def test_a_group_the_spheres_cannot_model_gets_ompl(panda: RobotModel) -> None:

@@ -13,9 +13,10 @@ padding). Invalid problems are counted by reason, not hidden.
 Per valid problem: one planning query (`plan_joint`, seed derived from `--seed` and the problem) whose
 time covers the request adapters, the OMPL solve, shortcutting and the response check; the world and
 the sphere checker are built before the clock starts (their cost is reported as `setup_median_ms`).
-Before the timed queries, the first valid problem is planned once untimed (`warmup_ms`): the first query
-of a process loads the planner's code (OMPL's bindings, the compiled planner's kernels, compiled on
-their first use), which is no part of planning a problem.
+Before the timed queries, the first valid problems are planned untimed (`warmup_ms`) until one has a
+path of more than two waypoints (at most `_WARMUP_QUERIES`): the first queries of a process load the
+planner's code (OMPL's bindings, the compiled planner's kernels, compiled on their first use, the
+shortcutting's only for a path it can shorten), which is no part of planning a problem.
 Every returned path is re-checked independently of the planner's checker: exact coal (hulls), every
 state at most 0.01 rad apart per joint (`invalid_paths`).
 """
@@ -52,6 +53,10 @@ class MbmProblem:
     objects: dict[str, SceneObject]
     start: dict[str, float]
     goal: dict[str, float]
+
+
+_WARMUP_QUERIES = 10
+"""At most this many untimed warm-up queries (see the module docstring)."""
 
 
 def _read_member(tar: tarfile.TarFile, name: str, archive: Path) -> str:
@@ -196,13 +201,19 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
         )
 
     warmup_ms = 0.0
+    warmups = 0
     for set_name, problem in ((n, p) for n, items in problems.items() for p in items):
         world, request = query(set_name, problem)
-        if not isinstance(prepare(world, group, request, q_base), PlanFailure):
-            checker = make_checker(world, group, q_base, eager=True)
-            t0 = time.perf_counter()
-            plan_joint(world, group, request, q_base=q_base, checker=checker)
-            warmup_ms = (time.perf_counter() - t0) * 1e3
+        if isinstance(prepare(world, group, request, q_base), PlanFailure):
+            continue
+        checker = make_checker(world, group, q_base, eager=True)
+        t0 = time.perf_counter()
+        warm = plan_joint(world, group, request, q_base=q_base, checker=checker)
+        warmup_ms += (time.perf_counter() - t0) * 1e3
+        warmups += 1
+        # a path found as the direct motion is never shortcut: its kernels would then compile (tens of
+        # seconds) inside the first timed query with a longer path
+        if warmups >= _WARMUP_QUERIES or (isinstance(warm, PlanSuccess) and warm.details.get("raw_waypoints", 0) > 2):
             break
     for set_name, items in problems.items():
         times: list[float] = []
@@ -255,6 +266,7 @@ def run_mbm(archive: Path, *, sets: Iterable[str] | None = None, per_set: int | 
         "planning_time_limit_s": planning_time,
         "restart_checks": restart_checks,
         "warmup_ms": round(warmup_ms, 1),
+        "warmup_queries": warmups,
         "sets": result_sets,
         "total": _summary(totals, all_times, all_solve, all_setup, all_reasons),
     }
