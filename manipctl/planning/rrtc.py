@@ -247,8 +247,9 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
     (2,) their node counts (0 before the first call: the roots and the direct motion come first). `state`
     (11,) int64: edges checked, states evaluated, the undecided states of the pending edge, iterations,
     the tree this iteration extends, the join nodes (below), the phase, the node the other tree connects
-    to, the pending edge's tree node, and the spheres' verdict of the direct motion (FREE, BLOCKED or
-    UNSURE); buf (3, dof): the sample, the pending edge's end, the state the other tree connects to;
+    to, the pending edge's tree node, and the verdict of the direct motion by the spheres and the convex
+    test (FREE, BLOCKED or UNSURE); buf (3, dof): the sample, the pending edge's end, the state the other
+    tree connects to;
     `undecided` (m, dof) and `pending` (m, PENDING_PAIRS + 1): room for the states the spheres cannot
     decide and their undecided pairs; `random`: the stream the samples are drawn from
     (`compiled.random_state`, advanced). The edge walk's scratch (`edge_work`, for edges of up to
@@ -468,7 +469,8 @@ def shortcut(path: Array, random: Array, budget: int, max_step: float, segment: 
 
     What is already known is not checked again, which changes no decision (every verdict is a function of
     the edge alone): with `direct_blocked` the direct edge path[0] -> path[-1] counts as a try that failed
-    (the search's direct motion, which the spheres did not find free; a path of more than two waypoints
+    (the search's direct motion, which the spheres and the convex test did not find free, so neither
+    would the shortcut's check, where an undecided state ends an edge; a path of more than two waypoints
     from `search` says so), and of a random shortcut's three edges the new one (a -> b, the one that
     usually is blocked) is checked first, then the piece to the next vertex (where an undecided vertex, a
     goal near contact, ends it at its first state), then the piece from the previous vertex."""
@@ -575,7 +577,8 @@ class SearchResult:
     full: bool
     """Whether a tree reached NODE_CAPACITY (and the search restarted)."""
     direct_free: bool
-    """Whether the spheres found the direct start-goal motion free (`shortcut`'s `direct_blocked` when not)."""
+    """Whether the spheres and the convex test found the direct start-goal motion free (`shortcut`'s
+    `direct_blocked` when not)."""
 
 
 def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: Array, upper: Array, step: float,
