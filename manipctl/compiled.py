@@ -152,40 +152,170 @@ def uniform(state: Array) -> float:
     return float(_next(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
+# --- the sines and cosines of a configuration --------------------------------------------------------------
+# math.sin and math.cos compile to calls of the C library (numba has no vector math library here): with one
+# call of sincos per joint they were ~160 of the ~265 ns of a Panda's frame poses. The polynomials below take
+# all of a configuration's angles at once, in a loop the compiler turns into AVX-512 instructions (8 angles a
+# vector), ~35 ns for the 7 joints.
+_PIO2_HI = float.fromhex("0x1.921fb544p+0")
+"""pi / 2 truncated to 33 significant bits: k * _PIO2_HI is exact for |k| < 2**20."""
+_PIO2_MID = float.fromhex("0x1.0b4611a6p-34")
+"""The next 33 bits of pi / 2 (k * _PIO2_MID is exact as well)."""
+_PIO2_LO = float.fromhex("0x1.3198a2e037073p-69")
+"""pi / 2 - _PIO2_HI - _PIO2_MID rounded to double: the three sum to pi / 2 within 2e-37."""
+_TWO_OVER_PI = 2.0 / math.pi
+_ROUND = 6755399441055744.0
+"""1.5 * 2**52: x + _ROUND - _ROUND rounds x to the nearest integer (|x| < 2**51)."""
+SINCOS_BOUND = 32768.0
+"""Angles [rad] up to this magnitude take the polynomials (the quadrant k stays below 2**15, far inside the
+exact range of the reduction); larger ones and non-finite ones take math.sin and math.cos."""
+# Taylor coefficients (-1)**j / (2j + 1)! and (-1)**j / (2j)!: on |r| <= pi / 4 the first term left out is
+# below 5e-17 for the sine and 2e-18 for the cosine
+_S1, _S2, _S3, _S4, _S5, _S6, _S7 = ((-1.0) ** j / math.factorial(2 * j + 1) for j in range(1, 8))
+_C1, _C2, _C3, _C4, _C5, _C6, _C7, _C8 = ((-1.0) ** j / math.factorial(2 * j) for j in range(1, 9))
+
+
+@leaf
+def _sin_cos(x: float) -> tuple[float, float]:
+    """sin(x) and cos(x) for |x| <= SINCOS_BOUND, branch-free (anything for larger |x|).
+
+    x = k pi / 2 + r with k the nearest integer to x 2 / pi and |r| <= pi / 4 (Cody-Waite: k times each
+    part of pi / 2 is exact, so r carries only the rounding of the last steps); the polynomials
+    in r ** 2 are evaluated in Estrin's order (a shorter chain of dependent operations than Horner's), and k's
+    quadrant swaps and negates them. Against math.sin and math.cos the error is at most 2.2e-16 (measured on
+    3e6 angles; tests/test_compiled.py holds it below 1e-15) on every angle up to the bound."""
+    t = x * _TWO_OVER_PI + _ROUND
+    kf = t - _ROUND
+    r = ((x - kf * _PIO2_HI) - kf * _PIO2_MID) - kf * _PIO2_LO
+    k = np.int64(kf)
+    z = r * r
+    z2 = z * z
+    z4 = z2 * z2
+    ps = ((_S1 + _S2 * z) + (_S3 + _S4 * z) * z2) + ((_S5 + _S6 * z) + _S7 * z2) * z4
+    pc = ((_C1 + _C2 * z) + (_C3 + _C4 * z) * z2) + ((_C5 + _C6 * z) + (_C7 + _C8 * z) * z2) * z4
+    sin_r = r + (r * z) * ps
+    cos_r = 1.0 + z * pc
+    odd = (k & 1) != 0
+    s = cos_r if odd else sin_r
+    c = sin_r if odd else cos_r
+    return s * (1.0 - (k & 2)), c * (1.0 - ((k + 1) & 2))
+
+
+@leaf
+def sine_scratch(dof: int) -> Array:
+    """The scratch of `sines` (and `chain_frames`) for configurations of `dof` values: (3, 8 ceil(dof / 8))."""
+    return np.empty((3, 8 * ((dof + 7) // 8)))
+
+
+@leaf
+def sines(q: Array, W: Array) -> None:
+    """W[0, c], W[1, c] = sin(q[c]), 1 - cos(q[c]) for every c, all at once (W: `sine_scratch`, its row 2
+    takes q padded with zeros to whole vectors; the values past q's length are of no use).
+
+    Why the padding: the compiler vectorizes the loop 8 values wide and runs a shorter loop one value at a
+    time, so a 7-joint arm would not get a single vector step. Angles beyond SINCOS_BOUND (and non-finite
+    ones) are redone with math.sin and math.cos."""
+    n = q.shape[0]
+    m = W.shape[1]
+    if m < n or m % 8 != 0:
+        raise ValueError("sines: the scratch must come from sine_scratch")
+    for c in range(n):
+        x = q[c]
+        W[2, c] = x if abs(x) <= SINCOS_BOUND else 0.0
+    for c in range(n, m):
+        W[2, c] = 0.0
+    for c in range(m):
+        s, co = _sin_cos(W[2, c])
+        W[0, c] = s
+        W[1, c] = 1.0 - co
+    for c in range(n):
+        x = q[c]
+        if not abs(x) <= SINCOS_BOUND:
+            W[0, c] = math.sin(x)
+            W[1, c] = 1.0 - math.cos(x)
+
+
+@leaf
+def libm_sines(q: Array, W: Array) -> None:
+    """W[0, c], W[1, c] = sin(q[c]), 1 - cos(q[c]) from math.sin and math.cos (the C library), one call of
+    sincos a value: for the compiled IK, whose iterations are kept as they were with the C library's values
+    (its frame poses are a few per iteration, not the sphere checker's one per state of every edge)."""
+    for c in range(q.shape[0]):
+        x = q[c]
+        W[0, c] = math.sin(x)
+        W[1, c] = 1.0 - math.cos(x)
+
+
 # --- the poses of a chain's frames -----------------------------------------------------------------------
-@kernel
-def chain_frames(q: Array, joint_terms: Array, joint_links: Array, T: Array, A: Array) -> None:
-    """T[f] (3x4, row-major, 12 values) = pose of frame f in the base frame at group configuration q
-    (A: scratch of 12)."""
+@leaf
+def chain_poses(q: Array, joint_terms: Array, joint_links: Array, T: Array, W: Array) -> None:
+    """T[f] (3x4, row-major, 12 values) = pose of frame f in the base frame at group configuration q, from
+    the sines and cosines of q already in W (`sines` or `libm_sines`).
+
+    Each joint's transform is built in registers (12 values) and composed with its parent's pose without
+    a round trip through memory: the compiler could not tell that the scratch of the joint transform and T
+    do not overlap, and reloaded every value after each store. The sums are in the same order as before, so
+    the same sines give the same poses bit for bit (measured with the C library's sines: 264 -> 252 ns a
+    Panda state)."""
     T[0, :] = 0.0
     T[0, 0] = T[0, 5] = T[0, 10] = 1.0
     for k in range(joint_terms.shape[0]):
-        x = q[joint_links[k, 1]]
+        col = joint_links[k, 1]
         if joint_links[k, 2]:
-            for e in range(12):
-                A[e] = joint_terms[k, 0, e] + x * joint_terms[k, 3, e]
+            a, b, u, v = q[col], 0.0, 3, 3
         else:
-            s = math.sin(x)
-            c1 = 1.0 - math.cos(x)
-            for e in range(12):
-                A[e] = joint_terms[k, 0, e] + s * joint_terms[k, 1, e] + c1 * joint_terms[k, 2, e]
+            a, b, u, v = W[0, col], W[1, col], 1, 2
+        a0 = joint_terms[k, 0, 0] + a * joint_terms[k, u, 0] + b * joint_terms[k, v, 0]
+        a1 = joint_terms[k, 0, 1] + a * joint_terms[k, u, 1] + b * joint_terms[k, v, 1]
+        a2 = joint_terms[k, 0, 2] + a * joint_terms[k, u, 2] + b * joint_terms[k, v, 2]
+        a3 = joint_terms[k, 0, 3] + a * joint_terms[k, u, 3] + b * joint_terms[k, v, 3]
+        a4 = joint_terms[k, 0, 4] + a * joint_terms[k, u, 4] + b * joint_terms[k, v, 4]
+        a5 = joint_terms[k, 0, 5] + a * joint_terms[k, u, 5] + b * joint_terms[k, v, 5]
+        a6 = joint_terms[k, 0, 6] + a * joint_terms[k, u, 6] + b * joint_terms[k, v, 6]
+        a7 = joint_terms[k, 0, 7] + a * joint_terms[k, u, 7] + b * joint_terms[k, v, 7]
+        a8 = joint_terms[k, 0, 8] + a * joint_terms[k, u, 8] + b * joint_terms[k, v, 8]
+        a9 = joint_terms[k, 0, 9] + a * joint_terms[k, u, 9] + b * joint_terms[k, v, 9]
+        a10 = joint_terms[k, 0, 10] + a * joint_terms[k, u, 10] + b * joint_terms[k, v, 10]
+        a11 = joint_terms[k, 0, 11] + a * joint_terms[k, u, 11] + b * joint_terms[k, v, 11]
         p = joint_links[k, 0]
         o = k + 1
         for r in range(3):
-            p0, p1, p2 = T[p, 4 * r], T[p, 4 * r + 1], T[p, 4 * r + 2]
-            for c in range(4):
-                T[o, 4 * r + c] = p0 * A[c] + p1 * A[4 + c] + p2 * A[8 + c]
-            T[o, 4 * r + 3] += T[p, 4 * r + 3]
+            p0, p1, p2, p3 = T[p, 4 * r], T[p, 4 * r + 1], T[p, 4 * r + 2], T[p, 4 * r + 3]
+            T[o, 4 * r] = p0 * a0 + p1 * a4 + p2 * a8
+            T[o, 4 * r + 1] = p0 * a1 + p1 * a5 + p2 * a9
+            T[o, 4 * r + 2] = p0 * a2 + p1 * a6 + p2 * a10
+            T[o, 4 * r + 3] = (p0 * a3 + p1 * a7 + p2 * a11) + p3
+
+
+@kernel
+def chain_frames(q: Array, joint_terms: Array, joint_links: Array, T: Array, W: Array) -> None:
+    """T[f] (3x4, row-major, 12 values) = pose of frame f in the base frame at group configuration q
+    (W: scratch, `sine_scratch(q.shape[0])`), the sphere checker's forward kinematics.
+
+    The sines and cosines come from `sines`, not from the C library: they differ from math.sin and math.cos
+    by at most 2.2e-16 (2 units in the last place; the test allows 1e-15). A pair (s, 1 - c) off by e in
+    each turns a joint's transform by an angle of ~e and scales it by 1 + O(e), which moves a point by at
+    most e times its distance from the joint's axis: summed over the joints above a frame, for an arm of
+    ~1 m and 7 joints, below 1e-14 m. The sphere checker's margins (`spheres._ROUNDING`, 1e-9 m a sphere)
+    cover that many times over, so its CLEAR and COLLIDES stay sound. Measured on Panda states: 264 -> 97
+    ns a state (C library sines, the old transform -> `sines` and `chain_poses`)."""
+    sines(q, W)
+    chain_poses(q, joint_terms, joint_links, T, W)
 
 
 __all__ = [
     "CACHE",
     "COMPILED_SOURCES",
+    "SINCOS_BOUND",
     "borrowed",
     "chain_frames",
+    "chain_poses",
     "compiled_cache",
     "kernel",
     "leaf",
+    "libm_sines",
     "random_state",
+    "sine_scratch",
+    "sines",
     "uniform",
 ]

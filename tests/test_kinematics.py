@@ -13,6 +13,7 @@ import pinocchio as pin
 import pytest
 from typer.testing import CliRunner
 
+from manipctl import compiled
 from manipctl.cli import app
 from manipctl.failures import FailureReason
 from manipctl.robot.kinematics import (
@@ -377,7 +378,7 @@ def test_compiled_pose_and_jacobian_match_pinocchio(panda: RobotModel, frame: st
     group = panda.group()
     data = panda.model.createData()
     T = np.empty((len(links) + 1, 12))
-    A = np.empty(12)
+    A = compiled.sine_scratch(group.dof)
     R, p, J = np.empty((3, 3)), np.empty(3), np.empty((6, group.dof))
     for qg in np.random.default_rng(2).uniform(group.lower, group.upper, size=(20, group.dof)):
         q[group.q_indices] = qg

@@ -53,7 +53,7 @@ import math
 
 import numpy as np
 
-from manipctl.compiled import borrowed, chain_frames, kernel, leaf
+from manipctl.compiled import borrowed, chain_frames, kernel, leaf, sine_scratch
 
 Array = np.ndarray
 Exact = tuple[Array, Array, Array, Array, Array, Array]
@@ -338,7 +338,7 @@ def decide_state(q: Array, pending: Array, joint_terms: Array, joint_links: Arra
     """The verdict of group configuration q in its undecided pairs `pending` (count, codes; see
     `kernels._verdict`): COLLIDES when one of them certainly collides, FREE when all are certainly apart,
     else UNDECIDED with `pending` cut down to the pairs left (a count of -1, every pair, stays). T, A: the
-    frame poses' scratch (`chain_frames`); P, W, v, u: `exact_scratch`."""
+    scratch of `chain_frames` (frame poses, `sine_scratch`); P, W, v, u: `exact_scratch`."""
     count = pending[0]
     if count < 0:
         return UNDECIDED
@@ -370,7 +370,7 @@ def decide_states(Qg: Array, pending: Array, joint_terms: Array, joint_links: Ar
     place): int8 (m,) of FREE, COLLIDES or UNDECIDED."""
     body, body_param, body_pose, vertices, self_pairs, limits = borrowed_exact(exact)
     T = np.empty((joint_terms.shape[0] + 1, 12))
-    A = np.empty(12)
+    A = sine_scratch(Qg.shape[1])
     P, W, v, u = exact_scratch()
     out = np.empty(Qg.shape[0], dtype=np.int8)
     for r in range(Qg.shape[0]):

@@ -62,7 +62,7 @@ import math
 
 import numpy as np
 
-from manipctl.compiled import borrowed, chain_frames, kernel, leaf
+from manipctl.compiled import borrowed, chain_frames, kernel, leaf, sine_scratch
 
 Array = np.ndarray
 Model = tuple[Array, ...]
@@ -298,7 +298,7 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
     at most the whole edge, so a cap of its states + 1 spares exact distances and square roots that could
     not change what a clear state covers (measured on MBM edges: 1095 -> 1040 ns a state). Without
     `want_clearance` clearance[0] is not computed (0). The model arrays are described in the module docstring; T, A, X,
-    done, deferred are scratch (frame poses (G + 1, 12), a joint transform (12,), sphere centers (S, 3),
+    done, deferred are scratch (frame poses (G + 1, 12), the sines of `chain_frames`, sphere centers (S, 3),
     centers done per geometry (NE,), the spheres whose margins are made tight at the end (GG + GM, 2)).
     Arrays are passed one by one, not in tuples: unpacking a tuple of arrays per state costs reference
     counting of each. Inlined into its callers (the walks of `edge_pass`, `rrtc._edge_free`): a call
@@ -430,7 +430,8 @@ def _write_full(q: Array, q_base: Array, q_index: Array, out: Array) -> None:
 def _scratch(joint_terms: Array, sphere_frame: Array, geom_index: Array, grid_geoms: Array,
              grid_members: Array) -> tuple[Array, Array, Array, Array, Array, Array]:
     """The per-state scratch of `_verdict`: T, A, X, done, clearance, deferred."""
-    return (np.empty((joint_terms.shape[0] + 1, 12)), np.empty(12), np.empty((sphere_frame.shape[0], 3)),
+    return (np.empty((joint_terms.shape[0] + 1, 12)), sine_scratch(joint_terms.shape[0]),
+            np.empty((sphere_frame.shape[0], 3)),
             np.zeros(geom_index.shape[0], dtype=np.bool_), np.empty(1),
             np.empty((grid_geoms.shape[0] + grid_members.shape[0], 2)))
 
@@ -561,7 +562,7 @@ def sphere_centers(Q: Array, joint_terms: Array, joint_links: Array, sphere_fram
                    sphere_center: Array) -> Array:
     """Centers of every sphere [m] in the base frame for each row of Q (m, dof): shape (m, S, 3)."""
     T = np.empty((joint_terms.shape[0] + 1, 12))
-    A = np.empty(12)
+    A = sine_scratch(Q.shape[1])
     out = np.empty((Q.shape[0], sphere_frame.shape[0], 3))
     for r in range(Q.shape[0]):
         chain_frames(Q[r], joint_terms, joint_links, T, A)

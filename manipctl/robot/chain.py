@@ -3,7 +3,7 @@ in the frame of the nearest group joint above it, as A(q) = C + sin(q) K1 + (1 -
 every joint outside the group locked at the configuration the chain is built at.
 
 The sphere checker (`manipctl.planning.spheres`) and the compiled IK (`manipctl.robot.ik_kernels`) both
-evaluate forward kinematics with it (`manipctl.compiled.chain_frames`)."""
+evaluate forward kinematics with it (`manipctl.compiled.chain_frames`, `manipctl.compiled.chain_poses`)."""
 
 from __future__ import annotations
 

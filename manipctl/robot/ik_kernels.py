@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from manipctl.compiled import borrowed, chain_frames, kernel, uniform
+from manipctl.compiled import borrowed, chain_poses, kernel, libm_sines, sine_scratch, uniform
 
 Array = np.ndarray
 
@@ -36,8 +36,12 @@ the number of seeds given."""
 def _tcp_pose(q: Array, joint_terms: Array, joint_links: Array, tcp_frame: int, tcp: Array, T: Array, A: Array,
               R: Array, p: Array) -> None:
     """R (3, 3), p (3,): the frame's pose in the base frame at group configuration q; tcp (12,): its pose
-    (3x4, row-major) in kernel frame tcp_frame."""
-    chain_frames(q, joint_terms, joint_links, T, A)
+    (3x4, row-major) in kernel frame tcp_frame. T, A: the chain's scratch (`compiled.sine_scratch` for A); the
+    sines are the C library's (`compiled.libm_sines`): the sphere checker's polynomial ones differ in the last
+    bits, which moves a few queries' iteration counts (2000 TRAC-IK queries: 22815 -> 22823 iterations), and
+    the IK keeps its results."""
+    libm_sines(q, A)
+    chain_poses(q, joint_terms, joint_links, T, A)
     f = tcp_frame
     for r in range(3):
         for c in range(3):
@@ -197,7 +201,7 @@ def search(p_target: Array, R_target: Array, axis: Array, axis_target: Array, mo
     dof = q.shape[0]
     rows = 3 if mode == POSITION else 6
     T = np.empty((joint_terms.shape[0] + 1, 12))
-    A4 = np.empty(12)
+    A4 = sine_scratch(dof)
     R = np.empty((3, 3))
     p = np.empty(3)
     E = np.empty((3, 3))
