@@ -96,3 +96,46 @@ def test_the_sines_are_the_c_librarys_within_1e_15() -> None:
 def test_the_sines_want_their_scratch() -> None:
     with pytest.raises(ValueError, match="sine_scratch"):
         compiled.sines(np.zeros(9), compiled.sine_scratch(7))
+
+
+def _old_order_poses(q: np.ndarray, W: np.ndarray, joint_terms: np.ndarray, joint_links: np.ndarray) -> np.ndarray:
+    """The frame poses with the sums in the order of the kernels' first forward kinematics (per joint
+    A = (C + s K1) + c1 K2, then each entry (p0 a + p1 a') + p2 a'' (+ the parent's translation)),
+    in numpy's one-rounding-per-operation arithmetic."""
+    T = np.zeros((joint_terms.shape[0] + 1, 12))
+    T[0, [0, 5, 10]] = 1.0
+    for k in range(joint_terms.shape[0]):
+        col = joint_links[k, 1]
+        if joint_links[k, 2]:
+            A = joint_terms[k, 0] + q[col] * joint_terms[k, 3]
+        else:
+            A = (joint_terms[k, 0] + W[0, col] * joint_terms[k, 1]) + W[1, col] * joint_terms[k, 2]
+        P = T[joint_links[k, 0]]
+        for r in range(3):
+            row = (P[4 * r] * A[0:4] + P[4 * r + 1] * A[4:8]) + P[4 * r + 2] * A[8:12]
+            row[3] += P[4 * r + 3]
+            T[k + 1, 4 * r:4 * r + 4] = row
+    return T
+
+
+@pytest.mark.parametrize(("robot_name", "group_name"), [("panda", None), ("panda", "arm_and_hand"), ("so101", None)])
+def test_chain_poses_are_the_same_sums_bit_for_bit(robot_name: str, group_name: str | None) -> None:
+    """The same sines give the same poses bit for bit as the first forward kinematics' order of sums (the
+    compiled IK keeps its iterations that way), and chain_frames is chain_poses of `sines`; arm_and_hand
+    has a prismatic joint and 8 values (one whole vector of sines)."""
+    robot = RobotModel(load_description(robot_name))
+    group = robot.group(group_name) if group_name else robot.group()
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, robot.neutral())
+    chain = group_chain(robot.model, data, group)
+    T = np.empty((len(chain.joint_ids) + 1, 12))
+    T2 = np.empty_like(T)
+    W = compiled.sine_scratch(group.dof)
+    for qg in np.random.default_rng(4).uniform(group.lower, group.upper, size=(50, group.dof)):
+        compiled.libm_sines(qg, W)
+        compiled.chain_poses(qg, chain.joint_terms, chain.joint_links, T, W)
+        np.testing.assert_array_equal(T, _old_order_poses(qg, W, chain.joint_terms, chain.joint_links))
+        compiled.chain_frames(qg, chain.joint_terms, chain.joint_links, T2, W)
+        np.testing.assert_allclose(T2, T, rtol=0.0, atol=1e-14)
+        compiled.chain_poses(qg, chain.joint_terms, chain.joint_links, T, W)  # W holds sines() now
+        np.testing.assert_array_equal(T2, T)
