@@ -117,12 +117,14 @@ def random_state(rng: np.random.Generator) -> Array:
     """A xoshiro256** state (4,) uint64 drawn from `rng` (never all zero): 4 draws of
     `rng.integers(0, 2**64 - 1, dtype=uint64, endpoint=True)`. That full range takes one 64-bit output
     of the bit generator per draw, which for the generators in _RAW_UINT64 is a raw output: read that way,
-    the state and the generator's stream afterwards are the same, in 1 us instead of 14 (twice a plan)."""
-    if isinstance(rng.bit_generator, _RAW_UINT64):
-        state = np.asarray(rng.bit_generator.random_raw(4), dtype=np.uint64)
+    the state and the generator's stream afterwards are the same, in 1 us instead of 14 (twice a plan).
+    The all-zero test runs on Python ints (0.1 us; numpy's `any` takes ~1)."""
+    bits = rng.bit_generator
+    if isinstance(bits, _RAW_UINT64):
+        state: Array = bits.random_raw(4)  # (4,) uint64
     else:
         state = rng.integers(0, _UINT64_MAX, size=4, dtype=np.uint64, endpoint=True)
-    if not state.any():
+    if not any(state.tolist()):
         state[0] = 1
     return state
 

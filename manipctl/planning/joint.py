@@ -23,6 +23,7 @@ reproducible (it fails either way). All OMPL objects live inside functions (no n
 from __future__ import annotations
 
 import math
+import operator
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -435,10 +436,13 @@ class _Prepared:
     start_clamp: tuple[JointClamp, ...] = ()
 
 
-def _check_bounds(q: Array, group: Group, tolerance: float, what: str) -> tuple[Array, str | None]:
-    """Clamp q onto the group's bounds when within `tolerance` outside; else an error message."""
+def _check_bounds(q: Array, values: list[float], lower: list[float], upper: list[float], group: Group,
+                  tolerance: float, what: str) -> tuple[Array, str | None]:
+    """Clamp q (its values, and the group's bounds, as Python floats) onto the group's bounds when within
+    `tolerance` outside; else an error message."""
     # on Python floats: a query's fixed cost, where numpy's scalar indexing took 5 us for seven joints
-    values, lower, upper = q.tolist(), group.lower.tolist(), group.upper.tolist()
+    if _inside(values, lower, upper):
+        return q.copy(), None  # what np.clip gives, without its ~3 us
     bad = [k for k, (x, lo, hi) in enumerate(zip(values, lower, upper, strict=True))
            if (x < lo and lo - x > tolerance) or (x > hi and x - hi > tolerance)]
     if bad:
@@ -446,6 +450,11 @@ def _check_bounds(q: Array, group: Group, tolerance: float, what: str) -> tuple[
                  for k in bad]
         return q, f"{what} is out of bounds: " + "; ".join(parts)
     return np.clip(q, group.lower, group.upper), None
+
+
+def _inside(values: list[float], lower: list[float], upper: list[float]) -> bool:
+    """Whether every value is within its bounds (bounds included)."""
+    return all(map(operator.le, lower, values)) and all(map(operator.le, values, upper))
 
 
 def prepare(world: CollisionWorld, group: Group, request: JointPlanRequest,
@@ -456,17 +465,26 @@ def prepare(world: CollisionWorld, group: Group, request: JointPlanRequest,
     base = robot.neutral() if q_base is None else np.asarray(q_base, dtype=float)
     start = np.asarray(request.start, dtype=float).reshape(-1)
     goal = np.asarray(request.goal, dtype=float).reshape(-1)
+    dof = group.dof
+    values: list[list[float]] = []
     for name, q in (("start", start), ("goal", goal)):
-        if q.shape != (group.dof,):
-            raise ValueError(f"{name} must have {group.dof} values ({', '.join(group.joint_names)}), got {q.size}")
-        if not all(map(math.isfinite, q.tolist())):  # Python floats: 0.5 us, numpy's isfinite and all 3.5 us
+        if q.shape != (dof,):
+            raise ValueError(f"{name} must have {dof} values ({', '.join(group.joint_names)}), got {q.size}")
+        listed = q.tolist()
+        if not all(map(math.isfinite, listed)):  # Python floats: 0.5 us, numpy's isfinite and all 3.5 us
             raise ValueError(f"{name} has non-finite values")
-    bounds = check_start_bounds(start, group.joint_names, group.lower, group.upper,
-                                request.start_state_max_bounds_error)
-    if isinstance(bounds, StartOutOfBounds):
-        return PlanFailure(FailureReason.START_OUT_OF_BOUNDS, bounds.describe())
-    start = bounds.q
-    goal, message = _check_bounds(goal, group, request.goal_tolerance, "goal state")
+        values.append(listed)
+    lower, upper = group.lower.tolist(), group.upper.tolist()
+    clamps: tuple[JointClamp, ...] = ()
+    if _inside(values[0], lower, upper):
+        start = start.copy()  # what check_start_bounds gives a start within its bounds (np.clip: ~3 us)
+    else:
+        bounds = check_start_bounds(start, group.joint_names, group.lower, group.upper,
+                                    request.start_state_max_bounds_error)
+        if isinstance(bounds, StartOutOfBounds):
+            return PlanFailure(FailureReason.START_OUT_OF_BOUNDS, bounds.describe())
+        start, clamps = bounds.q, bounds.clamps
+    goal, message = _check_bounds(goal, values[1], lower, upper, group, request.goal_tolerance, "goal state")
     if message is not None:
         return PlanFailure(FailureReason.GOAL_OUT_OF_BOUNDS, message)
     ends = np.array((start, goal))
@@ -477,16 +495,19 @@ def prepare(world: CollisionWorld, group: Group, request: JointPlanRequest,
         return Q
 
     # both in one call: the start, then the goal (full configurations only when the checker needs them)
-    free = ~world.in_collision_batch(full()) if checker is None else checker.valid_states(ends)
-    for k, (name, reason) in enumerate((("start", FailureReason.START_IN_COLLISION),
-                                        ("goal", FailureReason.GOAL_IN_COLLISION))):
-        if not free[k]:
-            return PlanFailure(reason, f"{name} state is in collision: {world.check(full()[k]).describe()}")
-    return _Prepared(start, goal, base, bounds.clamps)
+    free = (~world.in_collision_batch(full()) if checker is None else checker.valid_states(ends)).tolist()
+    if not (free[0] and free[1]):
+        k = 0 if not free[0] else 1
+        name, reason = (("start", FailureReason.START_IN_COLLISION), ("goal", FailureReason.GOAL_IN_COLLISION))[k]
+        return PlanFailure(reason, f"{name} state is in collision: {world.check(full()[k]).describe()}")
+    return _Prepared(start, goal, base, clamps)
 
 
 def _space_extent(group: Group) -> float:
-    return float(np.linalg.norm(group.upper - group.lower))
+    """The diagonal of the joint box [rad]: what np.linalg.norm gives (the square root of the dot product, the
+    same double), without its ~1 us of argument handling."""
+    d = group.upper - group.lower
+    return math.sqrt(float(d.dot(d)))
 
 
 def _solve_ompl(planner_type: str, params: Mapping[str, ParamValue], group: Group, start: Array, goal: Array,
@@ -586,10 +607,10 @@ def _validate(edges: _Edges, path: Array) -> tuple[bool, int]:
     return bool(np.all(checker.valid_states(np.vstack(parts)))), fresh
 
 
-def _range(params: Mapping[str, ParamValue], group: Group) -> float:
-    """RRTConnect's `range` [rad]; 0 or unset: OMPL's default, 0.2 x the space's extent."""
+def _range(params: Mapping[str, ParamValue], extent: float) -> float:
+    """RRTConnect's `range` [rad]; 0 or unset: OMPL's default, 0.2 x the space's extent (`_space_extent`)."""
     value = float(params.get("range", 0.0))
-    return value if value > 0 else 0.2 * _space_extent(group)
+    return value if value > 0 else 0.2 * extent
 
 
 def _compiled_model(world: CollisionWorld, group: Group, q_base: Array,
@@ -622,14 +643,14 @@ def _solve_restarting(planner_type: str, request: JointPlanRequest, group: Group
 
 
 def _solve_compiled(spheres: SphereChecker, request: JointPlanRequest, group: Group, start: Array, goal: Array,
-                    segment: float, edges: _Edges, rng: np.random.Generator,
+                    segment: float, extent: float, edges: _Edges, rng: np.random.Generator,
                     counts: dict[str, float]) -> tuple[Array | None, bool]:
     """One attempt of the compiled RRTConnect (`manipctl.planning.rrtc`): the raw path, or None, and whether
-    the spheres found the direct start-goal motion free. Undecided edges get the exact verdict through
-    `edges`, undecided states through the sphere checker."""
+    the spheres found the direct start-goal motion free (`extent`: `_space_extent`). Undecided edges get the
+    exact verdict through `edges`, undecided states through the sphere checker."""
     from manipctl.planning import rrtc
 
-    found = rrtc.solve(spheres.kernel_model(), start, goal, group.lower, group.upper, _range(request.params, group),
+    found = rrtc.solve(spheres.kernel_model(), start, goal, group.lower, group.upper, _range(request.params, extent),
                        request.max_step, segment, request.planning_time, rng, edges.valid_ab, spheres.exact_free,
                        request.restart_checks)
     spheres.count(found.edges, found.visited)
@@ -674,7 +695,8 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
         return PlanFailure(prepared.reason, prepared.message, time.perf_counter() - t0)
     if checker is None:
         checker = make_checker(world, group, prepared.q_base)
-    segment = max(request.longest_valid_segment_fraction * _space_extent(group), 1e-6)
+    extent = _space_extent(group)
+    segment = max(request.longest_valid_segment_fraction * extent, 1e-6)
     edges = _Edges(checker, request.max_step, segment)
     start, goal = prepared.start, prepared.goal
     name = request.planner
@@ -699,7 +721,8 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
         rng = _attempt_rng(request.seed, attempt)
         direct_free = False
         if spheres is not None:
-            raw, direct_free = _solve_compiled(spheres, request, group, start, goal, segment, edges, rng, counts)
+            raw, direct_free = _solve_compiled(spheres, request, group, start, goal, segment, extent, edges, rng,
+                                               counts)
         else:
             raw = _solve_restarting(planner_type, request, group, start, goal, edges, attempt,
                                     request.planning_time, counts)

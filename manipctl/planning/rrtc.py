@@ -633,12 +633,13 @@ def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: A
                 break
             if restart_edges is not None and state[0] >= restart_edges:
                 break
-        edges += int(state[0])
-        visited += int(state[1])
-        iterations += int(state[3])
-        direct_free = int(state[10]) == FREE
+        counts = state.tolist()  # Python ints: one call instead of a numpy scalar per count
+        edges += counts[0]
+        visited += counts[1]
+        iterations += counts[3]
+        direct_free = counts[10] == FREE
         if status == SOLVED:
-            raw = joined_path(trees, parents, int(state[5]), int(state[6]))
+            raw = joined_path(trees, parents, counts[5], counts[6])
             return SearchResult(True, raw, edges, visited, iterations, restarts, exact, full, direct_free)
         full = full or status == FULL
         if time.perf_counter() - t0 >= time_limit or (restart_edges is None and status != FULL):
@@ -657,7 +658,8 @@ def shorten(model: tuple[Array, Model, Exact], path: Array, rng: np.random.Gener
         return P.copy(), 0, 0  # no vertex to drop and no two segments to join: nothing to try (~5 us)
     stats = np.zeros(3, dtype=np.int64)
     out = shortcut(P, random, budget, max_step, segment, stats, direct_blocked, *model)
-    return np.asarray(out), int(stats[0]), int(stats[1])
+    counts = stats.tolist()
+    return out, counts[0], counts[1]
 
 
 __all__ = [

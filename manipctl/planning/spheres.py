@@ -943,14 +943,26 @@ class SphereChecker:
         return not (maybe.any() and self._collides(self.full(Qg[maybe]), pending[maybe]))
 
     def valid_states(self, Qg: Array) -> Array:
-        """Per-state verdicts (True = collision-free), exact."""
-        Qg = np.ascontiguousarray(np.atleast_2d(Qg), dtype=np.float64)
-        verdicts, pending = self._verdicts(Qg)
-        out = verdicts == kernels.CLEAR
-        maybe = verdicts == kernels.MAYBE
-        if maybe.any():
-            out[maybe] = ~self._exact_states(self.full(Qg[maybe]), pending[maybe])
-        return np.asarray(out)
+        """Per-state verdicts (True = collision-free), exact.
+
+        A planning query's start and goal come here, and their fixed cost counts at the median: the
+        undecided states go to the convex test as they are (group configurations; full ones only for what
+        it leaves to coal), and a batch the spheres decide skips the rest (~7 of ~10 us, measured)."""
+        Qg = np.ascontiguousarray(Qg if np.ndim(Qg) == 2 else np.atleast_2d(Qg), dtype=np.float64)
+        verdicts, pending = self._verdicts(Qg) if self._always_exact else kernels.state_verdicts(Qg, self._model)
+        out: Array = verdicts == kernels.CLEAR
+        if np.count_nonzero(verdicts) == 0:
+            return out
+        maybe = np.flatnonzero(verdicts == kernels.MAYBE)
+        if len(maybe):
+            left = pending[maybe]  # a copy: the convex test cuts its rows down in place
+            decided = np.asarray(convex.decide_states(Qg[maybe], left, self._model[0], self._model[1],
+                                                      len(self._model[6]), len(self._model[15]), self._exact_model))
+            out[maybe] = decided == convex.FREE
+            rest = np.flatnonzero(decided == convex.UNDECIDED)
+            if len(rest):
+                out[maybe[rest]] = ~self._coal_states(self.full(Qg[maybe[rest]]), left[rest])
+        return out
 
 
 __all__ = [
