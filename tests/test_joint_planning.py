@@ -163,6 +163,42 @@ def test_request_adapters(panda: RobotModel) -> None:
         plan_joint(world, group, JointPlanRequest(start, goal, params={"rang": 1.0}))
 
 
+def test_the_sphere_checkers_start_and_goal_verdicts_are_the_exact_ones(panda: RobotModel) -> None:
+    # prepare with the sphere checker (spheres, the convex test for what they leave, coal for the rest) against
+    # prepare with coal alone: the same clamped states, failure reasons and messages, for goals clear of the
+    # shelf, near contact and in it, and starts on, inside and just outside their bounds
+    from manipctl.planning.joint import prepare
+    from manipctl.planning.kernels import CLEAR, COLLIDES, MAYBE
+
+    world, start, goal, q_base = mbm_problem(panda, "bookshelf_thin_0004")
+    group = panda.group()
+    spheres = make_checker(world, group, q_base, eager=True)
+    rng = np.random.default_rng(11)
+    seen = {CLEAR: 0, MAYBE: 0, COLLIDES: 0}
+    failures = set()
+    for k in range(400):
+        g = np.clip(goal + rng.normal(0.0, 0.02 + 0.3 * (k % 4) / 3, group.dof), group.lower, group.upper)
+        s = start.copy()
+        if k % 5 == 0:
+            j = k % group.dof
+            s[j] = (group.upper if k % 2 else group.lower)[j] + (0.01 if k % 2 else -0.01)
+        request = JointPlanRequest(s, g)
+        seen[int(spheres.sphere_verdicts(g[None, :])[0])] += 1
+        fast = prepare(world, group, request, q_base, spheres)
+        exact = prepare(world, group, request, q_base)
+        assert type(fast) is type(exact)
+        if isinstance(exact, PlanFailure):
+            assert isinstance(fast, PlanFailure)
+            assert (fast.reason, fast.message) == (exact.reason, exact.message)
+            failures.add(exact.reason)
+        else:
+            assert not isinstance(fast, PlanFailure)
+            assert np.array_equal(fast.start, exact.start) and np.array_equal(fast.goal, exact.goal)
+            assert fast.start_clamp == exact.start_clamp
+    assert min(seen.values()) > 10, seen
+    assert FailureReason.GOAL_IN_COLLISION in failures
+
+
 def test_plan_command_prints_a_timed_trajectory() -> None:
     result = CliRunner().invoke(app, ["plan", "--robot", "panda", "--world", "tabletop", "--start", "home",
                                       "--goal", "ready", "--seed", "1"])

@@ -708,6 +708,7 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
         return PlanSuccess(JointPath(group.joint_names, path), name, time.perf_counter() - t0,
                            {"edge_checks": float(edges.calls), "attempts": 1.0}, prepared.start_clamp)
     best: Array | None = None
+    best_length: float | None = None
     raw_count = 0
     invalid = 0
     attempts = max(1, int(request.planning_attempts))
@@ -751,8 +752,14 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
         if not ok:
             invalid += 1
             continue
-        if best is None or JointPath(group.joint_names, path).length() < JointPath(group.joint_names, best).length():
-            best = path
+        if best is None:
+            best = path  # its length only when another attempt's path is to be compared with it
+        else:
+            if best_length is None:
+                best_length = JointPath(group.joint_names, best).length()
+            length = JointPath(group.joint_names, path).length()
+            if length < best_length:
+                best, best_length = path, length
     elapsed = time.perf_counter() - t0
     if best is None:
         if invalid:

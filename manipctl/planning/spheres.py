@@ -784,9 +784,12 @@ class SphereChecker:
         return self._joint_reach, self._model, self._exact_model
 
     def exact_free(self, Qg: Array, pending: Array) -> bool:
-        """Whether the group configurations Qg (k, dof), states the spheres left undecided, are all
-        collision-free by the exact check; `pending`: their undecided pairs (see `kernels._verdict`)."""
-        return len(Qg) == 0 or not self._collides(self.full(Qg), pending)
+        """Whether the group configurations Qg (k, dof), states the spheres and the convex test left undecided
+        (the compiled planner's, `rrtc.edge_free`), are all collision-free by coal; `pending`: their
+        undecided pairs (see `kernels._verdict`), those the convex test left. It would leave them undecided
+        again (the same test on the same pairs), so they go straight to coal. Any state may come here: coal's
+        verdict is the exact one."""
+        return len(Qg) == 0 or not self._coal_collides(self.full(Qg), pending)
 
     def count(self, calls: int, visited: int) -> None:
         """Add edges checked and states evaluated with `kernel_model` elsewhere (the compiled planner) to
@@ -871,17 +874,6 @@ class SphereChecker:
                                         len(self._model[15]), self._exact_model)
         return np.asarray(verdicts), left
 
-    def _exact_states(self, Q: Array, pending: Array) -> Array:
-        """Exact verdicts (True: collides) of full configurations Q (k, nq), each in the pairs the spheres
-        left undecided (`pending` rows); the other pairs are apart. The convex test decides what it can,
-        coal the rest."""
-        verdicts, pending = self._convex(Q, pending)
-        out = verdicts == convex.COLLIDES
-        left = np.flatnonzero(verdicts == convex.UNDECIDED)
-        if len(left):
-            out[left] = self._coal_states(Q[left], pending[left])
-        return np.asarray(out)
-
     def _coal_states(self, Q: Array, pending: Array) -> Array:
         """coal's verdicts (True: collides) of full configurations Q (k, nq) in their `pending` pairs."""
         self._exact += len(Q)
@@ -900,9 +892,10 @@ class SphereChecker:
         if np.any(verdicts == convex.COLLIDES):
             return True
         left = verdicts == convex.UNDECIDED
-        Q, pending = Q[left], pending[left]
-        if not len(Q):
-            return False
+        return bool(left.any()) and self._coal_collides(Q[left], pending[left])
+
+    def _coal_collides(self, Q: Array, pending: Array) -> bool:
+        """coal's check of full configurations Q (k, nq) in their `pending` pairs: whether any collides."""
         self._exact += len(Q)
         some, pairs, rest = self._split(pending)
         if some and self.world.pairs_in_collision(Q[some], pairs, stop_at_first=True).any():
