@@ -588,8 +588,8 @@ def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: A
     """Run the compiled RRTConnect from `start` to `goal` (group configurations, both collision-free)
     within `time_limit` [s]; `model`: the sphere checker's lever arms, kernel model arrays and exact bodies
     (`SphereChecker.kernel_model`); `exact_states(Qg, pending)`: whether the group configurations Qg
-    (k, dof) are all collision-free by the exact check in their undecided pairs (`pending`, see
-    `kernels._verdict`), asked for the states the spheres cannot decide;
+    (k, dof), states neither the spheres nor the convex test decide, are all collision-free by the exact
+    check in the pairs the test left undecided (`pending`, see `kernels._verdict`);
     `exact_edge(ab)`: the exact verdict of the motion ab[0] -> ab[1] ((2, dof), ab[0] excluded, the same
     cut), for an edge with more such states than there is room for. The trees are dropped and grown
     again (the random stream, seeded once from `rng`, carries on, so this stays reproducible) after
