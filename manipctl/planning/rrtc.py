@@ -588,8 +588,8 @@ def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: A
     """Run the compiled RRTConnect from `start` to `goal` (group configurations, both collision-free)
     within `time_limit` [s]; `model`: the sphere checker's lever arms, kernel model arrays and exact bodies
     (`SphereChecker.kernel_model`); `exact_states(Qg, pending)`: whether the group configurations Qg
-    (k, dof) are all collision-free by the exact check in their undecided pairs (`pending`, see
-    `kernels._verdict`), asked for the states the spheres cannot decide;
+    (k, dof), states neither the spheres nor the convex test decide, are all collision-free by the exact
+    check in the pairs the test left undecided (`pending`, see `kernels._verdict`);
     `exact_edge(ab)`: the exact verdict of the motion ab[0] -> ab[1] ((2, dof), ab[0] excluded, the same
     cut), for an edge with more such states than there is room for. The trees are dropped and grown
     again (the random stream, seeded once from `rng`, carries on, so this stays reproducible) after
@@ -633,12 +633,13 @@ def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: A
                 break
             if restart_edges is not None and state[0] >= restart_edges:
                 break
-        edges += int(state[0])
-        visited += int(state[1])
-        iterations += int(state[3])
-        direct_free = int(state[10]) == FREE
+        counts = state.tolist()  # Python ints: one call instead of a numpy scalar per count
+        edges += counts[0]
+        visited += counts[1]
+        iterations += counts[3]
+        direct_free = counts[10] == FREE
         if status == SOLVED:
-            raw = joined_path(trees, parents, int(state[5]), int(state[6]))
+            raw = joined_path(trees, parents, counts[5], counts[6])
             return SearchResult(True, raw, edges, visited, iterations, restarts, exact, full, direct_free)
         full = full or status == FULL
         if time.perf_counter() - t0 >= time_limit or (restart_edges is None and status != FULL):
@@ -657,7 +658,8 @@ def shorten(model: tuple[Array, Model, Exact], path: Array, rng: np.random.Gener
         return P.copy(), 0, 0  # no vertex to drop and no two segments to join: nothing to try (~5 us)
     stats = np.zeros(3, dtype=np.int64)
     out = shortcut(P, random, budget, max_step, segment, stats, direct_blocked, *model)
-    return np.asarray(out), int(stats[0]), int(stats[1])
+    counts = stats.tolist()
+    return out, counts[0], counts[1]
 
 
 __all__ = [

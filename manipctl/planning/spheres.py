@@ -784,9 +784,12 @@ class SphereChecker:
         return self._joint_reach, self._model, self._exact_model
 
     def exact_free(self, Qg: Array, pending: Array) -> bool:
-        """Whether the group configurations Qg (k, dof), states the spheres left undecided, are all
-        collision-free by the exact check; `pending`: their undecided pairs (see `kernels._verdict`)."""
-        return len(Qg) == 0 or not self._collides(self.full(Qg), pending)
+        """Whether the group configurations Qg (k, dof), states the spheres and the convex test left undecided
+        (the compiled planner's, `rrtc.edge_free`), are all collision-free by coal; `pending`: their
+        undecided pairs (see `kernels._verdict`), those the convex test left. It would leave them undecided
+        again (the same test on the same pairs), so they go straight to coal. Any state may come here: coal's
+        verdict is the exact one."""
+        return len(Qg) == 0 or not self._coal_collides(self.full(Qg), pending)
 
     def count(self, calls: int, visited: int) -> None:
         """Add edges checked and states evaluated with `kernel_model` elsewhere (the compiled planner) to
@@ -871,17 +874,6 @@ class SphereChecker:
                                         len(self._model[15]), self._exact_model)
         return np.asarray(verdicts), left
 
-    def _exact_states(self, Q: Array, pending: Array) -> Array:
-        """Exact verdicts (True: collides) of full configurations Q (k, nq), each in the pairs the spheres
-        left undecided (`pending` rows); the other pairs are apart. The convex test decides what it can,
-        coal the rest."""
-        verdicts, pending = self._convex(Q, pending)
-        out = verdicts == convex.COLLIDES
-        left = np.flatnonzero(verdicts == convex.UNDECIDED)
-        if len(left):
-            out[left] = self._coal_states(Q[left], pending[left])
-        return np.asarray(out)
-
     def _coal_states(self, Q: Array, pending: Array) -> Array:
         """coal's verdicts (True: collides) of full configurations Q (k, nq) in their `pending` pairs."""
         self._exact += len(Q)
@@ -900,9 +892,10 @@ class SphereChecker:
         if np.any(verdicts == convex.COLLIDES):
             return True
         left = verdicts == convex.UNDECIDED
-        Q, pending = Q[left], pending[left]
-        if not len(Q):
-            return False
+        return bool(left.any()) and self._coal_collides(Q[left], pending[left])
+
+    def _coal_collides(self, Q: Array, pending: Array) -> bool:
+        """coal's check of full configurations Q (k, nq) in their `pending` pairs: whether any collides."""
         self._exact += len(Q)
         some, pairs, rest = self._split(pending)
         if some and self.world.pairs_in_collision(Q[some], pairs, stop_at_first=True).any():
@@ -943,14 +936,26 @@ class SphereChecker:
         return not (maybe.any() and self._collides(self.full(Qg[maybe]), pending[maybe]))
 
     def valid_states(self, Qg: Array) -> Array:
-        """Per-state verdicts (True = collision-free), exact."""
-        Qg = np.ascontiguousarray(np.atleast_2d(Qg), dtype=np.float64)
-        verdicts, pending = self._verdicts(Qg)
-        out = verdicts == kernels.CLEAR
-        maybe = verdicts == kernels.MAYBE
-        if maybe.any():
-            out[maybe] = ~self._exact_states(self.full(Qg[maybe]), pending[maybe])
-        return np.asarray(out)
+        """Per-state verdicts (True = collision-free), exact.
+
+        A planning query's start and goal come here, and their fixed cost counts at the median: the
+        undecided states go to the convex test as they are (group configurations; full ones only for what
+        it leaves to coal), and a batch the spheres decide skips the rest (~7 of ~10 us, measured)."""
+        Qg = np.ascontiguousarray(Qg if np.ndim(Qg) == 2 else np.atleast_2d(Qg), dtype=np.float64)
+        verdicts, pending = self._verdicts(Qg) if self._always_exact else kernels.state_verdicts(Qg, self._model)
+        out: Array = verdicts == kernels.CLEAR
+        if np.count_nonzero(verdicts) == 0:
+            return out
+        maybe = np.flatnonzero(verdicts == kernels.MAYBE)
+        if len(maybe):
+            left = pending[maybe]  # a copy: the convex test cuts its rows down in place
+            decided = np.asarray(convex.decide_states(Qg[maybe], left, self._model[0], self._model[1],
+                                                      len(self._model[6]), len(self._model[15]), self._exact_model))
+            out[maybe] = decided == convex.FREE
+            rest = np.flatnonzero(decided == convex.UNDECIDED)
+            if len(rest):
+                out[maybe[rest]] = ~self._coal_states(self.full(Qg[maybe[rest]]), left[rest])
+        return out
 
 
 __all__ = [
