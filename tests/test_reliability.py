@@ -508,7 +508,19 @@ steps:
       joints: [0.0, -0.5, 0.0, -2.0, 0.0, 1.57, 0.785]
       max_velocity_scaling_factor: 0.02
       max_acceleration_scaling_factor: 0.02
+  - name: back
+    move:
+      joints: [0.6, -0.2, 0.4, -1.6, 0.3, 1.9, 0.2]
+      max_velocity_scaling_factor: 0.02
+      max_acceleration_scaling_factor: 0.02
+  - name: again
+    move:
+      joints: [0.0, -0.5, 0.0, -2.0, 0.0, 1.57, 0.785]
+      max_velocity_scaling_factor: 0.02
+      max_acceleration_scaling_factor: 0.02
 """
+"""Slow moves, so that the run is still moving when the test has seen 30 states of the first one, however
+slowly a loaded machine lets the test read the growing log (one move alone finished first at load ~6)."""
 
 
 @pytest.mark.slow
