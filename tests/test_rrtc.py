@@ -66,6 +66,27 @@ def test_edge_verdicts_are_sound(panda: RobotModel, padding: float) -> None:
     assert counts[rrtc.UNSURE] < 0.2 * len(A)
 
 
+def test_the_walks_motion_bounds_are_the_checkers_bit_for_bit(panda: RobotModel) -> None:
+    # the edge walk builds the table from the lever arms transposed: the same sums, so the same clearances
+    world = CollisionWorld(panda)
+    world.add_objects(load_planning_scene(FIXTURES / "bookshelf_thin_panda" / "scene0004.yaml"))
+    group = panda.group()
+    joint_reach, model, _ = SphereChecker(world, group, panda.neutral()).kernel_model()
+    work = rrtc.edge_work(group.dof, 4, joint_reach, model)
+    assert np.array_equal(work[11], joint_reach.T)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        a = rng.uniform(group.lower, group.upper)
+        b = np.clip(a + rng.uniform(-1.0, 1.0, group.dof), group.lower, group.upper)
+        still = int(rng.integers(group.dof))
+        b[still] = a[still]  # a joint that does not move: its rows add zero
+        ab = np.array((a, b))
+        n = int(rng.integers(1, 200))
+        motion = np.full_like(work[9], np.nan)
+        rrtc._edge_motion_into(ab, n, model[1], work[11], motion)
+        assert np.array_equal(motion, kernels._edge_motion(ab, n, model[1], joint_reach))
+
+
 @pytest.mark.parametrize("name", ["box_0002", "table_pick_0001", "bookshelf_thin_0004"])
 def test_compiled_paths_are_collision_free_and_reproducible(panda: RobotModel, name: str) -> None:
     world, start, goal, q_base = mbm_problem(panda, name)

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from manipctl.compiled import borrowed, kernel, random_state, uniform
+from manipctl.compiled import borrowed, kernel, leaf, random_state, uniform
 from manipctl.planning import convex, kernels
 from manipctl.planning.convex import Exact, borrowed_exact
 from manipctl.planning.kernels import CLEAR, COLLIDES, Model, borrowed_model
@@ -81,14 +81,15 @@ edge."""
 def edge_work(dof: int, n_max: int, joint_reach: Array, model: Model) -> Work:
     """The scratch of `_edge_free` for edges of up to `n_max` states (a longer edge gets its own queue of
     runs): the verdict's T, A, X, done, clearance, deferred (`kernels._scratch`), the undecided pairs of
-    a state, the edge's ends (2, dof), a state (dof,), the motion bounds (G + 1, S) and the queue of runs
-    (n_max + 1, 2). Why: an edge of a few states spent about a third of a microsecond allocating them."""
+    a state, the edge's ends (2, dof), a state (dof,), the motion bounds (G + 1, S), the queue of runs
+    (n_max + 1, 2) and the lever arms transposed (G, S) (see `_edge_motion_into`). Why: an edge of a few
+    states spent about a third of a microsecond allocating them."""
     joint_terms, sphere_frame, geom_index = model[0], model[2], model[6]
     T, A, X, done, clearance, deferred = kernels._scratch(joint_terms, sphere_frame, geom_index, model[10],
                                                           model[12])
     return (T, A, X, done, clearance, deferred, np.empty(kernels.PENDING_PAIRS + 1, dtype=np.int64),
             np.empty((2, dof)), np.empty(dof), np.empty((joint_terms.shape[0] + 1, joint_reach.shape[0])),
-            np.empty((n_max + 1, 2), dtype=np.int64))
+            np.empty((n_max + 1, 2), dtype=np.int64), np.ascontiguousarray(joint_reach.T))
 
 
 @kernel
@@ -96,7 +97,25 @@ def borrowed_work(work: Work) -> Work:
     """The scratch arrays of `edge_work`, each `borrowed` (see `kernels.borrowed_model`)."""
     return (borrowed(work[0]), borrowed(work[1]), borrowed(work[2]), borrowed(work[3]), borrowed(work[4]),
             borrowed(work[5]), borrowed(work[6]), borrowed(work[7]), borrowed(work[8]), borrowed(work[9]),
-            borrowed(work[10]))
+            borrowed(work[10]), borrowed(work[11]))
+
+
+@leaf
+def _edge_motion_into(ab: Array, n: int, joint_links: Array, reach_t: Array, motion: Array) -> None:
+    """`kernels._edge_motion` of the edge ab cut in n into `motion` (G + 1, S), from the lever arms
+    transposed (reach_t (G, S)): the same sums in the same order, bit for bit. Why: with a joint's lever
+    arms in a row, each row of the table is one contiguous loop the compiler vectorizes; read down a
+    column of joint_reach (S, G) it was the largest part of the walk's own work (measured on an MBM
+    problem's edges: ~230 -> ~120 ns an edge; ~100 edges and ~600 states a median query)."""
+    G = joint_links.shape[0]
+    last = motion[G]
+    for i in range(last.shape[0]):
+        last[i] = 0.0
+    for k in range(G - 1, -1, -1):
+        dq = abs(ab[1, joint_links[k, 1]] - ab[0, joint_links[k, 1]]) / n
+        row, below, arms = motion[k], motion[k + 1], reach_t[k]
+        for i in range(row.shape[0]):
+            row[i] = below[i] + dq * arms[i]
 
 
 @kernel
@@ -128,13 +147,13 @@ def _edge_free(a: Array, b: Array, max_step: float, segment: float, stats: Array
     (joint_terms, joint_links, sphere_frame, sphere_center, sphere_reach, sphere_prove, geom_index, grid_values,
      grid_origin, grid_index, grid_geoms, grid_geom_clear, grid_members, member_clear, member_prove, objects,
      grid_objects, class_objects, pair_index) = borrowed_model(model)
-    T, A, X, done, clearance, deferred, pairs, ab, q, motion, runs = borrowed_work(work)
+    T, A, X, done, clearance, deferred, pairs, ab, q, motion, runs, reach_t = borrowed_work(work)
     n = _edge_count(a, b, max_step, segment)
     stats[0] += 1
     stats[2] = 0
     ab[0, :] = a
     ab[1, :] = b
-    kernels._edge_motion_into(ab, n, joint_links, joint_reach, motion)
+    _edge_motion_into(ab, n, joint_links, reach_t, motion)
     if runs.shape[0] <= n:
         runs = np.empty((n + 1, 2), dtype=np.int64)
     # coverage by bisection: a clear state's clearance covers the states up to ceil(steps) - 1 away on both
