@@ -293,7 +293,9 @@ def _search(start: Array, goal: Array, lower: Array, upper: Array, random: Array
             max_step: float, segment: float, chunk: int, answer: int, trees: Array, parents: Array, sizes: Array,
             state: Array, buf: Array, undecided: Array, pending: Array, work: Work, joint_reach: Array,
             model: Model, exact: Exact) -> int:
-    """`search` with its scratch `work` (`edge_work`)."""
+    """`search` with its scratch `work` (`edge_work`). Growing a tree (`_advance`, `_grow`, `_settle`) is
+    inlined here: as calls, each level passed the model, the exact bodies and the scratch on (~40 arrays)
+    for every edge (measured on 6 MBM problems of 1.2-3 ms searches: ~3 % of the search, -1 to -6 %)."""
     start, goal, lower, upper = borrowed(start), borrowed(goal), borrowed(lower), borrowed(upper)
     random = borrowed(random)
     trees, parents, sizes, state = borrowed(trees), borrowed(parents), borrowed(sizes), borrowed(state)
@@ -376,7 +378,7 @@ def _search(start: Array, goal: Array, lower: Array, upper: Array, random: Array
         state[4] = 1 - t
 
 
-@kernel
+@leaf
 def _advance(trees: Array, parents: Array, sizes: Array, t: int, target: Array, resume: bool, answer: int,
              state: Array, buf: Array, step: float, max_step: float, segment: float, stats: Array,
              undecided: Array, pending: Array, work: Work, joint_reach: Array, model: Model,
@@ -392,7 +394,7 @@ def _advance(trees: Array, parents: Array, sizes: Array, t: int, target: Array, 
     return outcome, node
 
 
-@kernel
+@leaf
 def _settle(trees: Array, parents: Array, sizes: Array, t: int, near: int, new: Array, target: Array,
             free: bool) -> tuple[int, int]:
     """The outcome of a pending extension of tree t from node `near` to `new` toward `target`, once the
@@ -409,7 +411,7 @@ def _settle(trees: Array, parents: Array, sizes: Array, t: int, near: int, new: 
     return (REACHED if reach else ADVANCED), size
 
 
-@kernel
+@leaf
 def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, step: float, max_step: float,
           segment: float, new: Array, stats: Array, undecided: Array, pending: Array, work: Work,
           joint_reach: Array, model: Model, exact: Exact) -> tuple[int, int]:
