@@ -19,7 +19,7 @@ from typing import Any, TypeVar, cast
 
 import numpy as np
 from numba import njit
-from numba.core import cgutils
+from numba.core import cgutils, types
 from numba.core import config as numba_config
 from numba.extending import intrinsic
 
@@ -104,6 +104,53 @@ outlive the borrowed view: a kernel's own arguments (its caller holds them), or 
 in the call it is passed to."""
 
 
+@intrinsic
+def _float_bits(typingctx: Any, x: Any) -> Any:
+    if x != types.float64:
+        return None
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.bitcast(args[0], context.get_value_type(types.int64))
+
+    return types.int64(types.float64), codegen
+
+
+@intrinsic
+def _bits_float(typingctx: Any, b: Any) -> Any:
+    if b != types.int64:
+        return None
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.bitcast(args[0], context.get_value_type(types.float64))
+
+    return types.float64(types.int64), codegen
+
+
+_float_to_bits = cast(Callable[[float], int], _float_bits)
+_bits_to_float = cast(Callable[[int], float], _bits_float)
+_LOW_BITS = 0x7FFFFFFFFFFFFFFF
+
+
+@leaf
+def _ordered_key(x: float) -> int:
+    b = _float_to_bits(x)
+    return b ^ ((b >> 63) & _LOW_BITS)
+
+
+@leaf
+def _from_ordered_key(k: int) -> float:
+    return _bits_to_float(k ^ ((k >> 63) & _LOW_BITS))
+
+
+ordered_key = cast(Callable[[float], int], _ordered_key)
+"""An int64 that orders as the float64 `x` does (compiled code only; -0.0 just below 0.0, nan above inf or
+below -inf by its sign). Why: without fast-math the compiler keeps a float minimum over a loop in order,
+one element after the other, while an integer minimum runs in vector registers (AVX-512: 8 a step);
+`from_ordered_key` gives the float back bit for bit."""
+from_ordered_key = cast(Callable[[int], float], _from_ordered_key)
+"""The float64 of an `ordered_key` (compiled code only)."""
+
+
 # --- the random stream ----------------------------------------------------------------------------------
 # xoshiro256** (Blackman & Vigna), its state in a small array the kernels carry. Handing a kernel the
 # caller's numpy Generator instead costs ~10 us a call (numba unboxes it through ctypes), and a search
@@ -184,8 +231,10 @@ __all__ = [
     "borrowed",
     "chain_frames",
     "compiled_cache",
+    "from_ordered_key",
     "kernel",
     "leaf",
+    "ordered_key",
     "random_state",
     "uniform",
 ]

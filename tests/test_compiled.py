@@ -28,6 +28,20 @@ def test_the_random_stream_is_xoshiro256starstar() -> None:
     assert not np.array_equal(first, compiled.random_state(np.random.default_rng(8)))
 
 
+def test_ordered_keys_order_as_the_floats_and_give_them_back() -> None:
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.normal(0.0, 10.0, 300), rng.normal(0.0, 1e-300, 50), 2.0 ** rng.integers(-1070, 1020, 50),
+                        [0.0, -0.0, np.inf, -np.inf, 5e-324, -5e-324, np.finfo(float).max]])
+    keys = np.array([compiled.ordered_key(float(v)) for v in x])
+    back = np.array([compiled.from_ordered_key(int(k)) for k in keys])
+    assert back.tobytes() == x.tobytes()  # bit for bit, -0.0 included
+    order = np.lexsort((~np.signbit(x), x))  # ascending, -0.0 before 0.0
+    k, v = keys[order], x[order]
+    assert np.all(k[1:] >= k[:-1])  # a minimum of keys is the key of the minimum
+    assert np.all(k[1:][v[1:] > v[:-1]] > k[:-1][v[1:] > v[:-1]])
+    assert compiled.ordered_key(-0.0) < compiled.ordered_key(0.0)
+
+
 def test_chain_frames_are_pinocchio_joint_placements() -> None:
     robot = RobotModel(load_description("panda"))
     group = robot.group()

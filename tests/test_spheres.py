@@ -14,7 +14,7 @@ from manipctl.planning import kernels
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.edges import edge_count, edge_states
 from manipctl.planning.joint import ExactChecker
-from manipctl.planning.spheres import SphereChecker, build_grid, shape_sdf
+from manipctl.planning.spheres import SphereChecker, build_grid, pair_runs, shape_sdf
 from manipctl.robot.model import RobotModel
 from manipctl.spec.description import load_description
 from manipctl.spec.moveit_scene import load_planning_scene
@@ -72,7 +72,7 @@ def _reference_verdicts(panda: RobotModel, checker: SphereChecker, Qg: np.ndarra
                         d = float(shape_sdf(info.geometry, info.placement.actInv(X[members[t]])))
                         collides |= d < member_prove[t]
                         maybe |= not d > member_clear[t, 0]
-        for a, b, _ in pairs:
+        for a, b, _ in pairs[:, :3]:
             ia, jb = np.arange(geom[a, 1], geom[a, 2]), np.arange(geom[b, 1], geom[b, 2])
             gaps = np.linalg.norm(X[ia][:, None] - X[jb][None], axis=2)
             maybe |= bool(np.any(gaps <= reach[ia][:, None] + reach[jb][None]))
@@ -219,7 +219,7 @@ def test_pairs_carry_the_deepest_common_ancestor(panda: RobotModel,
     frame, geom, pairs = checker._model[2], checker._model[6], checker._model[18]
     joint_ids = sorted(int(panda.model.getJointId(n)) for n in panda.group().joint_names)
     assert len(pairs) > 10
-    for a, b, f in pairs:
+    for a, b, f in pairs[:, :3]:
         common = (_chain_ancestors(panda, joint_ids, int(frame[geom[a, 0]]))
                   & _chain_ancestors(panda, joint_ids, int(frame[geom[b, 0]])))
         assert f == max(common)
@@ -408,3 +408,66 @@ def test_the_clearance_cap_keeps_what_a_clear_state_covers(panda: RobotModel,
             assert cover(capped, m) == cover(free, m)
             assert min(cover(run_capped, m), c) == min(cover(free, m), c)
     assert clear > 150 and 0 < below < clear and 0 < run_below < clear  # both sides of the caps occur
+
+
+def test_pair_runs_cut_the_pairs_into_runs_of_consecutive_bounding_spheres(
+        cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
+    """Each row's run (its end geometry and row): the same first geometry and frame, consecutive second
+    geometries with consecutive bounding spheres, at most `longest` rows; the kernels jump from run to run."""
+    _, checker = cluttered
+    geom, pairs = checker._model[6], checker._model[18]
+
+    def check(runs: np.ndarray, longest: int) -> int:
+        count, p = 0, 0
+        while p < len(runs):
+            end = int(runs[p, 4])
+            assert p < end <= min(len(runs), p + longest)
+            assert np.all(runs[p:end, 0] == runs[p, 0]) and np.all(runs[p:end, 2] == runs[p, 2])
+            assert np.array_equal(runs[p:end, 1], runs[p, 1] + np.arange(end - p))
+            assert np.array_equal(geom[runs[p:end, 1], 0], geom[runs[p, 1], 0] + np.arange(end - p))
+            assert runs[p, 3] == runs[p, 1] + (end - p)
+            p, count = end, count + 1
+        return count
+
+    assert np.array_equal(pair_runs(pairs[:, :3], geom), pairs)
+    assert check(pairs, 64) < len(pairs) // 4  # the Panda's pairs: a few long runs
+    assert check(pair_runs(pairs[:, :3], geom, longest=5), 5) > check(pairs, 64)
+    ones = pair_runs(pairs[:, :3], geom, longest=1)
+    assert check(ones, 1) == len(pairs) and np.array_equal(ones[:, 4], np.arange(1, len(pairs) + 1))
+    # a second geometry whose bounding sphere does not follow the previous one's starts a new run
+    moved = geom.copy()
+    moved[pairs[1, 1], 0] = moved[pairs[0, 1], 0] + 2
+    assert pair_runs(pairs[:, :3], moved)[0, 4] == 1
+
+
+def test_pair_runs_leave_verdicts_clearances_and_pairs_as_pair_by_pair(
+        panda: RobotModel, cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
+    """`_verdict` with the pairs in runs (one vector pass a run) and with every pair its own run: the same
+    verdicts, undecided pairs and clearances, bit for bit, on states near contact and in free space."""
+    _, checker = cluttered
+    group = panda.group()
+    model = checker._model
+    single = (*model[:18], pair_runs(model[18][:, :3], model[6], longest=1))
+    T, A, X, done, clearance, deferred = kernels._scratch(model[0], model[2], model[6], model[10], model[12])
+    pending = np.empty(kernels.PENDING_PAIRS + 1, dtype=np.int64)
+    rng = np.random.default_rng(5)
+    seen = {kernels.CLEAR: 0, kernels.MAYBE: 0, kernels.COLLIDES: 0}
+    lowered = 0
+    for _ in range(1500):
+        a = rng.uniform(group.lower, group.upper)
+        ab = np.array((a, np.clip(a + rng.uniform(-0.3, 0.3, group.dof), group.lower, group.upper)))
+        m = int(rng.integers(1, 40))
+        motion = kernels._edge_motion(ab, m, model[1], checker._joint_reach)
+        q = ab[0] + (ab[1] - ab[0]) * rng.random()
+        found = []
+        for arrays in (model, single):
+            for want in (True, False):
+                clearance[0] = m + 1.0
+                verdict = kernels._verdict(q, T, A, X, done, clearance, motion, *arrays, want, pending, deferred)
+                live = pending[1:pending[0] + 1].tolist() if pending[0] > 0 else []
+                steps = float(clearance[0]) if verdict == kernels.CLEAR else None
+                found.append((verdict, steps, int(pending[0]), live))
+        assert found[:2] == found[2:]
+        seen[found[0][0]] += 1
+        lowered += found[0][1] is not None and found[0][1] < m + 1.0
+    assert min(seen.values()) > 20 and lowered > 100

@@ -45,9 +45,13 @@ NO static objects, P pairs), in the kernels' argument order:
   distance), three parameters (half sizes; radius; radius and half length), its rotation (row-major)
   and translation in the base frame; grid_objects (NG, 3) int64: the first and end row of a grid's
   objects in class_objects (NC,) int64 (rows of `objects`), and 1 when all of them have exact distances.
-- pair_index (P, 3) int64: the two geometries of a self-collision pair and the deepest frame that is an
-  ancestor of (or equal to) both of their frames. Their bounding spheres are tested first, then each
-  sphere of the first against the bounding sphere of the second, then against its spheres.
+- pair_index (P, 5) int64: the two geometries of a self-collision pair, the deepest frame that is an
+  ancestor of (or equal to) both of their frames, and the end (geometry, row) of its run: the rows from
+  this one to the end pair the same geometry, seen from the same frame, with consecutive geometries whose
+  bounding spheres are consecutive too (at most 64, see `manipctl.planning.spheres.pair_runs`). The
+  bounding spheres of a run are tested first, in one vector pass (`_pair_run`), then, for a pair they
+  leave undecided, each sphere of the first against the bounding sphere of the second, then against its
+  spheres.
 
 A sphere with center p and clearance c is cleared by a grid when v * unit - |p - n| > c for p's nearest
 node n (distance is 1-Lipschitz); v * unit > c + slack (slack = step * sqrt(3) / 2 >= |p - n|) clears it
@@ -62,7 +66,7 @@ import math
 
 import numpy as np
 
-from manipctl.compiled import borrowed, chain_frames, kernel, leaf
+from manipctl.compiled import borrowed, chain_frames, from_ordered_key, kernel, leaf, ordered_key
 
 Array = np.ndarray
 Model = tuple[Array, ...]
@@ -284,6 +288,75 @@ def _overlap(X: Array, i: int, j: int, sphere_prove: Array) -> bool:
 
 
 @leaf
+def _pair_run(X: Array, bounds: Array, motion: Array, sphere_reach: Array, geom_index: Array, a: int, b0: int,
+              b1: int, frame: int, clearance: float) -> tuple[np.uint64, float]:
+    """The bounding-sphere level of a run of pairs (geometry a against the consecutive geometries
+    b0..b1 - 1, see `pair_index`) in one branch-free pass: a bit mask of the pairs whose bounding spheres
+    are not apart (bit b - b0; their spheres decide, `_pair_spheres`), and the fewest steps (`_apart`) of
+    the pairs that are apart and close enough to lower `clearance`.
+
+    Why: the 44 Panda pairs a state one by one cost ~200 ns a state, while ~0.4 of them need their
+    spheres. With the bounding centers by coordinate in `bounds` (3, NE) and a run's reaches and motions
+    consecutive, the loads are contiguous and the compiler runs 8 pairs a step in vector registers (square
+    roots, divisions and an integer minimum, `ordered_key`); gathered from X, the same pass cost more than
+    the scalar loop.
+
+    The same bound as `_apart` pair by pair: the minimum of each pair's steps, each computed as there, over
+    the pairs whose gap is below `clearance` steps. `_apart` compares a pair with the clearance lowered by
+    the pairs before it instead; a pair it skips is at least that many steps apart (up to the rounding of
+    a square), so it cannot set the minimum. Either way the clearance is a lower bound of each pair's steps."""
+    i, s0 = geom_index[a, 0], geom_index[b0, 0]
+    n = b1 - b0
+    # slices: indices from 0 are known not to be negative, so the loads are contiguous (not gathers)
+    xs, ys, zs = bounds[0, b0:b1], bounds[1, b0:b1], bounds[2, b0:b1]
+    reaches, motions = sphere_reach[s0:s0 + n], motion[frame, s0:s0 + n]
+    xi, yi, zi, reach_i, motion_i = X[i, 0], X[i, 1], X[i, 2], sphere_reach[i], motion[frame, i]
+    near = np.uint64(0)
+    low = ordered_key(math.inf)
+    for k in range(n):
+        dx = xi - xs[k]
+        dy = yi - ys[k]
+        dz = zi - zs[k]
+        d2 = dx * dx + dy * dy + dz * dz
+        reach = reach_i + reaches[k]
+        motion_ij = motion_i + motions[k]
+        far = reach + clearance * motion_ij
+        moving = motion_ij > 0.0
+        steps = (math.sqrt(d2) - reach) / (motion_ij if moving else 1.0)
+        apart = d2 > reach * reach
+        key = ordered_key(steps) if apart & moving & (d2 < far * far) else ordered_key(math.inf)
+        low = min(low, key)
+        near |= np.uint64(not apart) << np.uint64(k)
+    return near, from_ordered_key(low)
+
+
+@leaf
+def _pair_spheres(p: int, T: Array, X: Array, done: Array, clearance: Array, motion: Array, sphere_frame: Array,
+                  sphere_center: Array, sphere_reach: Array, sphere_prove: Array, geom_index: Array,
+                  pair_index: Array, n_objects: int, pending: Array) -> int:
+    """Self-collision pair p, whose bounding spheres are not apart, by its spheres: each sphere of the first
+    geometry against the bounding sphere of the second, then against its spheres (clearance[0] lowered as
+    in `_apart`). COLLIDES when two inner balls overlap, MAYBE (the pair noted in `pending`) when two
+    spheres are not apart, else CLEAR."""
+    a, b, frame = pair_index[p, 0], pair_index[p, 1], pair_index[p, 2]
+    bb = geom_index[b, 0]
+    out = CLEAR
+    _geometry_centers(a, T, sphere_frame, sphere_center, geom_index, X, done)
+    for i in range(geom_index[a, 1], geom_index[a, 2]):
+        if _apart(X, i, bb, sphere_reach, motion, frame, clearance):
+            continue
+        _geometry_centers(b, T, sphere_frame, sphere_center, geom_index, X, done)
+        for j in range(geom_index[b, 1], geom_index[b, 2]):
+            if _apart(X, i, j, sphere_reach, motion, frame, clearance):
+                continue
+            if _overlap(X, i, j, sphere_prove):
+                return COLLIDES
+            out = MAYBE
+            _note(pending, geom_index.shape[0] * n_objects + p)
+    return out
+
+
+@leaf
 def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Array, motion: Array,
              joint_terms: Array, joint_links: Array, sphere_frame: Array, sphere_center: Array, sphere_reach: Array,
              sphere_prove: Array, geom_index: Array, grid_values: Array, grid_origin: Array, grid_index: Array,
@@ -298,11 +371,14 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
     at most the whole edge, so a cap of its states + 1 spares exact distances and square roots that could
     not change what a clear state covers (measured on MBM edges: 1095 -> 1040 ns a state). Without
     `want_clearance` clearance[0] is not computed (0). The model arrays are described in the module docstring; T, A, X,
-    done, deferred are scratch (frame poses (G + 1, 12), a joint transform (12,), sphere centers (S, 3),
-    centers done per geometry (NE,), the spheres whose margins are made tight at the end (GG + GM, 2)).
+    done, deferred are scratch (frame poses (G + 1, 12), a joint transform (12,), sphere centers and then
+    the geometries' bounding centers by coordinate (S + NE, 3), centers done per geometry (NE,), the
+    spheres whose margins are made tight at the end (GG + GM, 2)).
     Arrays are passed one by one, not in tuples: unpacking a tuple of arrays per state costs reference
     counting of each. Inlined into its callers (the walks of `edge_pass`, `rrtc._edge_free`): a call
-    passing ~30 arrays cost ~15 % of a state (measured on MBM edges: 1256 -> 1095 ns a state).
+    passing ~30 arrays cost ~15 % of a state (measured on MBM edges: 1256 -> 1095 ns a state). It takes
+    29 arguments, and no more can be added: Python passes a call of 30 or more as a tuple (*args), which
+    numba does not inline (scratch for the pairs lives in X's last rows for that reason).
 
     A MAYBE does not end the scan: a later sphere may still prove a collision, which spares the exact
     check. `want_clearance`: make the clearance tight. The grid's margin of a sphere it clears is a lower
@@ -327,8 +403,12 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
     n_deferred = 0
     n_grids = grid_index.shape[0]
     n_rows = grid_geoms.shape[0]
+    # the bounding centers, also by coordinate for the pairs (`_pair_run`), in the rows of X after the spheres'
+    bounds = X[sphere_frame.shape[0]:sphere_frame.shape[0] + geom_index.shape[0]].reshape((3, geom_index.shape[0]))
     for e in range(geom_index.shape[0]):
-        _center(T, sphere_frame, sphere_center, geom_index[e, 0], X)
+        b = geom_index[e, 0]
+        _center(T, sphere_frame, sphere_center, b, X)
+        bounds[0, e], bounds[1, e], bounds[2, e] = X[b, 0], X[b, 1], X[b, 2]
     for g in range(n_grids):
         tighten = want_clearance and grid_objects[g, 2]
         grid = _grid(grid_origin, grid_index, g)
@@ -366,23 +446,22 @@ def _verdict(q: Array, T: Array, A: Array, X: Array, done: Array, clearance: Arr
                     return COLLIDES
                 if v == MAYBE:
                     out = MAYBE
-    for p in range(pair_index.shape[0]):
-        a, b, frame = pair_index[p, 0], pair_index[p, 1], pair_index[p, 2]
-        ba, bb = geom_index[a, 0], geom_index[b, 0]
-        if _apart(X, ba, bb, sphere_reach, motion, frame, clearance):
-            continue
-        _geometry_centers(a, T, sphere_frame, sphere_center, geom_index, X, done)
-        for i in range(geom_index[a, 1], geom_index[a, 2]):
-            if _apart(X, i, bb, sphere_reach, motion, frame, clearance):
-                continue
-            _geometry_centers(b, T, sphere_frame, sphere_center, geom_index, X, done)
-            for j in range(geom_index[b, 1], geom_index[b, 2]):
-                if _apart(X, i, j, sphere_reach, motion, frame, clearance):
-                    continue
-                if _overlap(X, i, j, sphere_prove):
-                    return COLLIDES
-                out = MAYBE
-                _note(pending, geom_index.shape[0] * objects.shape[0] + p)
+    p = 0
+    while p < pair_index.shape[0]:
+        b0, b1, end = pair_index[p, 1], pair_index[p, 3], pair_index[p, 4]
+        near, low = _pair_run(X, bounds, motion, sphere_reach, geom_index, pair_index[p, 0], b0, b1,
+                              pair_index[p, 2], clearance[0])
+        clearance[0] = min(clearance[0], low)
+        if near != 0:
+            for k in range(end - p):
+                if (near >> np.uint64(k)) & np.uint64(1):
+                    v = _pair_spheres(p + k, T, X, done, clearance, motion, sphere_frame, sphere_center,
+                                      sphere_reach, sphere_prove, geom_index, pair_index, objects.shape[0], pending)
+                    if v == COLLIDES:
+                        return COLLIDES
+                    if v == MAYBE:
+                        out = MAYBE
+        p = end
     if out == CLEAR:
         # the deferred spheres, fewest steps by the grid first. Their exact steps are at least the grid's
         # (`low`), and a clear state covers ceil(steps) - 1 neighbours: once ceil(low) >= the clearance,
@@ -430,7 +509,8 @@ def _write_full(q: Array, q_base: Array, q_index: Array, out: Array) -> None:
 def _scratch(joint_terms: Array, sphere_frame: Array, geom_index: Array, grid_geoms: Array,
              grid_members: Array) -> tuple[Array, Array, Array, Array, Array, Array]:
     """The per-state scratch of `_verdict`: T, A, X, done, clearance, deferred."""
-    return (np.empty((joint_terms.shape[0] + 1, 12)), np.empty(12), np.empty((sphere_frame.shape[0], 3)),
+    return (np.empty((joint_terms.shape[0] + 1, 12)), np.empty(12),
+            np.empty((sphere_frame.shape[0] + geom_index.shape[0], 3)),
             np.zeros(geom_index.shape[0], dtype=np.bool_), np.empty(1),
             np.empty((grid_geoms.shape[0] + grid_members.shape[0], 2)))
 

@@ -374,6 +374,25 @@ def _distance_row(geometry: coal.CollisionGeometry, T_base_object: pin.SE3) -> l
     return [kernels.BOX, *(0.5 * (hi - lo)), *np.asarray(T_base_object.rotation, dtype=float).ravel(), *center]
 
 
+def pair_runs(pairs: Array, geom_index: Array, longest: int = 64) -> Array:
+    """The self-collision pairs (P, 3: geometries a, b and their common frame) with the end of each one's
+    run (see `manipctl.planning.kernels`, pair_index): the rows from it on that pair its geometry a, seen
+    from its frame, with the next geometries b, b + 1, ... whose bounding spheres (`geom_index`) are
+    consecutive too, at most `longest` rows (64: a run's bits fit one word); (P, 5) int64: a, b, frame,
+    the run's end geometry and end row. Why: the kernels test a run's bounding spheres in one vector pass
+    of contiguous loads (`kernels._pair_run`)."""
+    out = np.zeros((len(pairs), 5), dtype=np.int64)
+    out[:, :3] = pairs
+    end = len(pairs)
+    for p in range(len(pairs) - 1, -1, -1):
+        a, b, frame = (int(x) for x in pairs[p])
+        if not (p + 1 < end and out[p + 1, 0] == a and out[p + 1, 2] == frame and out[p + 1, 1] == b + 1
+                and geom_index[b + 1, 0] == geom_index[b, 0] + 1 and out[p + 1, 4] - p <= longest):
+            end = p + 1
+        out[p, 3], out[p, 4] = b + (end - p), end
+    return out
+
+
 def _local_aabb(geometry: coal.CollisionGeometry) -> tuple[Array, Array]:
     geometry.computeLocalAABB()
     box = geometry.aabb_local
@@ -627,6 +646,8 @@ class SphereChecker:
             values.append(grid.values.ravel())
             offset += grid.values.size
             self._grids.append(grid)
+        geom_index = np.array([(bound_of[g], m[0], m[-1] + 1) for g, m in spheres_of.items()],
+                              dtype=np.int64).reshape(-1, 3)
         self._model: tuple[Array, ...] = (
             joint_terms,
             joint_links,
@@ -636,7 +657,7 @@ class SphereChecker:
             radius + 0.5 * padding + _ROUNDING,
             # and two inner balls certainly collide when closer than their sum
             depth + 0.5 * (padding - PROOF_MARGIN),
-            np.array([(bound_of[g], m[0], m[-1] + 1) for g, m in spheres_of.items()], dtype=np.int64).reshape(-1, 3),
+            geom_index,
             np.concatenate(values) if values else np.zeros(0, dtype=np.uint8),
             np.array(grid_origin, dtype=np.float64).reshape(-1, 7),
             np.array(grid_index, dtype=np.int64).reshape(-1, 6),
@@ -650,8 +671,8 @@ class SphereChecker:
             np.array(class_objects, dtype=np.int64),
             # self-collision pairs of geometries on different frames, and the deepest common ancestor of the
             # two frames (only the joints below it move one relative to the other)
-            np.array([(geom_of[a], geom_of[b], self._common_ancestor(geom_frame[a], geom_frame[b]))
-                      for a, b in pairs_self], dtype=np.int64).reshape(-1, 3),
+            pair_runs(np.array([(geom_of[a], geom_of[b], self._common_ancestor(geom_frame[a], geom_frame[b]))
+                                for a, b in pairs_self], dtype=np.int64).reshape(-1, 3), geom_index),
         )
         """The kernels' model arrays, in their argument order (see manipctl.planning.kernels)."""
         # the pair (index in snap.pairs) of each code of an undecided pair (see kernels._verdict)
