@@ -311,7 +311,22 @@ def _pair_run(X: Array, bounds: Array, motion: Array, sphere_reach: Array, geom_
     xs, ys, zs = bounds[0, b0:b1], bounds[1, b0:b1], bounds[2, b0:b1]
     reaches, motions = sphere_reach[s0:s0 + n], motion[frame, s0:s0 + n]
     xi, yi, zi, reach_i, motion_i = X[i, 0], X[i, 1], X[i, 2], sphere_reach[i], motion[frame, i]
+    # first the masks alone (no square root, no division): in the bisection of `rrtc._edge_free` the cap
+    # is a few steps, and often no pair of the run is close enough to lower it
     near = np.uint64(0)
+    close = np.uint64(0)
+    for k in range(n):
+        dx = xi - xs[k]
+        dy = yi - ys[k]
+        dz = zi - zs[k]
+        d2 = dx * dx + dy * dy + dz * dz
+        reach = reach_i + reaches[k]
+        far = reach + clearance * (motion_i + motions[k])
+        apart = d2 > reach * reach
+        close |= np.uint64(apart & (d2 < far * far)) << np.uint64(k)
+        near |= np.uint64(not apart) << np.uint64(k)
+    if close == 0:
+        return near, math.inf
     low = ordered_key(math.inf)
     for k in range(n):
         dx = xi - xs[k]
@@ -326,7 +341,6 @@ def _pair_run(X: Array, bounds: Array, motion: Array, sphere_reach: Array, geom_
         apart = d2 > reach * reach
         key = ordered_key(steps) if apart & moving & (d2 < far * far) else ordered_key(math.inf)
         low = min(low, key)
-        near |= np.uint64(not apart) << np.uint64(k)
     return near, from_ordered_key(low)
 
 
