@@ -3,8 +3,9 @@ distance-grid test, exact distances to primitive objects, the sphere-sphere self
 inner-ball collision proofs and the coarse-to-fine walk along an edge.
 
 Why: the checker's numpy version spent ~50 us per edge in ~30 numpy calls whose per-call overhead
-dominates for the few dozen states of an edge. A compiled walk costs ~1.3 us per evaluated state on
-MotionBenchMaker edges and ~5 us per call. Every state gets one of three verdicts: CLEAR (no sphere can
+dominates for the few dozen states of an edge. A compiled walk costs ~0.8-1.0 us per evaluated state on
+MotionBenchMaker edges (~1.0-1.3 us before the vectorized sines and pair test, measured back to back) and
+~5 us per call. Every state gets one of three verdicts: CLEAR (no sphere can
 touch anything), MAYBE (the exact check decides) or COLLIDES (certain, see `manipctl.planning.spheres`
 for why each is sound).
 
