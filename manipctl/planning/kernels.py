@@ -289,6 +289,15 @@ def _overlap(X: Array, i: int, j: int, sphere_prove: Array) -> bool:
 
 
 @leaf
+def _gap2(xi: float, yi: float, zi: float, xs: Array, ys: Array, zs: Array, k: int) -> float:
+    """The squared distance from (xi, yi, zi) to the k-th of the points by coordinate xs, ys, zs [m^2]."""
+    dx = xi - xs[k]
+    dy = yi - ys[k]
+    dz = zi - zs[k]
+    return float(dx * dx + dy * dy + dz * dz)
+
+
+@leaf
 def _pair_run(X: Array, bounds: Array, motion: Array, sphere_reach: Array, geom_index: Array, a: int, b0: int,
               b1: int, frame: int, clearance: float) -> tuple[np.uint64, float]:
     """The bounding-sphere level of a run of pairs (geometry a against the consecutive geometries
@@ -317,10 +326,7 @@ def _pair_run(X: Array, bounds: Array, motion: Array, sphere_reach: Array, geom_
     near = np.uint64(0)
     close = np.uint64(0)
     for k in range(n):
-        dx = xi - xs[k]
-        dy = yi - ys[k]
-        dz = zi - zs[k]
-        d2 = dx * dx + dy * dy + dz * dz
+        d2 = _gap2(xi, yi, zi, xs, ys, zs, k)
         reach = reach_i + reaches[k]
         far = reach + clearance * (motion_i + motions[k])
         apart = d2 > reach * reach
@@ -330,10 +336,7 @@ def _pair_run(X: Array, bounds: Array, motion: Array, sphere_reach: Array, geom_
         return near, math.inf
     low = ordered_key(math.inf)
     for k in range(n):
-        dx = xi - xs[k]
-        dy = yi - ys[k]
-        dz = zi - zs[k]
-        d2 = dx * dx + dy * dy + dz * dz
+        d2 = _gap2(xi, yi, zi, xs, ys, zs, k)
         reach = reach_i + reaches[k]
         motion_ij = motion_i + motions[k]
         far = reach + clearance * motion_ij
