@@ -191,6 +191,11 @@ PLANNING = "  kinematics:\n    arm:\n      kinematics_solver: kdl_kinematics_plu
          "planning.planner_configs.Far.range", "range must be a number"),
         ("planning:\n", "planning:\n  planner_configs: {B: {type: geometric::RRT, goal_bias: 5}}\n",
          "planning.planner_configs.B.goal_bias", "fraction in [0, 1]"),
+        ("planning:\n", "planning:\n  planner_configs: {C: {type: manipctl::CompiledRRTConnect, dynamic_domain: 2}}\n",
+         "planning.planner_configs.C.dynamic_domain", "dynamic_domain is a boolean"),
+        ("planning:\n", "planning:\n  planner_configs: {C: {type: manipctl::CompiledRRTConnect, range: 0.5, "
+         "domain_min_radius: 2}}\n", "planning.planner_configs.C.domain_min_radius",
+         "domain_min_radius (2 rad) exceeds domain_radius (1.5 rad"),
         ("planning:\n", "planning:\n  planning_pipelines: {pipeline_names: [chomp]}\n",
          "planning.planning_pipelines.pipeline_names", "pipeline 'ompl', which pipeline_names does not load"),
         ("{planning_attempts: 10,", "{planning_pipeline: chomp, planning_attempts: 10,",

@@ -25,6 +25,7 @@ from manipctl.robot.model import RobotModel
 from manipctl.spec.description import load_description
 from manipctl.spec.moveit_scene import load_planning_scene
 from manipctl.spec.planning import PlannerConfig
+from manipctl.trajectory import JointPath
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +110,8 @@ def test_compiled_paths_are_collision_free_and_reproducible(panda: RobotModel, n
 def test_undecided_edges_are_decided_by_the_convex_test_with_the_exact_verdicts(panda: RobotModel) -> None:
     """The narrow shelf needs motions close to contact. With the convex test declining every pair, the
     states the spheres leave undecided go to coal (round trips); with it, compiled code decides them and
-    the paths are the same (the same verdicts), with few or no round trips left."""
+    the paths are the same (the same verdicts), with few or no round trips left (the balanced trees with
+    dynamic domains reach the goal without such motions from most seeds: eight make a few)."""
     world, start, goal, q_base = mbm_problem(panda, "bookshelf_thin_0004")
     group = panda.group()
     paths: dict[bool, list[np.ndarray]] = {True: [], False: []}
@@ -122,7 +124,7 @@ def test_undecided_edges_are_decided_by_the_convex_test_with_the_exact_verdicts(
             body = body.copy()
             body[:, 0] = convex.NONE
             checker._exact_model = (body, *rest)
-        for seed in range(3):
+        for seed in range(8):
             request = JointPlanRequest(start, goal, planner=COMPILED_RRTCONNECT, params={"range": 1.0},
                                        planning_time=20.0, seed=seed)
             result = plan_joint(world, group, request, q_base=q_base, checker=checker)
@@ -308,3 +310,81 @@ def test_a_two_waypoint_path_is_not_shortened_and_the_stream_goes_on_the_same(pa
     kernel = rrtc.shortcut(path, random_state(again), 8, 0.01, 0.05, np.zeros(3, dtype=np.int64), False, *model)
     assert np.array_equal(kernel, path)
     assert rng.uniform() == again.uniform()
+
+
+def test_growth_parameters_default_to_the_range_and_name_a_bad_value() -> None:
+    growth = rrtc.Growth.of({}, 0.5)
+    assert (growth.balance, growth.dynamic_domain, growth.tree_ratio) == (True, True, 1.0)
+    assert (growth.domain_radius, growth.domain_min_radius, growth.domain_alpha) == (1.5, 0.5, 1e-4)
+    growth = rrtc.Growth.of({"balance": False, "dynamic_domain": 0, "domain_radius": 2, "tree_ratio": 3}, 1.0)
+    assert not growth.balance and not growth.dynamic_domain
+    assert (growth.domain_radius, growth.domain_min_radius, growth.tree_ratio) == (2.0, 1.0, 3.0)
+    assert np.array_equal(growth.array(), [0.0, 3.0, 0.0, 2.0, 1e-4, 1.0])
+    for params, words in [({"balance": "maybe"}, "balance is a boolean"),
+                          ({"domain_alpha": 2}, "domain_alpha is a fraction"),
+                          ({"domain_radius": 0.0}, "domain_radius must be positive"),
+                          ({"domain_min_radius": 4.0}, r"domain_min_radius \(4 rad\) exceeds domain_radius \(3 rad")]:
+        with pytest.raises(ValueError, match=words):
+            rrtc.Growth.of(params, 1.0)
+
+
+def test_a_bad_growth_parameter_of_a_query_names_the_planner(panda: RobotModel) -> None:
+    world, start, goal, q_base = mbm_problem(panda, "box_0002")
+    request = JointPlanRequest(start, goal, planner=COMPILED_RRTCONNECT, params={"range": 1.0, "tree_ratio": -1},
+                               planning_time=5.0, seed=0)
+    with pytest.raises(ValueError, match=r"tree_ratio must be positive .*\(a parameter of manipctl::Compiled"):
+        plan_joint(world, panda.group(), request, q_base=q_base)
+
+
+def test_balancing_extends_the_smaller_tree_again_while_the_other_is_twice_as_large() -> None:
+    assert rrtc._next_tree(0, np.array([10, 20]), True, 1.0) == 0
+    assert rrtc._next_tree(0, np.array([10, 19]), True, 1.0) == 1
+    assert rrtc._next_tree(1, np.array([10, 20]), True, 1.0) == 0  # the larger tree hands over
+    assert rrtc._next_tree(0, np.array([10, 20]), False, 1.0) == 1  # unbalanced: in turns, as OMPL's
+    assert rrtc._next_tree(0, np.array([10, 40]), True, 3.0) == 0
+    assert rrtc._next_tree(0, np.array([10, 39]), True, 3.0) == 1
+
+
+def test_a_dynamic_domain_starts_at_a_failure_then_shrinks_to_its_minimum_and_widens() -> None:
+    radii = np.full((2, 3), np.inf)
+    rrtc._adapt(radii, 1, 2, False, 3.0, 0.5, 1.0)
+    assert radii[1, 2] == np.inf  # a success leaves a node without a domain as it is
+    steps = []
+    for trapped in (True, True, True, False):
+        rrtc._adapt(radii, 1, 2, trapped, 3.0, 0.5, 1.0)
+        steps.append(float(radii[1, 2]))
+    assert steps == [3.0, 1.5, 1.0, 1.5]
+    assert np.all(np.isinf(np.delete(radii.ravel(), 5)))
+
+
+def test_samples_outside_the_dynamic_domains_cost_no_edge_check(panda: RobotModel) -> None:
+    # without domains every iteration checks at least one edge; with them (the defaults) most samples of this
+    # narrow shelf are dropped before any check, and the paths are still free when re-checked exactly
+    world, start, goal, q_base = mbm_problem(panda, "bookshelf_thin_0004")
+    group = panda.group()
+    checker = SphereChecker(world, group, q_base)
+    exact = ExactChecker(world, group, q_base)
+    counts = {}
+    for name, params in [("off", {"dynamic_domain": False}), ("on", {})]:
+        found = rrtc.solve(checker.kernel_model(), start, goal, group.lower, group.upper, 1.0, 0.01, 0.05, 20.0,
+                           np.random.default_rng(5), lambda ab: exact.valid_edge(ab, edge_count(ab, 0.01, 0.05), 1),
+                           checker.exact_free, growth=rrtc.Growth.of(params, 1.0))
+        assert found.solved
+        assert path_is_valid(world, group, JointPath(tuple(group.joint_names), found.path), q_base, max_step=0.01)
+        counts[name] = (found.iterations, found.edges)
+    assert counts["off"][1] >= counts["off"][0]
+    assert counts["on"][0] > 5 * counts["on"][1], counts
+
+
+def test_the_growth_parameters_reach_the_search(panda: RobotModel) -> None:
+    world, start, goal, q_base = mbm_problem(panda, "bookshelf_thin_0004")
+    group = panda.group()
+    paths = []
+    for growth in ({}, {"balance": False, "dynamic_domain": False}):
+        request = JointPlanRequest(start, goal, planner=COMPILED_RRTCONNECT, params={"range": 1.0, **growth},
+                                   planning_time=20.0, seed=3)
+        result = plan_joint(world, group, request, q_base=q_base)
+        assert isinstance(result, PlanSuccess), result
+        assert path_is_valid(world, group, result.path, q_base, max_step=0.01)
+        paths.append(result.path.waypoints)
+    assert not np.array_equal(paths[0], paths[1])

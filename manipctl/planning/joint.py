@@ -37,7 +37,7 @@ from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.edges import edge_count, edge_states
 from manipctl.planning.types import PlanFailure, PlanResult, PlanSuccess
 from manipctl.robot.model import Group, RobotModel
-from manipctl.spec.planning import PLANNER_PARAMETERS, planner_type
+from manipctl.spec.planning import COMPILED_RRTCONNECT, PLANNER_PARAMETERS, planner_type
 from manipctl.trajectory import JointPath
 
 if TYPE_CHECKING:
@@ -120,9 +120,6 @@ def setter_name(planner_type: str, param: str) -> str:
     return SETTER_OVERRIDES.get((planner_type, param), PARAMETER_SETTERS[param])
 
 PTP = "PTP"
-COMPILED_RRTCONNECT = "manipctl::CompiledRRTConnect"
-"""The compiled RRTConnect (`manipctl.planning.rrtc`) on the sphere checker (exact verdicts); OMPL's
-RRTConnect where the spheres cannot model the robot or world."""
 _LAZY_STATE_PLANNERS = frozenset({"geometric::RRTConnect"})
 _MAX_RESTARTS = 1000
 
@@ -629,12 +626,14 @@ def _solve_restarting(planner_type: str, request: JointPlanRequest, group: Group
     after `request.restart_checks` edge checks: heavy-tailed planners (RRTConnect in narrow passages) often
     finish sooner from a new seed than from a long run. The raw path, or None."""
     ompl_type = "geometric::RRTConnect" if planner_type == COMPILED_RRTCONNECT else planner_type
+    # the compiled planner's own parameters (balancing, dynamic domains) are not OMPL's
+    params = {k: v for k, v in request.params.items() if k in PLANNER_PARAMETERS[ompl_type]}
     t1 = time.perf_counter()
     for restart in range(_MAX_RESTARTS if request.restart_checks else 1):
         remaining = time_left - (time.perf_counter() - t1)
         if remaining <= 0:
             break
-        raw = _solve_ompl(ompl_type, request.params, group, start, goal, edges, remaining,
+        raw = _solve_ompl(ompl_type, params, group, start, goal, edges, remaining,
                           _ompl_seed(request.seed, attempt * _MAX_RESTARTS + restart), request.restart_checks)
         if raw is not None:
             return raw
@@ -650,9 +649,14 @@ def _solve_compiled(spheres: SphereChecker, request: JointPlanRequest, group: Gr
     exact verdict through `edges`, undecided states through the sphere checker."""
     from manipctl.planning import rrtc
 
-    found = rrtc.solve(spheres.kernel_model(), start, goal, group.lower, group.upper, _range(request.params, extent),
-                       request.max_step, segment, request.planning_time, rng, edges.valid_ab, spheres.exact_free,
-                       request.restart_checks)
+    step = _range(request.params, extent)
+    try:
+        growth = rrtc.Growth.of(request.params, step)
+    except ValueError as exc:
+        raise ValueError(f"{exc} (a parameter of {COMPILED_RRTCONNECT})") from None
+    found = rrtc.solve(spheres.kernel_model(), start, goal, group.lower, group.upper, step, request.max_step, segment,
+                       request.planning_time, rng, edges.valid_ab, spheres.exact_free, request.restart_checks,
+                       growth=growth)
     spheres.count(found.edges, found.visited)
     counts["compiled_edges"] += found.edges
     counts["restarts"] += found.restarts

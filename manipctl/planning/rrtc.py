@@ -7,10 +7,12 @@ MotionBenchMaker problems need 50-500 edges, so the overhead was a quarter to a 
 Here one kernel call runs up to CHUNK_EDGES edges.
 
 The algorithm is OMPL's RRTConnect (Kuffner & LaValle 2000): two trees, rooted at the start and the goal,
-grow in turns toward a uniform sample, each extension at most `range` long (Euclidean, in joint space);
-after a successful extension the other tree is grown toward the new state until it is reached or the
-motion is blocked. Before the search the direct start-goal motion is tried. Nearest neighbours are found
-by a linear scan (fast for the trees these problems grow; the trees are capped).
+grow toward a uniform sample, each extension at most `range` long (Euclidean, in joint space); after a
+successful extension the other tree is grown toward the new state until it is reached or the motion is
+blocked. Before the search the direct start-goal motion is tried. Unlike OMPL's, by default (`Growth`) the
+trees are balanced (the smaller one is extended again while the other is twice as large) and each node has a
+dynamic domain (after a failed extension it accepts only samples nearby), as in VAMP's RRTConnect. Nearest
+neighbours are found by a linear scan (fast for the trees these problems grow; the trees are capped).
 
 Edges are checked by the sphere model first: an edge is free when every state is CLEAR (no sphere can
 touch anything) or covered by a clear state's clearance (each clear state covers its neighbours on both
@@ -35,8 +37,9 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -44,6 +47,7 @@ from manipctl.compiled import borrowed, kernel, leaf, random_state, uniform
 from manipctl.planning import convex, kernels
 from manipctl.planning.convex import Exact, borrowed_exact
 from manipctl.planning.kernels import CLEAR, COLLIDES, Model, borrowed_model
+from manipctl.spec.planner_params import domain_problem, parameter_problem
 
 Array = np.ndarray
 
@@ -258,12 +262,13 @@ def _nearest(trees: Array, size: int, t: int, x: Array) -> int:
 @kernel
 def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array, step: float,
            max_step: float, segment: float, chunk: int, answer: int, trees: Array, parents: Array, sizes: Array,
-           state: Array, buf: Array, undecided: Array, pending: Array, joint_reach: Array, model: Model,
-           exact: Exact) -> int:
+           radii: Array, growth: Array, state: Array, buf: Array, undecided: Array, pending: Array,
+           joint_reach: Array, model: Model, exact: Exact) -> int:
     """Grow the trees for at most about `chunk` more edge checks: SOLVED, BUDGET, FULL or NEED_EXACT.
 
     trees (2, cap, dof) and parents (2, cap) int64 hold the start tree (0) and the goal tree (1); sizes
-    (2,) their node counts (0 before the first call: the roots and the direct motion come first). `state`
+    (2,) their node counts (0 before the first call: the roots and the direct motion come first); radii
+    (2, cap) their nodes' dynamic domains [rad] (inf: none yet); `growth` (6,): `Growth.array`. `state`
     (11,) int64: edges checked, states evaluated, the undecided states of the pending edge, iterations,
     the tree this iteration extends, the join nodes (below), the phase, the node the other tree connects
     to, the pending edge's tree node, and the verdict of the direct motion by the spheres and the convex
@@ -285,32 +290,38 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
     `max_step` [rad] and `segment` [rad] cut the edges (see `edges.edge_count`)."""
     work = edge_work(start.shape[0], undecided.shape[0], joint_reach, model)
     return _search(start, goal, lower, upper, random, step, max_step, segment, chunk, answer, trees, parents, sizes,
-                   state, buf, undecided, pending, work, joint_reach, model, exact)
+                   radii, growth, state, buf, undecided, pending, work, joint_reach, model, exact)
 
 
 @kernel
 def _search(start: Array, goal: Array, lower: Array, upper: Array, random: Array, step: float,
             max_step: float, segment: float, chunk: int, answer: int, trees: Array, parents: Array, sizes: Array,
-            state: Array, buf: Array, undecided: Array, pending: Array, work: Work, joint_reach: Array,
-            model: Model, exact: Exact) -> int:
+            radii: Array, growth: Array, state: Array, buf: Array, undecided: Array, pending: Array, work: Work,
+            joint_reach: Array, model: Model, exact: Exact) -> int:
     """`search` with its scratch `work` (`edge_work`). Growing a tree (`_advance`, `_grow`, `_settle`) is
     inlined here: as calls, each level passed the model, the exact bodies and the scratch on (~40 arrays)
     for every edge (measured on 6 MBM problems of 1.2-3 ms searches: ~3 % of the search, -1 to -6 %)."""
     start, goal, lower, upper = borrowed(start), borrowed(goal), borrowed(lower), borrowed(upper)
     random = borrowed(random)
     trees, parents, sizes, state = borrowed(trees), borrowed(parents), borrowed(sizes), borrowed(state)
+    radii, growth = borrowed(radii), borrowed(growth)
+    balance, ratio, domain = growth[0] > 0.0, growth[1], growth[2] > 0.0
+    radius, alpha, min_radius = growth[3], growth[4], growth[5]
     buf, undecided, pending, joint_reach = borrowed(buf), borrowed(undecided), borrowed(pending), borrowed(joint_reach)
     model = borrowed_model(model)
     exact = borrowed_exact(exact)
     work = borrowed_work(work)
     dof = start.shape[0]
     first = state[0]
+    scanned = 0  # tree nodes scanned for samples the domains rejected: the budget counts them too
     stats = state[0:3]
     if sizes[0] == 0:
         trees[0, 0, :] = start
         trees[1, 0, :] = goal
         parents[0, 0] = -1
         parents[1, 0] = -1
+        radii[0, 0] = math.inf
+        radii[1, 0] = math.inf
         sizes[0] = 1
         sizes[1] = 1
         state[4] = 0
@@ -339,28 +350,39 @@ def _search(start: Array, goal: Array, lower: Array, upper: Array, random: Array
     while True:
         t = state[4]
         if state[7] == _EXTEND:
-            if not resume:
-                if state[0] - first >= chunk:
+            near = -1
+            if resume:
+                near = state[9]
+            else:
+                if state[0] - first + scanned // SCAN_PER_EDGE >= chunk:
                     return BUDGET
                 state[3] += 1
                 for c in range(dof):
                     buf[0, c] = lower[c] + (upper[c] - lower[c]) * uniform(random)
-            grown, k = _advance(trees, parents, sizes, t, buf[0], resume, answer, state, buf, step, max_step,
-                                segment, stats, undecided, pending, work, joint_reach, model, exact)
+                if domain:
+                    near = _nearest(trees, sizes[t], t, buf[0])
+                    if _distance(trees[t, near], buf[0]) > radii[t, near]:
+                        scanned += sizes[t]
+                        state[4] = _next_tree(t, sizes, balance, ratio)
+                        continue
+            grown, k = _advance(trees, parents, sizes, radii, t, near, buf[0], resume, answer, state, buf, step,
+                                max_step, segment, stats, undecided, pending, work, joint_reach, model, exact)
             resume = False
             if grown == PENDING:
                 return NEED_EXACT
             if grown == NO_ROOM:
                 return FULL
+            if domain:
+                _adapt(radii, t, near, grown == TRAPPED, radius, alpha, min_radius)
             if grown == TRAPPED:
-                state[4] = 1 - t
+                state[4] = _next_tree(t, sizes, balance, ratio)
                 continue
             state[8] = k
             buf[2, :] = trees[t, k]
             state[7] = _CONNECT
         o = 1 - t
-        reached, j = _advance(trees, parents, sizes, o, buf[2], resume, answer, state, buf, step, max_step, segment,
-                              stats, undecided, pending, work, joint_reach, model, exact)
+        reached, j = _advance(trees, parents, sizes, radii, o, -1, buf[2], resume, answer, state, buf, step,
+                              max_step, segment, stats, undecided, pending, work, joint_reach, model, exact)
         resume = False
         if reached == PENDING:
             return NEED_EXACT
@@ -375,35 +397,69 @@ def _search(start: Array, goal: Array, lower: Array, upper: Array, random: Array
             state[6] = j if t == 0 else k
             return SOLVED
         state[7] = _EXTEND
-        state[4] = 1 - t
+        state[4] = _next_tree(t, sizes, balance, ratio)
 
 
 @leaf
-def _advance(trees: Array, parents: Array, sizes: Array, t: int, target: Array, resume: bool, answer: int,
-             state: Array, buf: Array, step: float, max_step: float, segment: float, stats: Array,
-             undecided: Array, pending: Array, work: Work, joint_reach: Array, model: Model,
+def _distance(a: Array, b: Array) -> float:
+    d = 0.0
+    for c in range(a.shape[0]):
+        e = b[c] - a[c]
+        d += e * e
+    return math.sqrt(d)
+
+
+@leaf
+def _next_tree(t: int, sizes: Array, balance: bool, ratio: float) -> int:
+    """The tree the next iteration extends, after one that extended tree t: the other one, or with
+    `balance` t again while the other has grown `ratio` times t's size larger than t (VAMP's balancing:
+    |a - b| / a >= ratio; with ratio 1, while the other tree is at least twice as large)."""
+    a = sizes[t]
+    if balance and abs(a - sizes[1 - t]) >= ratio * a:
+        return t
+    return 1 - t
+
+
+@leaf
+def _adapt(radii: Array, t: int, near: int, trapped: bool, radius: float, alpha: float, min_radius: float) -> None:
+    """The dynamic domain of node `near` of tree t after an extension from it (Yershova et al. 2005, with
+    VAMP's rule): the first failure gives it `radius`, each further one shrinks it by (1 - alpha) down to
+    `min_radius`; a success widens a finite one by (1 + alpha)."""
+    r = radii[t, near]
+    if trapped:
+        radii[t, near] = radius if r == math.inf else max(r * (1.0 - alpha), min_radius)
+    elif r != math.inf:
+        radii[t, near] = r * (1.0 + alpha)
+
+
+@leaf
+def _advance(trees: Array, parents: Array, sizes: Array, radii: Array, t: int, near: int, target: Array,
+             resume: bool, answer: int, state: Array, buf: Array, step: float, max_step: float, segment: float,
+             stats: Array, undecided: Array, pending: Array, work: Work, joint_reach: Array, model: Model,
              exact: Exact) -> tuple[int, int]:
-    """Grow tree t toward `target` (`_grow`), or with `resume` settle the pending extension with the exact
-    check's `answer`. A new pending extension keeps its near node in state[9] (its end is in buf[1])."""
+    """Grow tree t toward `target` from its node `near` (-1: the nearest, `_grow`), or with `resume` settle
+    the pending extension with the exact check's `answer`. A new pending extension keeps its near node in
+    state[9] (its end is in buf[1])."""
     if resume:
-        return _settle(trees, parents, sizes, t, state[9], buf[1], target, answer == 1)
-    outcome, node = _grow(trees, parents, sizes, t, target, step, max_step, segment, buf[1], stats, undecided,
-                          pending, work, joint_reach, model, exact)
+        return _settle(trees, parents, sizes, radii, t, state[9], buf[1], target, answer == 1)
+    outcome, node = _grow(trees, parents, sizes, radii, t, near, target, step, max_step, segment, buf[1], stats,
+                          undecided, pending, work, joint_reach, model, exact)
     if outcome == PENDING:
         state[9] = node
     return outcome, node
 
 
 @leaf
-def _settle(trees: Array, parents: Array, sizes: Array, t: int, near: int, new: Array, target: Array,
-            free: bool) -> tuple[int, int]:
+def _settle(trees: Array, parents: Array, sizes: Array, radii: Array, t: int, near: int, new: Array,
+            target: Array, free: bool) -> tuple[int, int]:
     """The outcome of a pending extension of tree t from node `near` to `new` toward `target`, once the
-    exact check has answered (`free`)."""
+    exact check has answered (`free`): (TRAPPED, near) or (ADVANCED | REACHED, the new node)."""
     if not free:
-        return TRAPPED, -1
+        return TRAPPED, near
     size = sizes[t]
     trees[t, size, :] = new
     parents[t, size] = near
+    radii[t, size] = math.inf
     sizes[t] = size + 1
     reach = True
     for c in range(new.shape[0]):
@@ -412,20 +468,18 @@ def _settle(trees: Array, parents: Array, sizes: Array, t: int, near: int, new: 
 
 
 @leaf
-def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, step: float, max_step: float,
-          segment: float, new: Array, stats: Array, undecided: Array, pending: Array, work: Work,
+def _grow(trees: Array, parents: Array, sizes: Array, radii: Array, t: int, near: int, target: Array, step: float,
+          max_step: float, segment: float, new: Array, stats: Array, undecided: Array, pending: Array, work: Work,
           joint_reach: Array, model: Model, exact: Exact) -> tuple[int, int]:
-    """Grow tree t toward `target` by at most `step` (the new state in `new`): (TRAPPED | ADVANCED |
-    REACHED, the new node), (NO_ROOM, -1), or (PENDING, the near node) when the exact check must decide."""
+    """Grow tree t toward `target` by at most `step` from its node `near` (-1: the nearest; the new state in
+    `new`): (TRAPPED, the near node), (ADVANCED | REACHED, the new node, or the near node when it is the
+    target), (NO_ROOM, -1), or (PENDING, the near node) when the exact check must decide."""
     size = sizes[t]
     if size >= trees.shape[1]:
         return NO_ROOM, -1
-    near = _nearest(trees, size, t, target)
-    d = 0.0
-    for c in range(target.shape[0]):
-        e = target[c] - trees[t, near, c]
-        d += e * e
-    d = math.sqrt(d)
+    if near < 0:
+        near = _nearest(trees, size, t, target)
+    d = _distance(trees[t, near], target)
     if d <= 1e-12:
         return REACHED, near
     reach = d <= step
@@ -436,7 +490,7 @@ def _grow(trees: Array, parents: Array, sizes: Array, t: int, target: Array, ste
                          exact, work)
     if verdict == UNSURE:
         return PENDING, near
-    return _settle(trees, parents, sizes, t, near, new, target, verdict == FREE)
+    return _settle(trees, parents, sizes, radii, t, near, new, target, verdict == FREE)
 
 
 @kernel
@@ -581,6 +635,66 @@ NODE_CAPACITY = 20_000
 """Nodes per tree (the nearest-neighbour scan is linear); a search that fills a tree starts over."""
 CHUNK_EDGES = 1_000
 """Edge checks per kernel call between wall-clock checks (~2-20 ms)."""
+SCAN_PER_EDGE = 1_024
+"""Tree nodes scanned for samples the dynamic domains reject that count as one edge check of the chunk's
+budget (a scan of ~1000 nodes costs about what a short edge does), so a chunk stays short when most
+samples are rejected."""
+
+
+@dataclass(frozen=True)
+class Growth:
+    """How the compiled RRTConnect chooses the tree to extend and the samples it extends toward, beyond OMPL's
+    RRTConnect (which alternates the trees and extends toward every sample). Both are VAMP's defaults.
+
+    - `balance`: extend the same tree again while the other one has grown `tree_ratio` times its size
+      larger (with 1: at least twice as large). A goal deep in a shelf, whose tree cannot grow, then gets
+      the iterations that the start tree would otherwise spend growing ever larger.
+    - `dynamic_domain` (Yershova, Sim and LaValle, 2005): a node whose extension failed accepts only
+      samples within `domain_radius` [rad] of it; a sample whose nearest node rejects it is dropped without
+      an edge check. Each further failure shrinks the radius by (1 - `domain_alpha`), down to
+      `domain_min_radius` [rad], and each success widens it by (1 + `domain_alpha`). Nodes at an obstacle
+      then stop drawing extensions into it from the far side of the space. Keep the radius a few times
+      the range: in 7 dimensions a ball of the range holds a tiny share of the samples, and with radii of
+      1 rad at range 1 a narrow-shelf query drew millions of samples for a few dozen edges.
+
+    Measured on the 626 valid MotionBenchMaker Panda problems (range 1.0, one run each): both on, against
+    both off, the median planning time fell from 0.53 to 0.38 ms and the 95th percentile from 10.5 to 2.0 ms
+    (the slowest problem from 3.1 s to 9.3 ms); the dynamic domain alone made both worse."""
+
+    balance: bool = True
+    tree_ratio: float = 1.0
+    dynamic_domain: bool = True
+    domain_radius: float = 3.0
+    domain_alpha: float = 1e-4
+    domain_min_radius: float = 1.0
+
+    PARAMETERS: ClassVar[tuple[str, ...]] = ("balance", "tree_ratio", "dynamic_domain", "domain_radius",
+                                            "domain_alpha", "domain_min_radius")
+    """The planner parameters that set it (with `range`)."""
+
+    @classmethod
+    def of(cls, params: Mapping[str, float | int | bool | str], step: float) -> Growth:
+        """The growth the planner parameters ask for, at range `step` [rad]: unset radii are 3 x and 1 x the
+        range (VAMP's 4 and 1 at its default range of 2 were tuned on MotionBenchMaker; at range 1, 3 and 1
+        needed the fewest edge checks there). ValueError names a bad value."""
+        values: dict[str, float | bool] = {"domain_radius": 3.0 * step, "domain_min_radius": step}
+        for name in cls.PARAMETERS:
+            if name not in params:
+                continue
+            value = params[name]
+            problem = parameter_problem(name, value)
+            if problem is not None:
+                raise ValueError(problem)
+            values[name] = bool(value) if name in ("balance", "dynamic_domain") else float(value)
+        contradiction = domain_problem({**params, "range": step})
+        if contradiction is not None:
+            raise ValueError(contradiction[1])
+        return cls(**values)  # type: ignore[arg-type]
+
+    def array(self) -> Array:
+        """The kernel's form (`search`'s `growth`)."""
+        return np.array([float(self.balance), self.tree_ratio, float(self.dynamic_domain), self.domain_radius,
+                         self.domain_alpha, self.domain_min_radius])
 
 
 @dataclass(frozen=True)
@@ -605,7 +719,8 @@ class SearchResult:
 def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: Array, upper: Array, step: float,
           max_step: float, segment: float, time_limit: float, rng: np.random.Generator,
           exact_edge: Callable[[Array], bool], exact_states: Callable[[Array, Array], bool],
-          restart_edges: int | None = None, capacity: int = NODE_CAPACITY) -> SearchResult:
+          restart_edges: int | None = None, capacity: int = NODE_CAPACITY,
+          growth: Growth | None = None) -> SearchResult:
     """Run the compiled RRTConnect from `start` to `goal` (group configurations, both collision-free)
     within `time_limit` [s]; `model`: the sphere checker's lever arms, kernel model arrays and exact bodies
     (`SphereChecker.kernel_model`); `exact_states(Qg, pending)`: whether the group configurations Qg
@@ -614,7 +729,8 @@ def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: A
     `exact_edge(ab)`: the exact verdict of the motion ab[0] -> ab[1] ((2, dof), ab[0] excluded, the same
     cut), for an edge with more such states than there is room for. The trees are dropped and grown
     again (the random stream, seeded once from `rng`, carries on, so this stays reproducible) after
-    `restart_edges` edge checks without a path, and when a tree is full."""
+    `restart_edges` edge checks without a path, and when a tree is full. `growth`: balancing and dynamic
+    domains (default: `Growth.of({}, step)`)."""
     dof = start.shape[0]
     t0 = time.perf_counter()
     s0 = np.ascontiguousarray(start, dtype=np.float64)
@@ -628,9 +744,11 @@ def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: A
     undecided = np.empty((n_max, dof))
     pending = np.empty((n_max, kernels.PENDING_PAIRS + 1), dtype=np.int64)
     random = random_state(rng)
+    tuning = (growth if growth is not None else Growth.of({}, step)).array()
     while True:
         trees = np.empty((2, capacity, dof))
         parents = np.empty((2, capacity), dtype=np.int64)
+        radii = np.empty((2, capacity))
         sizes = np.zeros(2, dtype=np.int64)
         state = np.zeros(11, dtype=np.int64)
         buf = np.zeros((3, dof))
@@ -639,7 +757,7 @@ def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: A
         while True:
             chunk = CHUNK_EDGES if restart_edges is None else min(CHUNK_EDGES, restart_edges - int(state[0]))
             status = search(s0, g0, lo, hi, random, step, max_step, segment, chunk, answer, trees, parents, sizes,
-                            state, buf, undecided, pending, *model)
+                            radii, tuning, state, buf, undecided, pending, *model)
             answer = -1
             if status == NEED_EXACT:
                 exact += 1
@@ -694,6 +812,7 @@ __all__ = [
     "REACHED",
     "SOLVED",
     "TRAPPED",
+    "Growth",
     "SearchResult",
     "edge_free",
     "edge_work",

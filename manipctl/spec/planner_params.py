@@ -1,5 +1,5 @@
-"""What each OMPL planner parameter accepts, so that a bad value is a validation error and not a crash of the
-planner's setter (or a silent misconfiguration) when a step plans.
+"""What each planner parameter (OMPL's, and the compiled RRTConnect's) accepts, so that a bad value is a
+validation error and not a crash of the planner's setter (or a silent misconfiguration) when a step plans.
 
 Ranges are OMPL's: probabilities and fractions in [0, 1], distances and factors positive, counts positive
 integers. OMPL's boolean parameters are written `true`/`false`, or `0`/`1` as MoveIt's ompl_planning.yaml files
@@ -8,16 +8,17 @@ often do; any other value (`no`, `off`, `"yes"`) is an error.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Literal
 
-__all__ = ["PARAMETER_KINDS", "parameter_problem"]
+__all__ = ["PARAMETER_KINDS", "domain_problem", "parameter_problem"]
 
 Kind = Literal["fraction", "nonneg", "positive", "count", "bool"]
 
 _FRACTIONS = ("goal_bias", "border_fraction", "min_valid_path_fraction", "failed_expansion_score_factor",
-              "prune_threshold", "prune_threshold_as_fractional_cost_change")
+              "prune_threshold", "prune_threshold_as_fractional_cost_change", "domain_alpha")
 _NONNEG = ("range",)
-_POSITIVE = ("rewire_factor", "radius_multiplier")
+_POSITIVE = ("rewire_factor", "radius_multiplier", "tree_ratio", "domain_radius", "domain_min_radius")
 _COUNTS = ("max_nearest_neighbors", "num_samples", "samples_per_batch", "number_sampling_attempts",
            "ordering_batch_size")
 _BOOLS = (
@@ -25,7 +26,8 @@ _BOOLS = (
     "focus_search", "new_state_rejection", "use_admissible_heuristic", "sample_rejection", "informed_sampling",
     "ordered_sampling", "nearest_k", "cache_cc", "heuristics", "extended_fmt", "use_graph_pruning",
     "delay_rewiring_to_first_solution", "use_just_in_time_sampling", "drop_unconnected_samples_on_prune",
-    "stop_on_each_solution_improvement", "use_strict_queue_ordering", "find_approximate_solutions",
+    "stop_on_each_solution_improvement", "use_strict_queue_ordering", "find_approximate_solutions", "balance",
+    "dynamic_domain",
 )
 
 PARAMETER_KINDS: dict[str, Kind] = {
@@ -64,3 +66,24 @@ def parameter_problem(name: str, value: object) -> str | None:
     if kind == "positive" and not 0.0 < v <= _MAX_DISTANCE:
         return f"{name} must be positive (at most {_MAX_DISTANCE:g}), got {value!r}"
     return None
+
+
+def domain_problem(params: Mapping[str, object]) -> tuple[str, str] | None:
+    """(parameter, why) when the compiled RRTConnect's dynamic-domain radii contradict each other: the
+    radius shrinks from `domain_radius` down to `domain_min_radius`, so the minimum cannot exceed it. Unset
+    radii are 3 x and 1 x `range`; with `range` unset or 0 (a default that depends on the robot) only two
+    given radii are compared. None when they agree or a value is not a number (`parameter_problem` says so)."""
+    def number(key: str, scale: float) -> float | None:
+        value = params.get(key)
+        if value is None:
+            step = params.get("range")
+            ok = isinstance(step, int | float) and not isinstance(step, bool) and step > 0
+            return scale * float(step) if ok else None  # type: ignore[arg-type]
+        return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else None
+
+    radius, low = number("domain_radius", 3.0), number("domain_min_radius", 1.0)
+    if radius is None or low is None or low <= radius:
+        return None
+    key = "domain_min_radius" if "domain_min_radius" in params else "domain_radius"
+    return key, (f"domain_min_radius ({low:g} rad) exceeds domain_radius ({radius:g} rad; unset: 3 x range): a "
+                 "dynamic domain shrinks from domain_radius down to domain_min_radius")

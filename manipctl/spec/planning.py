@@ -32,6 +32,10 @@ _RRTSTAR_PARAMETERS = (
 )
 """RRTstar's parameters, shared by its informed variants (InformedRRTstar, SORRTstar)."""
 
+COMPILED_RRTCONNECT = "manipctl::CompiledRRTConnect"
+"""The compiled RRTConnect (`manipctl.planning.rrtc`) on the sphere checker (exact verdicts); OMPL's
+RRTConnect where the spheres cannot model the robot or world."""
+
 PLANNER_PARAMETERS: dict[str, tuple[str, ...]] = {
     "geometric::RRTConnect": ("range", "intermediate_states"),
     "geometric::RRT": ("range", "goal_bias", "intermediate_states"),
@@ -53,11 +57,13 @@ PLANNER_PARAMETERS: dict[str, tuple[str, ...]] = {
     "geometric::InformedRRTstar": _RRTSTAR_PARAMETERS,
     "geometric::SORRTstar": _RRTSTAR_PARAMETERS,
     "geometric::AORRTC": ("range",),
-    "manipctl::CompiledRRTConnect": ("range",),
+    COMPILED_RRTCONNECT: ("range", "balance", "tree_ratio", "dynamic_domain", "domain_radius",
+                                     "domain_alpha", "domain_min_radius"),
 }
 """Planner types and their parameters: OMPL's geometric planners by their MoveIt names, and manipctl's
 compiled RRTConnect (`manipctl.planning.rrtc`: the whole search in compiled code on the sphere checker,
-OMPL's RRTConnect where the spheres cannot model the robot or world)."""
+OMPL's RRTConnect where the spheres cannot model the robot or world; its tree balancing and dynamic domains
+are `rrtc.Growth`)."""
 
 
 UNAVAILABLE_PLANNERS: tuple[str, ...] = (
@@ -576,6 +582,7 @@ def merge_planning(base: dict[str, Any], override: dict[str, Any]) -> dict[str, 
 
 
 __all__ = [
+    "COMPILED_RRTCONNECT",
     "KINEMATICS_SOLVERS",
     "PILZ_PLANNERS",
     "PLANNER_PARAMETERS",

@@ -16,8 +16,9 @@ from manipctl.spec.frames import FrameChain, FrameError, frame_chain
 from manipctl.spec.loader import LoadedYaml, load_file
 from manipctl.spec.meshes import mesh_problem
 from manipctl.spec.moveit_scene import read_planning_scene
-from manipctl.spec.planner_params import parameter_problem
+from manipctl.spec.planner_params import domain_problem, parameter_problem
 from manipctl.spec.planning import (
+    COMPILED_RRTCONNECT,
     PILZ_PLANNERS,
     PIPELINES,
     PLANNER_PARAMETERS,
@@ -331,6 +332,10 @@ class _Checker:
                 problem = parameter_problem(key, value)
                 if problem is not None:
                     self.error((*where, key), problem)
+            if pc.type == COMPILED_RRTCONNECT:
+                contradiction = domain_problem(pc.params)
+                if contradiction is not None:
+                    self.error((*where, contradiction[0]), contradiction[1])
         for g, kin in cfg.kinematics.items():
             at = (*path, "kinematics", g)
             if kin.free_axis is not None and sum(c * c for c in kin.free_axis) < 1e-12:
