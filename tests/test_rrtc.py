@@ -332,7 +332,7 @@ def test_a_bad_growth_parameter_of_a_query_names_the_planner(panda: RobotModel) 
     world, start, goal, q_base = mbm_problem(panda, "box_0002")
     request = JointPlanRequest(start, goal, planner=COMPILED_RRTCONNECT, params={"range": 1.0, "tree_ratio": -1},
                                planning_time=5.0, seed=0)
-    with pytest.raises(ValueError, match=r"tree_ratio must be positive .*\(a parameter of manipctl::Compiled"):
+    with pytest.raises(ValueError, match=r"^manipctl::CompiledRRTConnect: tree_ratio must be positive"):
         plan_joint(world, panda.group(), request, q_base=q_base)
 
 

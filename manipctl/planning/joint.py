@@ -653,7 +653,7 @@ def _solve_compiled(spheres: SphereChecker, request: JointPlanRequest, group: Gr
     try:
         growth = rrtc.Growth.of(request.params, step)
     except ValueError as exc:
-        raise ValueError(f"{exc} (a parameter of {COMPILED_RRTCONNECT})") from None
+        raise ValueError(f"{COMPILED_RRTCONNECT}: {exc}") from None
     found = rrtc.solve(spheres.kernel_model(), start, goal, group.lower, group.upper, step, request.max_step, segment,
                        request.planning_time, rng, edges.valid_ab, spheres.exact_free, request.restart_checks,
                        growth=growth)

@@ -85,5 +85,7 @@ def domain_problem(params: Mapping[str, object]) -> tuple[str, str] | None:
     if radius is None or low is None or low <= radius:
         return None
     key = "domain_min_radius" if "domain_min_radius" in params else "domain_radius"
-    return key, (f"domain_min_radius ({low:g} rad) exceeds domain_radius ({radius:g} rad; unset: 3 x range): a "
-                 "dynamic domain shrinks from domain_radius down to domain_min_radius")
+    low_text = f"{low:g} rad" + ("" if "domain_min_radius" in params else ", 1 x range")
+    radius_text = f"{radius:g} rad" + ("" if "domain_radius" in params else ", 3 x range")
+    return key, (f"domain_min_radius ({low_text}) exceeds domain_radius ({radius_text}): a dynamic domain "
+                 "shrinks from domain_radius down to domain_min_radius")
