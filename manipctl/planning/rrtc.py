@@ -657,9 +657,12 @@ class Growth:
       the range: in 7 dimensions a ball of the range holds a tiny share of the samples, and with radii of
       1 rad at range 1 a narrow-shelf query drew millions of samples for a few dozen edges.
 
-    Measured on the 626 valid MotionBenchMaker Panda problems (range 1.0, one run each): both on, against
-    both off, the median planning time fell from 0.53 to 0.38 ms and the 95th percentile from 10.5 to 2.0 ms
-    (the slowest problem from 3.1 s to 9.3 ms); the dynamic domain alone made both worse."""
+    Measured on the 626 valid MotionBenchMaker Panda problems (`manipctl bench mbm --per-set 100 --planner
+    CompiledRRTConnect`, range 1, back to back with OMPL's growth, two rounds each): median 0.74 and 0.72 ->
+    0.66 and 0.59 ms, 95th percentile 11.7 -> 2.4 ms, mean 10.4 -> 0.9 ms; the slowest problem (a second run
+    of each query) 3.1 s -> 9.3 ms. Dynamic domains without balancing made it worse (states evaluated at the
+    median 640 -> 773, 95th percentile 13,842 -> 15,110); balancing alone gave 492 and 3,676, both 419 and
+    1,816."""
 
     balance: bool = True
     tree_ratio: float = 1.0
@@ -675,8 +678,10 @@ class Growth:
     @classmethod
     def of(cls, params: Mapping[str, float | int | bool | str], step: float) -> Growth:
         """The growth the planner parameters ask for, at range `step` [rad]: unset radii are 3 x and 1 x the
-        range (VAMP's 4 and 1 at its default range of 2 were tuned on MotionBenchMaker; at range 1, 3 and 1
-        needed the fewest edge checks there). ValueError names a bad value."""
+        range. VAMP's defaults are 4 and 1 rad, for its default range of 2. On the MotionBenchMaker Panda
+        problems at range 1, a radius of 3 rad evaluated 419 states at the median (planning and
+        shortcutting), 4 and 6 rad 446 and 472; 2 rad evaluated 409, but drew 12 x the samples at the 95th
+        percentile (92,087 against 7,697) and took longer. ValueError names a bad value."""
         values: dict[str, float | bool] = {"domain_radius": 3.0 * step, "domain_min_radius": step}
         for name in cls.PARAMETERS:
             if name not in params:
@@ -686,9 +691,10 @@ class Growth:
             if problem is not None:
                 raise ValueError(problem)
             values[name] = bool(value) if name in ("balance", "dynamic_domain") else float(value)
-        contradiction = domain_problem({**params, "range": step})
-        if contradiction is not None:
-            raise ValueError(contradiction[1])
+        if "domain_radius" in params or "domain_min_radius" in params:  # the defaults agree
+            contradiction = domain_problem({**params, "range": step})
+            if contradiction is not None:
+                raise ValueError(contradiction[1])
         return cls(**values)  # type: ignore[arg-type]
 
     def array(self) -> Array:
