@@ -343,6 +343,8 @@ def test_balancing_extends_the_smaller_tree_again_while_the_other_is_twice_as_la
     assert rrtc._next_tree(0, np.array([10, 20]), False, 1.0) == 1  # unbalanced: in turns, as OMPL's
     assert rrtc._next_tree(0, np.array([10, 40]), True, 3.0) == 0
     assert rrtc._next_tree(0, np.array([10, 39]), True, 3.0) == 1
+    assert rrtc._next_tree(0, np.array([10, 15]), True, 0.5) == 0
+    assert rrtc._next_tree(0, np.array([10, 4]), True, 0.5) == 1  # never the larger one again
 
 
 def test_a_dynamic_domain_starts_at_a_failure_then_shrinks_to_its_minimum_and_widens() -> None:

@@ -412,10 +412,11 @@ def _distance(a: Array, b: Array) -> float:
 @leaf
 def _next_tree(t: int, sizes: Array, balance: bool, ratio: float) -> int:
     """The tree the next iteration extends, after one that extended tree t: the other one, or with
-    `balance` t again while the other has grown `ratio` times t's size larger than t (VAMP's balancing:
-    |a - b| / a >= ratio; with ratio 1, while the other tree is at least twice as large)."""
+    `balance` t again while the other has grown `ratio` times t's size larger than t (with ratio 1, while
+    it is at least twice as large). For ratio >= 1 this is VAMP's rule, |a - b| / a >= ratio; below 1,
+    VAMP's would also extend the larger tree again."""
     a = sizes[t]
-    if balance and abs(a - sizes[1 - t]) >= ratio * a:
+    if balance and sizes[1 - t] - a >= ratio * a:
         return t
     return 1 - t
 

@@ -57,8 +57,8 @@ PLANNER_PARAMETERS: dict[str, tuple[str, ...]] = {
     "geometric::InformedRRTstar": _RRTSTAR_PARAMETERS,
     "geometric::SORRTstar": _RRTSTAR_PARAMETERS,
     "geometric::AORRTC": ("range",),
-    COMPILED_RRTCONNECT: ("range", "balance", "tree_ratio", "dynamic_domain", "domain_radius",
-                                     "domain_alpha", "domain_min_radius"),
+    COMPILED_RRTCONNECT: ("range", "balance", "tree_ratio", "dynamic_domain", "domain_radius", "domain_alpha",
+                          "domain_min_radius"),
 }
 """Planner types and their parameters: OMPL's geometric planners by their MoveIt names, and manipctl's
 compiled RRTConnect (`manipctl.planning.rrtc`: the whole search in compiled code on the sphere checker,
