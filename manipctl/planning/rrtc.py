@@ -39,7 +39,6 @@ import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import ClassVar
 
 import numpy as np
 
@@ -47,7 +46,14 @@ from manipctl.compiled import borrowed, kernel, leaf, random_state, uniform
 from manipctl.planning import convex, kernels
 from manipctl.planning.convex import Exact, borrowed_exact
 from manipctl.planning.kernels import CLEAR, COLLIDES, Model, borrowed_model
-from manipctl.spec.planner_params import domain_problem, parameter_problem
+from manipctl.spec.planner_params import (
+    DOMAIN_MIN_RADIUS_RANGES,
+    DOMAIN_RADIUS_RANGES,
+    GROWTH_PARAMETERS,
+    PARAMETER_KINDS,
+    domain_problem,
+    parameter_problem,
+)
 
 Array = np.ndarray
 
@@ -672,10 +678,6 @@ class Growth:
     domain_alpha: float = 1e-4
     domain_min_radius: float = 1.0
 
-    PARAMETERS: ClassVar[tuple[str, ...]] = ("balance", "tree_ratio", "dynamic_domain", "domain_radius",
-                                            "domain_alpha", "domain_min_radius")
-    """The planner parameters that set it (with `range`)."""
-
     @classmethod
     def of(cls, params: Mapping[str, float | int | bool | str], step: float) -> Growth:
         """The growth the planner parameters ask for, at range `step` [rad]: unset radii are 3 x and 1 x the
@@ -683,15 +685,16 @@ class Growth:
         problems at range 1, a radius of 3 rad evaluated 419 states at the median (planning and
         shortcutting), 4 and 6 rad 446 and 472; 2 rad evaluated 409, but drew 12 x the samples at the 95th
         percentile (92,087 against 7,697) and took longer. ValueError names a bad value."""
-        values: dict[str, float | bool] = {"domain_radius": 3.0 * step, "domain_min_radius": step}
-        for name in cls.PARAMETERS:
+        values: dict[str, float | bool] = {"domain_radius": DOMAIN_RADIUS_RANGES * step,
+                                           "domain_min_radius": DOMAIN_MIN_RADIUS_RANGES * step}
+        for name in GROWTH_PARAMETERS:
             if name not in params:
                 continue
             value = params[name]
             problem = parameter_problem(name, value)
             if problem is not None:
                 raise ValueError(problem)
-            values[name] = bool(value) if name in ("balance", "dynamic_domain") else float(value)
+            values[name] = bool(value) if PARAMETER_KINDS[name] == "bool" else float(value)
         if "domain_radius" in params or "domain_min_radius" in params:  # the defaults agree
             contradiction = domain_problem({**params, "range": step})
             if contradiction is not None:

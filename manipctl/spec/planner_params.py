@@ -11,7 +11,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Literal
 
-__all__ = ["PARAMETER_KINDS", "domain_problem", "parameter_problem"]
+__all__ = ["DOMAIN_MIN_RADIUS_RANGES", "DOMAIN_RADIUS_RANGES", "GROWTH_PARAMETERS", "PARAMETER_KINDS",
+           "domain_problem", "parameter_problem"]
 
 Kind = Literal["fraction", "nonneg", "positive", "count", "bool"]
 
@@ -29,6 +30,14 @@ _BOOLS = (
     "stop_on_each_solution_improvement", "use_strict_queue_ordering", "find_approximate_solutions", "balance",
     "dynamic_domain",
 )
+
+GROWTH_PARAMETERS: tuple[str, ...] = ("balance", "tree_ratio", "dynamic_domain", "domain_radius", "domain_alpha",
+                                      "domain_min_radius")
+"""The compiled RRTConnect's parameters besides `range`: its tree balancing and dynamic domains
+(`manipctl.planning.rrtc.Growth`)."""
+DOMAIN_RADIUS_RANGES = 3.0
+DOMAIN_MIN_RADIUS_RANGES = 1.0
+"""An unset `domain_radius` / `domain_min_radius` is this many times the range."""
 
 PARAMETER_KINDS: dict[str, Kind] = {
     **dict.fromkeys(_FRACTIONS, "fraction"),
@@ -81,11 +90,11 @@ def domain_problem(params: Mapping[str, object]) -> tuple[str, str] | None:
             return scale * float(step) if ok else None  # type: ignore[arg-type]
         return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else None
 
-    radius, low = number("domain_radius", 3.0), number("domain_min_radius", 1.0)
+    radius, low = number("domain_radius", DOMAIN_RADIUS_RANGES), number("domain_min_radius", DOMAIN_MIN_RADIUS_RANGES)
     if radius is None or low is None or low <= radius:
         return None
     key = "domain_min_radius" if "domain_min_radius" in params else "domain_radius"
-    low_text = f"{low:g} rad" + ("" if "domain_min_radius" in params else ", 1 x range")
-    radius_text = f"{radius:g} rad" + ("" if "domain_radius" in params else ", 3 x range")
+    low_text = f"{low:g} rad" + ("" if "domain_min_radius" in params else f", {DOMAIN_MIN_RADIUS_RANGES:g} x range")
+    radius_text = f"{radius:g} rad" + ("" if "domain_radius" in params else f", {DOMAIN_RADIUS_RANGES:g} x range")
     return key, (f"domain_min_radius ({low_text}) exceeds domain_radius ({radius_text}): a dynamic domain "
                  "shrinks from domain_radius down to domain_min_radius")

@@ -20,6 +20,7 @@ from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from manipctl.spec.base import Bool, Float, Int, Model, Name, NonNegFloat, PosFloat, PosInt, Str
+from manipctl.spec.planner_params import GROWTH_PARAMETERS
 
 # Every OMPL geometric planner we drive, by its MoveIt type name, with the parameters MoveIt's
 # ompl_planning.yaml documents for it, limited to what the OMPL 2.0 Python bindings expose (a setter per
@@ -57,8 +58,7 @@ PLANNER_PARAMETERS: dict[str, tuple[str, ...]] = {
     "geometric::InformedRRTstar": _RRTSTAR_PARAMETERS,
     "geometric::SORRTstar": _RRTSTAR_PARAMETERS,
     "geometric::AORRTC": ("range",),
-    COMPILED_RRTCONNECT: ("range", "balance", "tree_ratio", "dynamic_domain", "domain_radius", "domain_alpha",
-                          "domain_min_radius"),
+    COMPILED_RRTCONNECT: ("range", *GROWTH_PARAMETERS),
 }
 """Planner types and their parameters: OMPL's geometric planners by their MoveIt names, and manipctl's
 compiled RRTConnect (`manipctl.planning.rrtc`: the whole search in compiled code on the sphere checker,
