@@ -104,28 +104,24 @@ outlive the borrowed view: a kernel's own arguments (its caller holds them), or 
 in the call it is passed to."""
 
 
-@intrinsic
-def _float_bits(typingctx: Any, x: Any) -> Any:
-    if x != types.float64:
-        return None
+def _bitcast(name: str, source: Any, target: Any) -> Any:
+    """An intrinsic `name` that reinterprets a `source` value's bits as a `target` value (both 64 bits)."""
 
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        return builder.bitcast(args[0], context.get_value_type(types.int64))
+    def reinterpret(typingctx: Any, x: Any) -> Any:
+        if x != source:
+            return None
 
-    return types.int64(types.float64), codegen
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            return builder.bitcast(args[0], context.get_value_type(target))
 
+        return target(source), codegen
 
-@intrinsic
-def _bits_float(typingctx: Any, b: Any) -> Any:
-    if b != types.int64:
-        return None
-
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        return builder.bitcast(args[0], context.get_value_type(types.float64))
-
-    return types.float64(types.int64), codegen
+    reinterpret.__name__ = reinterpret.__qualname__ = name
+    return intrinsic(reinterpret)
 
 
+_float_bits = _bitcast("_float_bits", types.float64, types.int64)
+_bits_float = _bitcast("_bits_float", types.int64, types.float64)
 _float_to_bits = cast(Callable[[float], int], _float_bits)
 _bits_to_float = cast(Callable[[int], float], _bits_float)
 _LOW_BITS = 0x7FFFFFFFFFFFFFFF
