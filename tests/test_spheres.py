@@ -3,6 +3,7 @@ numpy/pinocchio re-computation of the same tests, edge verdicts against the exac
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 
 import coal
@@ -15,7 +16,7 @@ from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.edges import edge_count, edge_states
 from manipctl.planning.joint import ExactChecker
 from manipctl.planning.spheres import SphereChecker, build_grid, pair_runs, shape_sdf
-from manipctl.robot.model import RobotModel
+from manipctl.robot.model import Group, RobotModel
 from manipctl.spec.description import load_description
 from manipctl.spec.moveit_scene import load_planning_scene
 from manipctl.spec.poses import Pose
@@ -369,6 +370,25 @@ def test_a_constant_contact_sends_every_state_to_the_exact_check(panda: RobotMod
     assert not checker.valid_edge(ab, edge_count(ab, 0.01, 0.05), 1)
 
 
+def _verdict_scratch(model: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
+    """`kernels._verdict`'s scratch (T, A, X, done, clearance, deferred) and room for a state's pending pairs."""
+    return (*kernels._scratch(model[0], model[2], model[6], model[10], model[12]),
+            np.empty(kernels.PENDING_PAIRS + 1, dtype=np.int64))
+
+
+def _short_edge_states(checker: SphereChecker, group: Group, rng: np.random.Generator, count: int,
+                       most_states: int) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
+    """`count` random edges that move each joint by up to 0.3 rad, cut into 1 to most_states - 1 steps: each
+    one's step count m, its motion bounds (`kernels._edge_motion`) and a random state on it."""
+    model = checker._model
+    for _ in range(count):
+        a = rng.uniform(group.lower, group.upper)
+        ab = np.array((a, np.clip(a + rng.uniform(-0.3, 0.3, group.dof), group.lower, group.upper)))
+        m = int(rng.integers(1, most_states))
+        motion = kernels._edge_motion(ab, m, model[1], checker._joint_reach)
+        yield m, motion, ab[0] + (ab[1] - ab[0]) * rng.random()
+
+
 def test_the_clearance_cap_keeps_what_a_clear_state_covers(panda: RobotModel,
                                                            cluttered: tuple[CollisionWorld, SphereChecker]) -> None:
     """`_verdict` computes the clearance only up to the cap it is given (a walk of m states passes m + 1,
@@ -378,20 +398,14 @@ def test_the_clearance_cap_keeps_what_a_clear_state_covers(panda: RobotModel,
     _, checker = cluttered
     group = panda.group()
     model = checker._model
-    T, A, X, done, clearance, deferred = kernels._scratch(model[0], model[2], model[6], model[10], model[12])
-    pending = np.empty(kernels.PENDING_PAIRS + 1, dtype=np.int64)
+    T, A, X, done, clearance, deferred, pending = _verdict_scratch(model)
 
     def cover(steps: float, m: int) -> int:
         return m if steps >= m else max(0, int(np.ceil(steps)) - 1)
 
     rng = np.random.default_rng(21)
     clear = below = run_below = 0
-    for _ in range(600):
-        a = rng.uniform(group.lower, group.upper)
-        ab = np.array((a, np.clip(a + rng.uniform(-0.3, 0.3, group.dof), group.lower, group.upper)))
-        m = int(rng.integers(1, 10))
-        motion = kernels._edge_motion(ab, m, model[1], checker._joint_reach)
-        q = ab[0] + (ab[1] - ab[0]) * rng.random()
+    for m, motion, q in _short_edge_states(checker, group, rng, 600, 10):
         c = int(rng.integers(0, m + 1))
         found = []
         for cap in (np.inf, m + 1.0, c + 1.0):
@@ -448,17 +462,11 @@ def test_pair_runs_leave_verdicts_clearances_and_pairs_as_pair_by_pair(
     group = panda.group()
     model = checker._model
     single = (*model[:18], pair_runs(model[18][:, :3], model[6], longest=1))
-    T, A, X, done, clearance, deferred = kernels._scratch(model[0], model[2], model[6], model[10], model[12])
-    pending = np.empty(kernels.PENDING_PAIRS + 1, dtype=np.int64)
+    T, A, X, done, clearance, deferred, pending = _verdict_scratch(model)
     rng = np.random.default_rng(5)
     seen = {kernels.CLEAR: 0, kernels.MAYBE: 0, kernels.COLLIDES: 0}
     lowered = 0
-    for _ in range(1500):
-        a = rng.uniform(group.lower, group.upper)
-        ab = np.array((a, np.clip(a + rng.uniform(-0.3, 0.3, group.dof), group.lower, group.upper)))
-        m = int(rng.integers(1, 40))
-        motion = kernels._edge_motion(ab, m, model[1], checker._joint_reach)
-        q = ab[0] + (ab[1] - ab[0]) * rng.random()
+    for m, motion, q in _short_edge_states(checker, group, rng, 1500, 40):
         found = []
         for arrays in (model, single):
             for want in (True, False):
