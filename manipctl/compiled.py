@@ -191,6 +191,39 @@ def _next(state: Array) -> np.uint64:
     return result
 
 
+_GOLDEN = 0x9E3779B97F4A7C15
+"""SplitMix64's increment (2**64 / the golden ratio, odd)."""
+
+
+@leaf
+def _mix(z: np.uint64) -> np.uint64:
+    """SplitMix64's output function (Steele, Lea and Flood 2014; Stafford's mix 13): a bijection of the
+    64-bit words that spreads every input bit over the output."""
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@leaf
+def seed_stream(state: Array, seed: np.uint64, attempt: int, stream: int) -> None:
+    """Seed the xoshiro256** state (4,) uint64 from a plan's `seed`, its `attempt` and the `stream` (one per
+    use: the search, the shortcutting): the three words are folded into one key by SplitMix64's mix, and
+    the state is SplitMix64's next four outputs from that key, the seeding xoshiro's authors recommend.
+    Four consecutive outputs of a bijection are never all zero, which xoshiro's state must not be.
+
+    Why not a numpy Generator of the seed: building one (SeedSequence, PCG64) and drawing the states cost
+    ~10 us a plan with warm caches and ~110 us right after a world's checker was built, when numpy's code
+    and data have left the caches (measured on MotionBenchMaker queries), against nothing here: the kernel
+    seeds its stream on its first call."""
+    golden = np.uint64(_GOLDEN)
+    key = _mix(seed + golden)
+    key = _mix((key ^ np.uint64(attempt)) + golden)
+    key = _mix((key ^ np.uint64(stream)) + golden)
+    for k in range(4):
+        key += golden
+        state[k] = _mix(key)
+
+
 @leaf
 def uniform(state: Array) -> float:
     """A uniform draw in [0, 1) from the stream in `state` (the top 53 bits)."""
@@ -362,6 +395,7 @@ __all__ = [
     "libm_sines",
     "ordered_key",
     "random_state",
+    "seed_stream",
     "sine_scratch",
     "sines",
     "uniform",

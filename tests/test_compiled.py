@@ -30,6 +30,39 @@ def test_the_random_stream_is_xoshiro256starstar() -> None:
     assert not np.array_equal(first, compiled.random_state(np.random.default_rng(8)))
 
 
+def _splitmix_reference(seed: int, attempt: int, stream: int) -> list[int]:
+    """SplitMix64 on Python ints: the key folded from the three words, then its next four outputs."""
+    mask = (1 << 64) - 1
+
+    def mix(z: int) -> int:
+        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & mask
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & mask
+        return z ^ (z >> 31)
+
+    golden = 0x9E3779B97F4A7C15
+    key = mix((seed + golden) & mask)
+    key = mix(((key ^ attempt) + golden) & mask)
+    key = mix(((key ^ stream) + golden) & mask)
+    out = []
+    for _ in range(4):
+        key = (key + golden) & mask
+        out.append(mix(key))
+    return out
+
+
+def test_a_stream_is_seeded_by_splitmix64_from_the_seed_the_attempt_and_the_stream() -> None:
+    # SplitMix64's first output from 0 (the reference value of its authors' generator)
+    assert int(compiled._mix(np.uint64(0x9E3779B97F4A7C15))) == 0xE220A8397B1DCDAF
+    seen = set()
+    for seed, attempt, stream in [(0, 0, 0), (0, 0, 1), (0, 1, 0), (1, 0, 0), (2**64 - 1, 3, 1), (12345, 2, 0)]:
+        state = np.zeros(4, dtype=np.uint64)
+        compiled.seed_stream(state, np.uint64(seed), attempt, stream)
+        assert [int(v) for v in state] == _splitmix_reference(seed, attempt, stream)
+        assert state.any()  # a xoshiro state is never all zero
+        seen.add(state.tobytes())
+    assert len(seen) == 6  # each word changes the stream
+
+
 def test_ordered_keys_order_as_the_floats_and_give_them_back() -> None:
     rng = np.random.default_rng(3)
     x = np.concatenate([rng.normal(0.0, 10.0, 300), rng.normal(0.0, 1e-300, 50), 2.0 ** rng.integers(-1070, 1020, 50),

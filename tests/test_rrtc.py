@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from mbm_problems import FIXTURES, mbm_problem
 
-from manipctl.compiled import random_state
+from manipctl.compiled import random_state, seed_stream
 from manipctl.planning import convex, kernels, rrtc
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.edges import edge_count
@@ -239,6 +239,13 @@ def _reference_shortcut(path: np.ndarray, random: np.ndarray, budget: int, model
     return P, int(stats[0])
 
 
+def _seeded(seed: int, attempt: int, stream: int) -> np.ndarray:
+    """The xoshiro state `rrtc.search` seeds its stream `stream` (0: samples, 1: shortcuts) with."""
+    state = np.zeros(4, dtype=np.uint64)
+    seed_stream(state, np.uint64(seed), attempt, stream)
+    return state
+
+
 @pytest.mark.parametrize("name", ["box_0002", "table_pick_0001", "bookshelf_thin_0004"])
 def test_the_shortcut_skips_known_verdicts_and_decides_the_same(panda: RobotModel, name: str) -> None:
     # the direct edge the search found blocked is not checked again, and a random shortcut's new edge is
@@ -250,37 +257,69 @@ def test_the_shortcut_skips_known_verdicts_and_decides_the_same(panda: RobotMode
     exact = ExactChecker(world, group, q_base)
     fewer = 0
     for seed in range(4):
-        found = rrtc.solve(model, start, goal, group.lower, group.upper, 1.0, 0.01, 0.05, 20.0,
-                           np.random.default_rng(seed), lambda ab: exact.valid_edge(ab, edge_count(ab, 0.01, 0.05), 1),
-                           checker.exact_free)
-        assert found.solved and len(found.path) > 2
+        found = rrtc.solve(model, start, goal, group.lower, group.upper, 1.0, 0.01, 0.05, 20.0, seed, 0,
+                           lambda ab: exact.valid_edge(ab, edge_count(ab, 0.01, 0.05), 1), checker.exact_free)
+        assert found.solved and len(found.path) > 2 and found.raw_waypoints == len(found.path)
         # a path of more than two waypoints: the direct motion was not free by the spheres
         assert not found.direct_free
         stats = np.zeros(3, dtype=np.int64)
         no_room = np.empty((0, group.dof))
         assert rrtc.edge_free(found.path[0], found.path[-1], 0.01, 0.05, stats, no_room,
                               np.empty((0, kernels.PENDING_PAIRS + 1), dtype=np.int64), *model) != rrtc.FREE
-        rng = np.random.default_rng(100 + seed)
         expected, checked = _reference_shortcut(found.path, random_state(np.random.default_rng(100 + seed)), 8,
                                                 model)
-        path, used, _ = rrtc.shorten(model, found.path, rng, 8, 0.01, 0.05, direct_blocked=True)
+        stats = np.zeros(3, dtype=np.int64)
+        path = rrtc.shortcut(found.path, random_state(np.random.default_rng(100 + seed)), 8, 0.01, 0.05, stats, True,
+                             *model)
         assert np.array_equal(path, expected)
-        assert used < checked
-        again, _, _ = rrtc.shorten(model, found.path, np.random.default_rng(100 + seed), 8, 0.01, 0.05)
+        assert stats[0] < checked
+        again = rrtc.shortcut(found.path, random_state(np.random.default_rng(100 + seed)), 8, 0.01, 0.05,
+                              np.zeros(3, dtype=np.int64), False, *model)
         assert np.array_equal(again, expected)
-        fewer += checked - used
+        fewer += checked - int(stats[0])
+        # asked to, the search shortens its path in the same call, with its own stream: the same path
+        short = rrtc.solve(model, start, goal, group.lower, group.upper, 1.0, 0.01, 0.05, 20.0, seed, 0,
+                           lambda ab: exact.valid_edge(ab, edge_count(ab, 0.01, 0.05), 1), checker.exact_free,
+                           shortcut_tries=8)
+        stats = np.zeros(3, dtype=np.int64)
+        assert np.array_equal(short.path, rrtc.shortcut(found.path, _seeded(seed, 0, 1), 8, 0.01, 0.05, stats, True,
+                                                        *model))
+        assert short.raw_waypoints == len(found.path) and short.edges == found.edges
+        assert (short.shortcut_edges, short.shortcut_states) == (stats[0], stats[1]) and stats[0] > 0
+        assert path_is_valid(world, group, JointPath(tuple(group.joint_names), short.path), q_base, max_step=0.01)
     assert fewer >= 4
 
 
-def test_a_free_direct_motion_is_the_path(panda: RobotModel) -> None:
+def test_a_free_direct_motion_is_the_path_and_is_not_shortened(panda: RobotModel) -> None:
     world, start, _, q_base = mbm_problem(panda, "box_0002")
     group = panda.group()
     checker = SphereChecker(world, group, q_base)
     goal = start + 0.02
-    found = rrtc.solve(checker.kernel_model(), start, goal, group.lower, group.upper, 1.0, 0.01, 0.05, 5.0,
-                       np.random.default_rng(0), lambda ab: False, checker.exact_free)
-    assert found.solved and found.direct_free and found.edges == 1
-    assert np.array_equal(found.path, np.array((start, goal)))
+    for tries in (None, 8):
+        found = rrtc.solve(checker.kernel_model(), start, goal, group.lower, group.upper, 1.0, 0.01, 0.05, 5.0, 0, 0,
+                           lambda ab: False, checker.exact_free, shortcut_tries=tries)
+        assert found.solved and found.direct_free and found.edges == 1
+        assert np.array_equal(found.path, np.array((start, goal)))
+        assert found.raw_waypoints == 2 and found.shortcut_edges == found.shortcut_states == 0
+
+
+def test_the_streams_are_seeded_from_the_seed_and_the_attempt(panda: RobotModel) -> None:
+    world, start, goal, q_base = mbm_problem(panda, "table_pick_0001")
+    group = panda.group()
+    checker = SphereChecker(world, group, q_base)
+    model = checker.kernel_model()
+    exact = ExactChecker(world, group, q_base)
+
+    def path(seed: int, attempt: int) -> np.ndarray:
+        found = rrtc.solve(model, start, goal, group.lower, group.upper, 1.0, 0.01, 0.05, 20.0, seed, attempt,
+                           lambda ab: exact.valid_edge(ab, edge_count(ab, 0.01, 0.05), 1), checker.exact_free,
+                           shortcut_tries=8)
+        assert found.solved
+        return found.path
+
+    first = path(3, 0)
+    assert np.array_equal(first, path(3, 0))
+    assert not np.array_equal(first, path(4, 0)) and not np.array_equal(first, path(3, 1))
 
 
 def test_the_joined_path_drops_the_repeated_join_node() -> None:
@@ -300,16 +339,16 @@ def test_the_joined_path_drops_the_repeated_join_node() -> None:
     assert np.array_equal(rrtc.joined_path(trees, parents, 0, 0), trees[0, :1])
 
 
-def test_a_two_waypoint_path_is_not_shortened_and_the_stream_goes_on_the_same(panda: RobotModel) -> None:
+def test_a_two_waypoint_path_is_not_shortened(panda: RobotModel) -> None:
     world, start, _, q_base = mbm_problem(panda, "box_0002")
     model = SphereChecker(world, panda.group(), q_base).kernel_model()
     path = np.array((start, start + 0.02))
-    rng, again = np.random.default_rng(4), np.random.default_rng(4)
-    out, used, visited = rrtc.shorten(model, path, rng, 8, 0.01, 0.05)
-    assert np.array_equal(out, path) and out is not path and used == visited == 0
-    kernel = rrtc.shortcut(path, random_state(again), 8, 0.01, 0.05, np.zeros(3, dtype=np.int64), False, *model)
-    assert np.array_equal(kernel, path)
-    assert rng.uniform() == again.uniform()
+    random = random_state(np.random.default_rng(4))
+    drawn = random.copy()
+    stats = np.zeros(3, dtype=np.int64)
+    out = rrtc.shortcut(path, random, 8, 0.01, 0.05, stats, False, *model)
+    assert np.array_equal(out, path) and stats[0] == stats[1] == 0
+    assert np.array_equal(random, drawn)  # no shortcut drawn
 
 
 def test_growth_parameters_default_to_the_range_and_name_a_bad_value() -> None:
@@ -368,9 +407,9 @@ def test_samples_outside_the_dynamic_domains_cost_no_edge_check(panda: RobotMode
     exact = ExactChecker(world, group, q_base)
     counts = {}
     for name, params in [("off", {"dynamic_domain": False}), ("on", {})]:
-        found = rrtc.solve(checker.kernel_model(), start, goal, group.lower, group.upper, 1.0, 0.01, 0.05, 20.0,
-                           np.random.default_rng(5), lambda ab: exact.valid_edge(ab, edge_count(ab, 0.01, 0.05), 1),
-                           checker.exact_free, growth=rrtc.Growth.of(params, 1.0))
+        found = rrtc.solve(checker.kernel_model(), start, goal, group.lower, group.upper, 1.0, 0.01, 0.05, 20.0, 5, 0,
+                           lambda ab: exact.valid_edge(ab, edge_count(ab, 0.01, 0.05), 1), checker.exact_free,
+                           growth=rrtc.Growth.of(params, 1.0))
         assert found.solved
         assert path_is_valid(world, group, JointPath(tuple(group.joint_names), found.path), q_base, max_step=0.01)
         counts[name] = (found.iterations, found.edges)

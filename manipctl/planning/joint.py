@@ -642,11 +642,12 @@ def _solve_restarting(planner_type: str, request: JointPlanRequest, group: Group
 
 
 def _solve_compiled(spheres: SphereChecker, request: JointPlanRequest, group: Group, start: Array, goal: Array,
-                    segment: float, extent: float, edges: _Edges, rng: np.random.Generator,
-                    counts: dict[str, float]) -> tuple[Array | None, bool]:
-    """One attempt of the compiled RRTConnect (`manipctl.planning.rrtc`): the raw path, or None, and whether
-    the spheres found the direct start-goal motion free (`extent`: `_space_extent`). Undecided edges get the
-    exact verdict through `edges`, undecided states through the sphere checker."""
+                    segment: float, extent: float, edges: _Edges, attempt: int,
+                    counts: dict[str, float]) -> tuple[Array, int] | None:
+    """One attempt of the compiled RRTConnect (`manipctl.planning.rrtc`), with its shortcutting when the
+    request asks for it: the path and the joined path's waypoint count, or None (`extent`:
+    `_space_extent`). Undecided edges get the exact verdict through `edges`, undecided states through the
+    sphere checker."""
     from manipctl.planning import rrtc
 
     step = _range(request.params, extent)
@@ -655,26 +656,14 @@ def _solve_compiled(spheres: SphereChecker, request: JointPlanRequest, group: Gr
     except ValueError as exc:
         raise ValueError(f"{COMPILED_RRTCONNECT}: {exc}") from None
     found = rrtc.solve(spheres.kernel_model(), start, goal, group.lower, group.upper, step, request.max_step, segment,
-                       request.planning_time, rng, edges.valid_ab, spheres.exact_free, request.restart_checks,
-                       growth=growth)
-    spheres.count(found.edges, found.visited)
-    counts["compiled_edges"] += found.edges
+                       request.planning_time, request.seed, attempt, edges.valid_ab, spheres.exact_free,
+                       request.restart_checks, growth=growth,
+                       shortcut_tries=request.simplify_checks if request.simplify else None)
+    spheres.count(found.edges + found.shortcut_edges, found.visited + found.shortcut_states)
+    counts["compiled_edges"] += found.edges + found.shortcut_edges
     counts["restarts"] += found.restarts
     counts["exact_edges"] += found.exact_edges
-    return (found.path if found.solved else None), found.direct_free
-
-
-def _shorten_compiled(spheres: SphereChecker, raw: Array, request: JointPlanRequest, segment: float,
-                      rng: np.random.Generator, counts: dict[str, float], direct_free: bool) -> Array:
-    """The compiled shortcutting of a path the compiled planner found (`direct_free`: whether the spheres
-    found its direct start-goal motion free; when not, the shortcutting does not check it again)."""
-    from manipctl.planning import rrtc
-
-    path, used, visited = rrtc.shorten(spheres.kernel_model(), raw, rng, request.simplify_checks, request.max_step,
-                                       segment, direct_blocked=not direct_free)
-    spheres.count(used, visited)
-    counts["compiled_edges"] += used
-    return path
+    return (found.path, found.raw_waypoints) if found.solved else None
 
 
 def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *, q_base: Array | None = None,
@@ -683,8 +672,8 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
 
     `q_base` holds the joints outside the group (default: the robot's neutral state); `checker` may be
     passed to reuse one across queries in an unchanged world. Returns PlanSuccess (path waypoints, not
-    timed; `details`: attempts, edge checks, raw waypoint count, solve/simplify/validate time [s]) or
-    PlanFailure with a reason.
+    timed; `details`: attempts, edge checks, raw waypoint count, solve/simplify/validate time [s]; the
+    compiled planner reports one solve time, its shortcutting included) or PlanFailure with a reason.
     """
     t0 = time.perf_counter()
     planner_type = resolve_planner_type(request.planner)
@@ -716,46 +705,47 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
     raw_count = 0
     invalid = 0
     attempts = max(1, int(request.planning_attempts))
-    spent = {"solve_time": 0.0, "simplify_time": 0.0, "validate_time": 0.0}
     counts = {"restarts": 0.0, "compiled_edges": 0.0, "exact_edges": 0.0}
     spheres = _compiled_model(world, group, prepared.q_base, checker) if planner_type == COMPILED_RRTCONNECT else None
+    # the compiled planner shortens in the search's kernel call and has nothing to validate: one time
+    spent = ({"solve_time": 0.0} if spheres is not None else
+             {"solve_time": 0.0, "simplify_time": 0.0, "validate_time": 0.0})
     if planner_type == COMPILED_RRTCONNECT and spheres is None:
         counts["ompl_fallback"] = 1.0  # the spheres cannot model this robot or world
     for attempt in range(attempts):
         t1 = time.perf_counter()
-        rng = _attempt_rng(request.seed, attempt)
-        direct_free = False
         if spheres is not None:
-            raw, direct_free = _solve_compiled(spheres, request, group, start, goal, segment, extent, edges, rng,
-                                               counts)
+            # the search and its shortcutting in the same kernel call: solve_time holds both. Every edge of the
+            # path was found free at the planner's cut, which is at least as fine as the response check's:
+            # nothing is left to check
+            found = _solve_compiled(spheres, request, group, start, goal, segment, extent, edges, attempt, counts)
+            spent["solve_time"] += time.perf_counter() - t1
+            if found is None:
+                continue
+            path, raw_count = found
         else:
+            rng = _attempt_rng(request.seed, attempt)
             raw = _solve_restarting(planner_type, request, group, start, goal, edges, attempt,
                                     request.planning_time, counts)
-        t2 = time.perf_counter()
-        spent["solve_time"] += t2 - t1
-        if raw is None:
-            continue
-        raw_count = len(raw)
-        path = raw
-        if spheres is not None:
-            if request.simplify:
-                path = _shorten_compiled(spheres, raw, request, segment, rng, counts, direct_free)
-        elif request.simplify:
-            path = _shortcut(raw, edges, request.simplify_checks, rng)
-        t3 = time.perf_counter()
-        spent["simplify_time"] += t3 - t2
-        # every edge of the compiled planner's path was found free at the planner's cut, which is at least as
-        # fine as the response check's: nothing is left to check
-        ok = spheres is not None or _validate(edges, path)[0]
-        if not ok and path is not raw:
-            # a shortcut splice cuts a checked edge at new points, so its states differ from the ones that
-            # were checked: a grazing contact can show up there. The planner's own path is all checked edges.
-            path = raw
+            t2 = time.perf_counter()
+            spent["solve_time"] += t2 - t1
+            if raw is None:
+                continue
+            raw_count = len(raw)
+            path = _shortcut(raw, edges, request.simplify_checks, rng) if request.simplify else raw
+            t3 = time.perf_counter()
+            spent["simplify_time"] += t3 - t2
             ok, _ = _validate(edges, path)
-        spent["validate_time"] += time.perf_counter() - t3
-        if not ok:
-            invalid += 1
-            continue
+            if not ok and path is not raw:
+                # a shortcut splice cuts a checked edge at new points, so its states differ from the ones that
+                # were checked: a grazing contact can show up there. The planner's own path is all checked
+                # edges.
+                path = raw
+                ok, _ = _validate(edges, path)
+            spent["validate_time"] += time.perf_counter() - t3
+            if not ok:
+                invalid += 1
+                continue
         if best is None:
             best = path  # its length only when another attempt's path is to be compared with it
         else:

@@ -27,10 +27,11 @@ those, and the search resumes with the answer. So every verdict is the exact che
 a state the spheres cannot decide as blocked: it only gives up a shortcut (and keeps the paths what they
 were before the convex test).
 
-Randomness comes from the caller's `numpy.random.Generator`, through the kernels' random stream seeded
-from it (`manipctl.compiled.random_state`), so the same seed gives the same path. The search also returns to
-Python every `chunk` edge checks, so the caller can keep its wall-clock limit; the trees, the search's
-state array and the random stream carry over.
+Randomness comes from the plan's seed: the kernels' random streams (one for the samples, one for the
+shortcuts) are seeded from the seed and the attempt (`manipctl.compiled.seed_stream`), so the same seed
+gives the same path. The search also returns to Python every `chunk` edge checks, so the caller can keep
+its wall-clock limit; the trees, the search's state array and the random streams carry over. The path found
+is shortened in the same kernel call that finds it.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from manipctl.compiled import borrowed, kernel, leaf, random_state, uniform
+from manipctl.compiled import borrowed, kernel, leaf, seed_stream, uniform
 from manipctl.planning import convex, kernels
 from manipctl.planning.convex import Exact, borrowed_exact
 from manipctl.planning.kernels import CLEAR, COLLIDES, Model, borrowed_model
@@ -266,25 +267,35 @@ def _nearest(trees: Array, size: int, t: int, x: Array) -> int:
 
 
 @kernel
-def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array, step: float,
-           max_step: float, segment: float, chunk: int, answer: int, trees: Array, parents: Array, sizes: Array,
-           radii: Array, growth: Array, state: Array, buf: Array, undecided: Array, pending: Array,
-           joint_reach: Array, model: Model, exact: Exact) -> int:
-    """Grow the trees for at most about `chunk` more edge checks: SOLVED, BUDGET, FULL or NEED_EXACT.
+def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array, seed: np.uint64, attempt: int,
+           step: float, max_step: float, segment: float, chunk: int, answer: int, budget: int, trees: Array,
+           parents: Array, sizes: Array, radii: Array, growth: Array, state: Array, buf: Array, undecided: Array,
+           pending: Array, joint_reach: Array, model: Model, exact: Exact) -> tuple[int, Array]:
+    """Grow the trees for at most about `chunk` more edge checks: (SOLVED, BUDGET, FULL or NEED_EXACT, the
+    path: on SOLVED the joined path (`joined_path`), shortened by `shortcut` with at most `budget` tries
+    (none: -1), else (0, dof)).
 
     trees (2, cap, dof) and parents (2, cap) int64 hold the start tree (0) and the goal tree (1); sizes
     (2,) their node counts (0 before the first call: the roots and the direct motion come first); radii
     (2, cap) their nodes' dynamic domains [rad] (inf: none yet); `growth` (6,): `Growth.array`. `state`
-    (11,) int64: edges checked, states evaluated, the undecided states of the pending edge, iterations,
-    the tree this iteration extends, the join nodes (below), the phase, the node the other tree connects
-    to, the pending edge's tree node, and the verdict of the direct motion by the spheres and the convex
-    test (FREE, BLOCKED or UNSURE); buf (3, dof): the sample, the pending edge's end, the state the other
-    tree connects to;
+    (STATE_SIZE,) int64: edges checked, states evaluated, the undecided states of the pending edge,
+    iterations, the tree this iteration extends, the join nodes (below), the phase, the node the other
+    tree connects to, the pending edge's tree node, the verdict of the direct motion by the spheres and
+    the convex test (FREE, BLOCKED or UNSURE), the joined path's waypoints, and the shortcutting's edges
+    checked and states evaluated (and its scratch count); buf (3, dof): the sample, the pending edge's end,
+    the state the other tree connects to;
     `undecided` (m, dof) and `pending` (m, PENDING_PAIRS + 1): room for the states the spheres cannot
-    decide and their undecided pairs; `random`: the stream the samples are drawn from
-    (`compiled.random_state`, advanced). The edge walk's scratch (`edge_work`, for edges of up to
-    undecided.shape[0] states) is allocated here, each call: ~1 us, where handing it to Python and back
-    cost ~8 us a query (11 arrays boxed, then unboxed at every call).
+    decide and their undecided pairs; `random` (2, 4) uint64: the streams of the samples and of the
+    shortcuts (advanced), each seeded from (`seed`, `attempt`) by `compiled.seed_stream` while it is all
+    zero (a seeded xoshiro state never is; a restart keeps the stream going). The edge walk's scratch
+    (`edge_work`, for edges of up to undecided.shape[0] states) is allocated here, each call: ~1 us, where
+    handing it to Python and back cost ~8 us a query (11 arrays boxed, then unboxed at every call).
+
+    Why the shortcutting runs here, on SOLVED, and not in a call of its own: a kernel's machine code is its
+    own copy of every function it calls, so `shortcut` called from Python ran a second copy of the edge
+    walk, whose code and branch history were cold in the first query after a world was built; with the
+    joined path and the second call from Python, that was ~0.05 ms of such a query (measured on
+    MotionBenchMaker problems).
 
     NEED_EXACT: the spheres and the convex test cannot decide the motion from node state[9] of the
     pending tree (the iteration's tree while extending, the other one while connecting, the start tree for
@@ -294,9 +305,28 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
     from the start tree's root to its node state[5], then from the goal tree's node state[6] to its root
     (the same configuration, or the two roots joined by the direct motion). `step` is the range [rad];
     `max_step` [rad] and `segment` [rad] cut the edges (see `edges.edge_count`)."""
+    search_random, shortcut_random = random[0], random[1]
+    if _unseeded(search_random):
+        seed_stream(search_random, seed, attempt, 0)
     work = edge_work(start.shape[0], undecided.shape[0], joint_reach, model)
-    return _search(start, goal, lower, upper, random, step, max_step, segment, chunk, answer, trees, parents, sizes,
-                   radii, growth, state, buf, undecided, pending, work, joint_reach, model, exact)
+    status = _search(start, goal, lower, upper, search_random, step, max_step, segment, chunk, answer, trees,
+                     parents, sizes, radii, growth, state, buf, undecided, pending, work, joint_reach, model, exact)
+    if status != SOLVED:
+        return status, np.empty((0, start.shape[0]))
+    raw = joined_path(trees, parents, state[5], state[6])
+    state[11] = raw.shape[0]
+    if budget < 0 or raw.shape[0] <= 2:  # no vertex to drop and no two segments to join: nothing to try
+        return status, raw
+    if _unseeded(shortcut_random):
+        seed_stream(shortcut_random, seed, attempt, 1)
+    return status, shortcut(raw, shortcut_random, budget, max_step, segment, state[12:15], state[10] != FREE,
+                            joint_reach, model, exact)
+
+
+@leaf
+def _unseeded(random: Array) -> bool:
+    """Whether the xoshiro state `random` (4,) is all zero: not seeded yet."""
+    return bool(random[0] == 0 and random[1] == 0 and random[2] == 0 and random[3] == 0)
 
 
 @kernel
@@ -546,8 +576,8 @@ def shortcut(path: Array, random: Array, budget: int, max_step: float, segment: 
     vertex reduction (from each kept vertex, the farthest vertex it connects to, trying the direct
     start-goal edge first; a try checks one edge), then random shortcuts between two points on different
     segments (a try checks the three edges the shortcut puts in, so that every edge of the result was
-    found free). stats[0] counts the edges checked; `random`: the stream the shortcuts are drawn from
-    (`compiled.random_state`, advanced).
+    found free). stats[0] counts the edges checked, stats[1] the states evaluated; `random`: the stream the
+    shortcuts are drawn from (a xoshiro256** state, advanced; `search` runs this on the path it finds).
 
     What is already known is not checked again, which changes no decision (every verdict is a function of
     the edge alone): with `direct_blocked` the direct edge path[0] -> path[-1] counts as a try that failed
@@ -709,7 +739,8 @@ class Growth:
 
 @dataclass(frozen=True)
 class SearchResult:
-    """A compiled search: the path (waypoints (k, dof), start to goal) when `solved`, and its counts."""
+    """A compiled search: the path (waypoints (k, dof), start to goal, shortened when asked) when `solved`,
+    and its counts."""
 
     solved: bool
     path: Array
@@ -718,19 +749,25 @@ class SearchResult:
     iterations: int
     restarts: int
     exact_edges: int
-    """Edges the spheres could not decide (checked by the exact checker)."""
     full: bool
-    """Whether a tree reached NODE_CAPACITY (and the search restarted)."""
     direct_free: bool
-    """Whether the spheres and the convex test found the direct start-goal motion free (`shortcut`'s
-    `direct_blocked` when not)."""
+    """Whether the spheres and the convex test found the direct start-goal motion free."""
+    raw_waypoints: int = 0
+    """The joined path's waypoints, before the shortcutting."""
+    shortcut_edges: int = 0
+    shortcut_states: int = 0
+    """Edges checked and states evaluated by the shortcutting."""
+
+
+STATE_SIZE = 15
+"""The length of `search`'s state array."""
 
 
 def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: Array, upper: Array, step: float,
-          max_step: float, segment: float, time_limit: float, rng: np.random.Generator,
+          max_step: float, segment: float, time_limit: float, seed: int, attempt: int,
           exact_edge: Callable[[Array], bool], exact_states: Callable[[Array, Array], bool],
           restart_edges: int | None = None, capacity: int = NODE_CAPACITY,
-          growth: Growth | None = None) -> SearchResult:
+          growth: Growth | None = None, shortcut_tries: int | None = None) -> SearchResult:
     """Run the compiled RRTConnect from `start` to `goal` (group configurations, both collision-free)
     within `time_limit` [s]; `model`: the sphere checker's lever arms, kernel model arrays and exact bodies
     (`SphereChecker.kernel_model`); `exact_states(Qg, pending)`: whether the group configurations Qg
@@ -738,36 +775,40 @@ def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: A
     check in the pairs the test left undecided (`pending`, see `kernels._verdict`);
     `exact_edge(ab)`: the exact verdict of the motion ab[0] -> ab[1] ((2, dof), ab[0] excluded, the same
     cut), for an edge with more such states than there is room for. The trees are dropped and grown
-    again (the random stream, seeded once from `rng`, carries on, so this stays reproducible) after
-    `restart_edges` edge checks without a path, and when a tree is full. `growth`: balancing and dynamic
-    domains (default: `Growth.of({}, step)`)."""
+    again (the random stream carries on, so this stays reproducible) after `restart_edges` edge checks
+    without a path, and when a tree is full. `growth`: balancing and dynamic domains (default:
+    `Growth.of({}, step)`). `shortcut_tries`: shorten the path found (`shortcut`, at most that many tries;
+    None: the joined path as it is). The random streams are seeded from (`seed`, `attempt`): the same
+    pair, the same path."""
     dof = start.shape[0]
     t0 = time.perf_counter()
     s0 = np.ascontiguousarray(start, dtype=np.float64)
     g0 = np.ascontiguousarray(goal, dtype=np.float64)
     lo = np.ascontiguousarray(lower, dtype=np.float64)
     hi = np.ascontiguousarray(upper, dtype=np.float64)
+    key = np.uint64(seed & 0xFFFFFFFFFFFFFFFF)
+    budget = -1 if shortcut_tries is None else shortcut_tries
     edges = visited = iterations = restarts = exact = 0
     full = False
     # room for every state of the longest edge the search checks: the direct motion, or one of `step`
     n_max = max(_edge_count(s0, g0, max_step, segment), math.ceil(step / max_step) + 1, math.ceil(step / segment) + 1)
     undecided = np.empty((n_max, dof))
     pending = np.empty((n_max, kernels.PENDING_PAIRS + 1), dtype=np.int64)
-    random = random_state(rng)
+    random = np.zeros((2, 4), dtype=np.uint64)  # seeded by the first call
     tuning = (growth if growth is not None else Growth.of({}, step)).array()
     while True:
         trees = np.empty((2, capacity, dof))
         parents = np.empty((2, capacity), dtype=np.int64)
         radii = np.empty((2, capacity))
         sizes = np.zeros(2, dtype=np.int64)
-        state = np.zeros(11, dtype=np.int64)
+        state = np.zeros(STATE_SIZE, dtype=np.int64)
         buf = np.zeros((3, dof))
         answer = -1
         status = BUDGET
         while True:
             chunk = CHUNK_EDGES if restart_edges is None else min(CHUNK_EDGES, restart_edges - int(state[0]))
-            status = search(s0, g0, lo, hi, random, step, max_step, segment, chunk, answer, trees, parents, sizes,
-                            radii, tuning, state, buf, undecided, pending, *model)
+            status, path = search(s0, g0, lo, hi, random, key, attempt, step, max_step, segment, chunk, answer,
+                                  budget, trees, parents, sizes, radii, tuning, state, buf, undecided, pending, *model)
             answer = -1
             if status == NEED_EXACT:
                 exact += 1
@@ -788,27 +829,13 @@ def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: A
         iterations += counts[3]
         direct_free = counts[10] == FREE
         if status == SOLVED:
-            raw = joined_path(trees, parents, counts[5], counts[6])
-            return SearchResult(True, raw, edges, visited, iterations, restarts, exact, full, direct_free)
+            return SearchResult(True, path, edges, visited, iterations, restarts, exact, full, direct_free,
+                                counts[11], counts[12], counts[13])
         full = full or status == FULL
         if time.perf_counter() - t0 >= time_limit or (restart_edges is None and status != FULL):
             return SearchResult(False, np.empty((0, dof)), edges, visited, iterations, restarts, exact, full,
                                 direct_free)
         restarts += 1
-
-
-def shorten(model: tuple[Array, Model, Exact], path: Array, rng: np.random.Generator, budget: int, max_step: float,
-            segment: float, *, direct_blocked: bool = False) -> tuple[Array, int, int]:
-    """`shortcut` of a free path with at most `budget` tries: (path, edges checked, states evaluated).
-    `direct_blocked`: the spheres did not find the motion path[0] -> path[-1] free (see `shortcut`)."""
-    P = np.ascontiguousarray(path, dtype=np.float64)
-    random = random_state(rng)  # drawn in any case: `rng` goes on the same
-    if len(P) <= 2:
-        return P.copy(), 0, 0  # no vertex to drop and no two segments to join: nothing to try (~5 us)
-    stats = np.zeros(3, dtype=np.int64)
-    out = shortcut(P, random, budget, max_step, segment, stats, direct_blocked, *model)
-    counts = stats.tolist()
-    return out, counts[0], counts[1]
 
 
 __all__ = [
@@ -821,6 +848,7 @@ __all__ = [
     "NO_ROOM",
     "REACHED",
     "SOLVED",
+    "STATE_SIZE",
     "TRAPPED",
     "Growth",
     "SearchResult",
@@ -829,6 +857,5 @@ __all__ = [
     "joined_path",
     "search",
     "shortcut",
-    "shorten",
     "solve",
 ]
