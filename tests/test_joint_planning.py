@@ -14,16 +14,19 @@ from typer.testing import CliRunner
 from manipctl.cli import app
 from manipctl.failures import FailureReason
 from manipctl.planning.collision import CollisionWorld
+from manipctl.planning.edges import edge_count
 from manipctl.planning.joint import (
     COMPILED_RRTCONNECT,
     OMPL_CLASSES,
     PARAMETER_SETTERS,
+    ExactChecker,
     JointPlanRequest,
     make_checker,
     path_is_valid,
     plan_joint,
     setter_name,
 )
+from manipctl.planning.spheres import SphereChecker
 from manipctl.planning.types import PlanFailure, PlanSuccess
 from manipctl.robot.model import RobotModel
 from manipctl.spec.description import load_description
@@ -161,6 +164,71 @@ def test_request_adapters(panda: RobotModel) -> None:
         plan_joint(world, group, JointPlanRequest(start, goal, planner="RRTConect"))
     with pytest.raises(ValueError, match="unknown parameter 'rang'"):
         plan_joint(world, group, JointPlanRequest(start, goal, params={"rang": 1.0}))
+
+
+def test_the_compiled_planner_fails_on_colliding_ends_as_the_request_adapters_do(panda: RobotModel) -> None:
+    # it checks the start and the goal in its search's first kernel call, not before: the same reasons and
+    # messages as the adapters give for OMPL's planners
+    group = panda.group()
+    world = CollisionWorld(panda)
+    start, goal = _states(panda, "home", "ready")
+    q = panda.neutral()
+    q[group.q_indices] = goal
+    block = BoxObject(shape="box", size=(0.05, 0.05, 0.05), pose=Pose(xyz=tuple(panda.fk(q).translation)), static=True)
+    world.add_object("block", block)
+    for a, b, reason in [(start, goal, FailureReason.GOAL_IN_COLLISION),
+                         (goal, start, FailureReason.START_IN_COLLISION)]:
+        compiled = plan_joint(world, group, JointPlanRequest(a, b, planner=COMPILED_RRTCONNECT, seed=2))
+        ompl = plan_joint(world, group, JointPlanRequest(a, b, seed=2))
+        assert isinstance(compiled, PlanFailure) and isinstance(ompl, PlanFailure)
+        assert (compiled.reason, compiled.message) == (reason, ompl.message) and "block" in compiled.message
+    assert isinstance(plan_joint(world, group, JointPlanRequest(start, start, planner=COMPILED_RRTCONNECT)),
+                      PlanSuccess)
+
+
+def test_the_compiled_searchs_end_verdicts_are_the_exact_ones(panda: RobotModel) -> None:
+    # goals clear of the shelf, near contact (the spheres leave them to the convex test) and in it: the search
+    # reports a colliding end exactly when coal finds it in collision; with the convex test declining every
+    # pair, the ends near contact go to coal through the search's round trip, with the same verdicts
+    from manipctl.planning import convex, rrtc
+    from manipctl.planning.kernels import CLEAR, COLLIDES, MAYBE
+
+    world, start, goal, q_base = mbm_problem(panda, "bookshelf_thin_0004")
+    group = panda.group()
+    exact = ExactChecker(world, group, q_base)
+    for decline in (False, True):
+        spheres = SphereChecker(world, group, q_base)
+        if decline:
+            body, *rest = spheres._exact_model
+            body = body.copy()
+            body[:, 0] = convex.NONE
+            spheres._exact_model = (body, *rest)
+        ends_to_coal = [0]
+
+        def exact_states(Q: np.ndarray, pending: np.ndarray, end: np.ndarray, spheres: SphereChecker = spheres,
+                         ends_to_coal: list[int] = ends_to_coal) -> bool:
+            ends_to_coal[0] += len(Q) == 1 and np.array_equal(Q[0], end)
+            return spheres.exact_free(Q, pending)
+
+        rng = np.random.default_rng(12)
+        seen = {CLEAR: 0, MAYBE: 0, COLLIDES: 0}
+        blocked = 0
+        for k in range(240):
+            g = np.clip(goal + rng.normal(0.0, 0.02 + 0.3 * (k % 4) / 3, group.dof), group.lower, group.upper)
+            a, b, end = (g, start, 0) if k % 2 else (start, g, 1)
+            seen[int(spheres.sphere_verdicts(g[None, :])[0])] += 1
+            # one edge, then the time is up: the ends and the direct motion are all the search does
+            found = rrtc.solve(spheres.kernel_model(), a, b, group.lower, group.upper, 1.0, 0.01, 0.05, 0.0, k, 0,
+                               lambda ab: exact.valid_edge(ab, edge_count(ab, 0.01, 0.05), 1),
+                               lambda Q, pending, g=g: exact_states(Q, pending, g), restart_edges=1)
+            q = q_base.copy()
+            q[group.q_indices] = g
+            collides = world.in_collision(q)
+            assert found.blocked_end == (end if collides else -1), (decline, k)
+            blocked += collides
+        assert min(seen.values()) > 10, seen
+        assert 20 < blocked < 220
+        assert (ends_to_coal[0] > 10) == decline, ends_to_coal
 
 
 def test_the_sphere_checkers_start_and_goal_verdicts_are_the_exact_ones(panda: RobotModel) -> None:

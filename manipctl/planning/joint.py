@@ -41,6 +41,7 @@ from manipctl.spec.planning import COMPILED_RRTCONNECT, PLANNER_PARAMETERS, plan
 from manipctl.trajectory import JointPath
 
 if TYPE_CHECKING:
+    from manipctl.planning import rrtc
     from manipctl.planning.spheres import SphereChecker
 
 Array = np.ndarray
@@ -432,6 +433,12 @@ class _Prepared:
     q_base: Array
     start_clamp: tuple[JointClamp, ...] = ()
 
+    def full(self, group: Group) -> Array:
+        """The start and the goal as full configurations (2, nq)."""
+        Q = np.repeat(self.q_base[None, :], 2, axis=0)
+        Q[:, group.q_indices] = np.array((self.start, self.goal))
+        return Q
+
 
 def _check_bounds(q: Array, values: list[float], lower: list[float], upper: list[float], group: Group,
                   tolerance: float, what: str) -> tuple[Array, str | None]:
@@ -455,9 +462,10 @@ def _inside(values: list[float], lower: list[float], upper: list[float]) -> bool
 
 
 def prepare(world: CollisionWorld, group: Group, request: JointPlanRequest,
-            q_base: Array | None, checker: StateChecker | None = None) -> _Prepared | PlanFailure:
-    """MoveIt's request adapters: bounds (clamp within tolerance) and collision of start and goal (by
-    `checker` when given: a checker of this world, group and base)."""
+            q_base: Array | None, checker: StateChecker | None = None, *,
+            collisions: bool = True) -> _Prepared | PlanFailure:
+    """MoveIt's request adapters: bounds (clamp within tolerance) and, with `collisions`, collision of start
+    and goal (by `checker` when given: a checker of this world, group and base)."""
     robot = world.robot
     base = robot.neutral() if q_base is None else np.asarray(q_base, dtype=float)
     start = np.asarray(request.start, dtype=float).reshape(-1)
@@ -484,20 +492,24 @@ def prepare(world: CollisionWorld, group: Group, request: JointPlanRequest,
     goal, message = _check_bounds(goal, values[1], lower, upper, group, request.goal_tolerance, "goal state")
     if message is not None:
         return PlanFailure(FailureReason.GOAL_OUT_OF_BOUNDS, message)
+    prepared = _Prepared(start, goal, base, clamps)
+    if not collisions:
+        return prepared
     ends = np.array((start, goal))
-
-    def full() -> Array:
-        Q = np.repeat(base[None, :], 2, axis=0)
-        Q[:, group.q_indices] = ends
-        return Q
-
     # both in one call: the start, then the goal (full configurations only when the checker needs them)
-    free = (~world.in_collision_batch(full()) if checker is None else checker.valid_states(ends)).tolist()
+    free = (~world.in_collision_batch(prepared.full(group)) if checker is None else
+            checker.valid_states(ends)).tolist()
     if not (free[0] and free[1]):
-        k = 0 if not free[0] else 1
-        name, reason = (("start", FailureReason.START_IN_COLLISION), ("goal", FailureReason.GOAL_IN_COLLISION))[k]
-        return PlanFailure(reason, f"{name} state is in collision: {world.check(full()[k]).describe()}")
-    return _Prepared(start, goal, base, clamps)
+        return _end_collides(world, group, prepared, 0 if not free[0] else 1)
+    return prepared
+
+
+def _end_collides(world: CollisionWorld, group: Group, prepared: _Prepared, end: int,
+                  elapsed: float = 0.0) -> PlanFailure:
+    """The failure of a query whose start (`end` 0) or goal (1) is in collision, with what collides."""
+    name, reason = (("start", FailureReason.START_IN_COLLISION), ("goal", FailureReason.GOAL_IN_COLLISION))[end]
+    return PlanFailure(reason, f"{name} state is in collision: {world.check(prepared.full(group)[end]).describe()}",
+                       elapsed)
 
 
 def _space_extent(group: Group) -> float:
@@ -611,9 +623,10 @@ def _range(params: Mapping[str, ParamValue], extent: float) -> float:
 
 
 def _compiled_model(world: CollisionWorld, group: Group, q_base: Array,
-                    checker: StateChecker) -> SphereChecker | None:
-    """The sphere checker that the compiled planner searches with: `checker` itself, or the world's
-    sphere checker of this group and base; None when the spheres cannot model this robot or world."""
+                    checker: StateChecker | None) -> SphereChecker | None:
+    """The sphere checker that the compiled planner searches with: `checker` itself, or (another checker, or
+    none given) the world's sphere checker of this group and base; None when the spheres cannot model this
+    robot or world."""
     from manipctl.planning.spheres import SphereChecker
 
     fast = checker if isinstance(checker, SphereChecker) else make_checker(world, group, q_base, eager=True)
@@ -643,11 +656,10 @@ def _solve_restarting(planner_type: str, request: JointPlanRequest, group: Group
 
 def _solve_compiled(spheres: SphereChecker, request: JointPlanRequest, group: Group, start: Array, goal: Array,
                     segment: float, extent: float, edges: _Edges, attempt: int,
-                    counts: dict[str, float]) -> tuple[Array, int] | None:
+                    counts: dict[str, float]) -> rrtc.SearchResult:
     """One attempt of the compiled RRTConnect (`manipctl.planning.rrtc`), with its shortcutting when the
-    request asks for it: the path and the joined path's waypoint count, or None (`extent`:
-    `_space_extent`). Undecided edges get the exact verdict through `edges`, undecided states through the
-    sphere checker."""
+    request asks for it (`extent`: `_space_extent`). Undecided edges get the exact verdict through `edges`,
+    undecided states through the sphere checker."""
     from manipctl.planning import rrtc
 
     step = _range(request.params, extent)
@@ -658,12 +670,13 @@ def _solve_compiled(spheres: SphereChecker, request: JointPlanRequest, group: Gr
     found = rrtc.solve(spheres.kernel_model(), start, goal, group.lower, group.upper, step, request.max_step, segment,
                        request.planning_time, request.seed, attempt, edges.valid_ab, spheres.exact_free,
                        request.restart_checks, growth=growth,
-                       shortcut_tries=request.simplify_checks if request.simplify else None)
+                       shortcut_tries=request.simplify_checks if request.simplify else None,
+                       check_ends=attempt == 0)  # a later attempt comes only after free ends
     spheres.count(found.edges + found.shortcut_edges, found.visited + found.shortcut_states)
     counts["compiled_edges"] += found.edges + found.shortcut_edges
     counts["restarts"] += found.restarts
     counts["exact_edges"] += found.exact_edges
-    return (found.path, found.raw_waypoints) if found.solved else None
+    return found
 
 
 def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *, q_base: Array | None = None,
@@ -683,7 +696,10 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
             if key not in allowed:
                 raise ValueError(f"unknown parameter '{key}' of {planner_type}; parameters: "
                                  f"{', '.join(allowed) or '(none)'}")
-    prepared = prepare(world, group, request, q_base, checker)
+    base = world.robot.neutral() if q_base is None else np.asarray(q_base, dtype=float)
+    spheres = _compiled_model(world, group, base, checker) if planner_type == COMPILED_RRTCONNECT else None
+    # the compiled planner checks the start and the goal in its search's first kernel call (`rrtc.search`)
+    prepared = prepare(world, group, request, base, checker, collisions=spheres is None)
     if isinstance(prepared, PlanFailure):
         return PlanFailure(prepared.reason, prepared.message, time.perf_counter() - t0)
     if checker is None:
@@ -706,7 +722,6 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
     invalid = 0
     attempts = max(1, int(request.planning_attempts))
     counts = {"restarts": 0.0, "compiled_edges": 0.0, "exact_edges": 0.0}
-    spheres = _compiled_model(world, group, prepared.q_base, checker) if planner_type == COMPILED_RRTCONNECT else None
     # the compiled planner shortens in the search's kernel call and has nothing to validate: one time
     spent = ({"solve_time": 0.0} if spheres is not None else
              {"solve_time": 0.0, "simplify_time": 0.0, "validate_time": 0.0})
@@ -720,9 +735,11 @@ def plan_joint(world: CollisionWorld, group: Group, request: JointPlanRequest, *
             # nothing is left to check
             found = _solve_compiled(spheres, request, group, start, goal, segment, extent, edges, attempt, counts)
             spent["solve_time"] += time.perf_counter() - t1
-            if found is None:
+            if found.blocked_end >= 0:
+                return _end_collides(world, group, prepared, found.blocked_end, time.perf_counter() - t0)
+            if not found.solved:
                 continue
-            path, raw_count = found
+            path, raw_count = found.path, found.raw_waypoints
         else:
             rng = _attempt_rng(request.seed, attempt)
             raw = _solve_restarting(planner_type, request, group, start, goal, edges, attempt,

@@ -58,17 +58,18 @@ from manipctl.spec.planner_params import (
 
 Array = np.ndarray
 
-SOLVED, BUDGET, FULL, NEED_EXACT = 0, 1, 2, 3
+SOLVED, BUDGET, FULL, NEED_EXACT, END_COLLIDES = 0, 1, 2, 3, 4
 """Search statuses: a path connects the trees; the chunk's edge budget is used up; a tree is full; an
-edge needs the exact check (see `search`)."""
+edge or an end needs the exact check; the start (state[15] = 0) or the goal (1) collides (see `search`)."""
 TRAPPED, ADVANCED, REACHED, NO_ROOM, PENDING = 0, 1, 2, 3, 4
 """Outcomes of growing a tree toward a state (OMPL's GrowState), and: the tree is full; the edge needs
 the exact check."""
 BLOCKED, FREE, UNSURE = 0, 1, 2
 """Edge verdicts of the spheres."""
-_EXTEND, _CONNECT, _DIRECT = 0, 1, 2
+_EXTEND, _CONNECT, _DIRECT, _ENDS = 0, 1, 2, 3
 """Search phases: extending the tree of this iteration toward a sample; connecting the other tree to
-the new node; the direct start-goal motion (before the first iteration)."""
+the new node; the direct start-goal motion (before the first iteration); the start and goal states
+(before the direct motion)."""
 
 
 @kernel
@@ -281,9 +282,10 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
     (STATE_SIZE,) int64: edges checked, states evaluated, the undecided states of the pending edge,
     iterations, the tree this iteration extends, the join nodes (below), the phase, the node the other
     tree connects to, the pending edge's tree node, the verdict of the direct motion by the spheres and
-    the convex test (FREE, BLOCKED or UNSURE), the joined path's waypoints, and the shortcutting's edges
-    checked and states evaluated (and its scratch count); buf (3, dof): the sample, the pending edge's end,
-    the state the other tree connects to;
+    the convex test (FREE, BLOCKED or UNSURE), the joined path's waypoints, the shortcutting's edges
+    checked and states evaluated (and its scratch count), and how many of the ends (the start, then the
+    goal) were found free; buf (3, dof): the sample, the pending edge's end, the state the other tree
+    connects to;
     `undecided` (m, dof) and `pending` (m, PENDING_PAIRS + 1): room for the states the spheres cannot
     decide and their undecided pairs; `random` (2, 4) uint64: the streams of the samples and of the
     shortcuts (advanced), each seeded from (`seed`, `attempt`) by `compiled.seed_stream` while it is all
@@ -297,14 +299,21 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
     joined path and the second call from Python, that was ~0.05 ms of such a query (measured on
     MotionBenchMaker problems).
 
+    The first call checks the start and the goal states (END_COLLIDES: the one state[15] names collides),
+    unless state[15] says they are known free. Why here and not by the checker's `valid_states` before
+    the search: that ran the state kernel, a copy of the verdict's code of its own, and the convex test's,
+    cold in the first query after a world was built (~0.07 ms of such a query, measured on
+    MotionBenchMaker problems); here they run the code the search runs next.
+
     NEED_EXACT: the spheres and the convex test cannot decide the motion from node state[9] of the
     pending tree (the iteration's tree while extending, the other one while connecting, the start tree for
     the direct motion) to buf[1]: it is free unless one of its first state[2] undecided states collides
     in one of its pairs left in `pending` (state[2] = -1: the whole motion needs the exact check, see
-    `edge_free`). Call again with `answer` 1 (free) or 0 (collides), else -1. On SOLVED the path runs
-    from the start tree's root to its node state[5], then from the goal tree's node state[6] to its root
-    (the same configuration, or the two roots joined by the direct motion). `step` is the range [rad];
-    `max_step` [rad] and `segment` [rad] cut the edges (see `edges.edge_count`)."""
+    `edge_free`); in the phase _ENDS, the end state[15] is free unless its undecided state (the first row
+    of `undecided`) collides. Call again with `answer` 1 (free) or 0 (collides), else -1. On SOLVED the
+    path runs from the start tree's root to its node state[5], then from the goal tree's node state[6] to
+    its root (the same configuration, or the two roots joined by the direct motion). `step` is the range
+    [rad]; `max_step` [rad] and `segment` [rad] cut the edges (see `edges.edge_count`)."""
     search_random, shortcut_random = random[0], random[1]
     if _unseeded(search_random):
         seed_stream(search_random, seed, attempt, 0)
@@ -352,6 +361,26 @@ def _search(start: Array, goal: Array, lower: Array, upper: Array, random: Array
     scanned = 0  # tree nodes scanned for samples the domains rejected: the budget counts them too
     stats = state[0:3]
     if sizes[0] == 0:
+        # the ends first (`state[15]`: how many are known free), each as the one state of a motion to itself,
+        # by the walk the edges take (its code is the code that runs next)
+        while state[15] < 2:
+            end = start if state[15] == 0 else goal
+            if answer >= 0:  # the exact check's answer for this end
+                free = answer == 1
+                answer = -1
+            else:
+                ends = state[12:15]  # the shortcutting's counts, unused until then: the ends are not edges
+                verdict = _edge_free(end, end, max_step, segment, ends, undecided, pending, joint_reach, model, exact,
+                                     work)
+                if verdict == UNSURE:  # one state: always room for it in `undecided`
+                    state[2] = ends[2]
+                    state[7] = _ENDS
+                    return NEED_EXACT
+                free = verdict == FREE
+            if not free:
+                return END_COLLIDES
+            state[15] += 1
+        state[12:15] = 0
         trees[0, 0, :] = start
         trees[1, 0, :] = goal
         parents[0, 0] = -1
@@ -757,9 +786,11 @@ class SearchResult:
     shortcut_edges: int = 0
     shortcut_states: int = 0
     """Edges checked and states evaluated by the shortcutting."""
+    blocked_end: int = -1
+    """The end that collides (0: the start, 1: the goal; the search did not start), else -1."""
 
 
-STATE_SIZE = 15
+STATE_SIZE = 16
 """The length of `search`'s state array."""
 
 
@@ -767,9 +798,9 @@ def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: A
           max_step: float, segment: float, time_limit: float, seed: int, attempt: int,
           exact_edge: Callable[[Array], bool], exact_states: Callable[[Array, Array], bool],
           restart_edges: int | None = None, capacity: int = NODE_CAPACITY,
-          growth: Growth | None = None, shortcut_tries: int | None = None) -> SearchResult:
-    """Run the compiled RRTConnect from `start` to `goal` (group configurations, both collision-free)
-    within `time_limit` [s]; `model`: the sphere checker's lever arms, kernel model arrays and exact bodies
+          growth: Growth | None = None, shortcut_tries: int | None = None, check_ends: bool = True) -> SearchResult:
+    """Run the compiled RRTConnect from `start` to `goal` (group configurations) within `time_limit` [s];
+    `model`: the sphere checker's lever arms, kernel model arrays and exact bodies
     (`SphereChecker.kernel_model`); `exact_states(Qg, pending)`: whether the group configurations Qg
     (k, dof), states neither the spheres nor the convex test decide, are all collision-free by the exact
     check in the pairs the test left undecided (`pending`, see `kernels._verdict`);
@@ -779,7 +810,8 @@ def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: A
     without a path, and when a tree is full. `growth`: balancing and dynamic domains (default:
     `Growth.of({}, step)`). `shortcut_tries`: shorten the path found (`shortcut`, at most that many tries;
     None: the joined path as it is). The random streams are seeded from (`seed`, `attempt`): the same
-    pair, the same path."""
+    pair, the same path. The start and the goal are checked first (`blocked_end`), unless `check_ends` is
+    False (the caller knows they are free)."""
     dof = start.shape[0]
     t0 = time.perf_counter()
     s0 = np.ascontiguousarray(start, dtype=np.float64)
@@ -802,6 +834,7 @@ def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: A
         radii = np.empty((2, capacity))
         sizes = np.zeros(2, dtype=np.int64)
         state = np.zeros(STATE_SIZE, dtype=np.int64)
+        state[15] = 2 if restarts or not check_ends else 0  # a restart knows the ends are free
         buf = np.zeros((3, dof))
         answer = -1
         status = BUDGET
@@ -831,6 +864,9 @@ def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: A
         if status == SOLVED:
             return SearchResult(True, path, edges, visited, iterations, restarts, exact, full, direct_free,
                                 counts[11], counts[12], counts[13])
+        if status == END_COLLIDES:
+            return SearchResult(False, np.empty((0, dof)), edges, visited, iterations, restarts, exact, full, False,
+                                blocked_end=counts[15])
         full = full or status == FULL
         if time.perf_counter() - t0 >= time_limit or (restart_edges is None and status != FULL):
             return SearchResult(False, np.empty((0, dof)), edges, visited, iterations, restarts, exact, full,
@@ -842,6 +878,7 @@ __all__ = [
     "ADVANCED",
     "BUDGET",
     "CHUNK_EDGES",
+    "END_COLLIDES",
     "FULL",
     "NEED_EXACT",
     "NODE_CAPACITY",
