@@ -293,17 +293,16 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
     (`edge_work`, for edges of up to undecided.shape[0] states) is allocated here, each call: ~1 us, where
     handing it to Python and back cost ~8 us a query (11 arrays boxed, then unboxed at every call).
 
-    Why the shortcutting runs here, on SOLVED, and not in a call of its own: a kernel's machine code is its
-    own copy of every function it calls, so `shortcut` called from Python ran a second copy of the edge
-    walk, whose code and branch history were cold in the first query after a world was built; with the
-    joined path and the second call from Python, that was ~0.05 ms of such a query (measured on
-    MotionBenchMaker problems).
+    Why a query is one call (the ends, the search, the shortcutting): the first query after a world's
+    checker is built finds the code and data of Python, numpy and the kernels cold, and each step of its
+    own paid for that. `shortcut` called from Python ran a second copy of the edge walk (a kernel's machine
+    code is its own copy of every function it calls), after the joined path's call and a second random
+    state; the checker's `valid_states` ran the state kernel and the convex test's, two more copies. With
+    the numpy Generator's construction they were ~0.2 ms of such a query (instrumented, MotionBenchMaker
+    problems); done here, the median query took 0.06-0.13 ms less (`bench mbm`, back to back).
 
     The first call checks the start and the goal states (END_COLLIDES: the one state[15] names collides),
-    unless state[15] says they are known free. Why here and not by the checker's `valid_states` before
-    the search: that ran the state kernel, a copy of the verdict's code of its own, and the convex test's,
-    cold in the first query after a world was built (~0.07 ms of such a query, measured on
-    MotionBenchMaker problems); here they run the code the search runs next.
+    unless state[15] says they are known free.
 
     NEED_EXACT: the spheres and the convex test cannot decide the motion from node state[9] of the
     pending tree (the iteration's tree while extending, the other one while connecting, the start tree for
@@ -778,7 +777,9 @@ class SearchResult:
     iterations: int
     restarts: int
     exact_edges: int
+    """Round trips to the exact checker: edges (or an end) the spheres and the convex test could not decide."""
     full: bool
+    """Whether a tree reached NODE_CAPACITY (and the search restarted)."""
     direct_free: bool
     """Whether the spheres and the convex test found the direct start-goal motion free."""
     raw_waypoints: int = 0
