@@ -299,7 +299,8 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
     code is its own copy of every function it calls), after the joined path's call and a second random
     state; the checker's `valid_states` ran the state kernel and the convex test's, two more copies. With
     the numpy Generator's construction they were ~0.2 ms of such a query (instrumented, MotionBenchMaker
-    problems); done here, the median query took 0.06-0.13 ms less (`bench mbm`, back to back).
+    problems); done here, the median of `bench mbm` fell by 0.07-0.27 ms (8-29 %) in four rounds back to
+    back.
 
     The first call checks the start and the goal states (END_COLLIDES: the one state[15] names collides),
     unless state[15] says they are known free.
