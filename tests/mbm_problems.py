@@ -1,4 +1,5 @@
-"""The MotionBenchMaker problems in tests/fixtures/mbm as planning inputs (shared by the planning tests)."""
+"""The MotionBenchMaker problems in tests/fixtures/mbm as planning inputs, and sphere checkers for them (shared by
+the planning tests)."""
 
 from __future__ import annotations
 
@@ -6,8 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
+from manipctl.planning import convex
 from manipctl.planning.collision import CollisionWorld
-from manipctl.robot.model import RobotModel
+from manipctl.planning.spheres import SphereChecker
+from manipctl.robot.model import Group, RobotModel
 from manipctl.spec.moveit_scene import load_planning_scene, read_motion_plan_request
 
 FIXTURES = Path(__file__).parent / "fixtures" / "mbm"
@@ -26,3 +29,15 @@ def mbm_problem(robot: RobotModel, name: str) -> tuple[CollisionWorld, np.ndarra
     q_base = robot.neutral()
     q_base[robot.joint_index("panda_finger_joint1")] = 0.04
     return world, start, goal, q_base
+
+
+def sphere_checker(world: CollisionWorld, group: Group, q_base: np.ndarray, *, decline: bool = False) -> SphereChecker:
+    """The sphere checker of the world; with `decline`, its convex test declines every pair, so the states the
+    spheres leave undecided all go to coal (the exact check's round trip)."""
+    checker = SphereChecker(world, group, q_base)
+    if decline:
+        body, *rest = checker._exact_model
+        body = body.copy()
+        body[:, 0] = convex.NONE
+        checker._exact_model = (body, *rest)
+    return checker

@@ -8,7 +8,7 @@ import json
 
 import numpy as np
 import pytest
-from mbm_problems import FIXTURES, mbm_problem
+from mbm_problems import FIXTURES, mbm_problem, sphere_checker
 from typer.testing import CliRunner
 
 from manipctl.cli import app
@@ -190,19 +190,14 @@ def test_the_compiled_searchs_end_verdicts_are_the_exact_ones(panda: RobotModel)
     # goals clear of the shelf, near contact (the spheres leave them to the convex test) and in it: the search
     # reports a colliding end exactly when coal finds it in collision; with the convex test declining every
     # pair, the ends near contact go to coal through the search's round trip, with the same verdicts
-    from manipctl.planning import convex, rrtc
+    from manipctl.planning import rrtc
     from manipctl.planning.kernels import CLEAR, COLLIDES, MAYBE
 
     world, start, goal, q_base = mbm_problem(panda, "bookshelf_thin_0004")
     group = panda.group()
     exact = ExactChecker(world, group, q_base)
     for decline in (False, True):
-        spheres = SphereChecker(world, group, q_base)
-        if decline:
-            body, *rest = spheres._exact_model
-            body = body.copy()
-            body[:, 0] = convex.NONE
-            spheres._exact_model = (body, *rest)
+        spheres = sphere_checker(world, group, q_base, decline=decline)
         ends_to_coal = [0]
 
         def exact_states(Q: np.ndarray, pending: np.ndarray, end: np.ndarray, spheres: SphereChecker = spheres,

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from mbm_problems import FIXTURES, mbm_problem
+from mbm_problems import FIXTURES, mbm_problem, sphere_checker
 
 from manipctl.compiled import random_state, seed_stream
-from manipctl.planning import convex, kernels, rrtc
+from manipctl.planning import kernels, rrtc
 from manipctl.planning.collision import CollisionWorld
 from manipctl.planning.edges import edge_count
 from manipctl.planning.joint import (
@@ -118,12 +118,7 @@ def test_undecided_edges_are_decided_by_the_convex_test_with_the_exact_verdicts(
     trips = {True: 0.0, False: 0.0}
     coal_states: dict[bool, int] = {}
     for decline in (True, False):
-        checker = SphereChecker(world, group, q_base)
-        if decline:
-            body, *rest = checker._exact_model
-            body = body.copy()
-            body[:, 0] = convex.NONE
-            checker._exact_model = (body, *rest)
+        checker = sphere_checker(world, group, q_base, decline=decline)
         for seed in range(8):
             request = JointPlanRequest(start, goal, planner=COMPILED_RRTCONNECT, params={"range": 1.0},
                                        planning_time=20.0, seed=seed)
