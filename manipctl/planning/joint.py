@@ -495,10 +495,9 @@ def prepare(world: CollisionWorld, group: Group, request: JointPlanRequest,
     prepared = _Prepared(start, goal, base, clamps)
     if not collisions:
         return prepared
-    ends = np.array((start, goal))
     # both in one call: the start, then the goal (full configurations only when the checker needs them)
     free = (~world.in_collision_batch(prepared.full(group)) if checker is None else
-            checker.valid_states(ends)).tolist()
+            checker.valid_states(np.array((start, goal)))).tolist()
     if not (free[0] and free[1]):
         return _end_collides(world, group, prepared, 0 if not free[0] else 1)
     return prepared

@@ -30,8 +30,8 @@ were before the convex test).
 Randomness comes from the plan's seed: the kernels' random streams (one for the samples, one for the
 shortcuts) are seeded from the seed and the attempt (`manipctl.compiled.seed_stream`), so the same seed
 gives the same path. The search also returns to Python every `chunk` edge checks, so the caller can keep
-its wall-clock limit; the trees, the search's state array and the random streams carry over. The path found
-is shortened in the same kernel call that finds it.
+its wall-clock limit; the trees, the search's state array and the samples' random stream carry over. The
+path found is shortened in the same kernel call that finds it.
 """
 
 from __future__ import annotations
@@ -283,13 +283,14 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
     iterations, the tree this iteration extends, the join nodes (below), the phase, the node the other
     tree connects to, the pending edge's tree node, the verdict of the direct motion by the spheres and
     the convex test (FREE, BLOCKED or UNSURE), the joined path's waypoints, the shortcutting's edges
-    checked and states evaluated (and its scratch count), and how many of the ends (the start, then the
+    checked and states evaluated (and their scratch count), and how many of the ends (the start, then the
     goal) were found free; buf (3, dof): the sample, the pending edge's end, the state the other tree
     connects to;
     `undecided` (m, dof) and `pending` (m, PENDING_PAIRS + 1): room for the states the spheres cannot
-    decide and their undecided pairs; `random` (2, 4) uint64: the streams of the samples and of the
-    shortcuts (advanced), each seeded from (`seed`, `attempt`) by `compiled.seed_stream` while it is all
-    zero (a seeded xoshiro state never is; a restart keeps the stream going). The edge walk's scratch
+    decide and their undecided pairs; `random` (4,) uint64: the stream of the samples (advanced), seeded
+    from (`seed`, `attempt`) by `compiled.seed_stream` while it is all zero (a seeded xoshiro state never
+    is; a restart keeps the stream going); the shortcuts draw from a stream of their own (stream 1 of the
+    same seed and attempt). The edge walk's scratch
     (`edge_work`, for edges of up to undecided.shape[0] states) is allocated here, each call: ~1 us, where
     handing it to Python and back cost ~8 us a query (11 arrays boxed, then unboxed at every call).
 
@@ -314,21 +315,20 @@ def search(start: Array, goal: Array, lower: Array, upper: Array, random: Array,
     path runs from the start tree's root to its node state[5], then from the goal tree's node state[6] to
     its root (the same configuration, or the two roots joined by the direct motion). `step` is the range
     [rad]; `max_step` [rad] and `segment` [rad] cut the edges (see `edges.edge_count`)."""
-    search_random, shortcut_random = random[0], random[1]
-    if _unseeded(search_random):
-        seed_stream(search_random, seed, attempt, 0)
+    if _unseeded(random):
+        seed_stream(random, seed, attempt, 0)
     work = edge_work(start.shape[0], undecided.shape[0], joint_reach, model)
-    status = _search(start, goal, lower, upper, search_random, step, max_step, segment, chunk, answer, trees,
-                     parents, sizes, radii, growth, state, buf, undecided, pending, work, joint_reach, model, exact)
+    status = _search(start, goal, lower, upper, random, step, max_step, segment, chunk, answer, trees, parents,
+                     sizes, radii, growth, state, buf, undecided, pending, work, joint_reach, model, exact)
     if status != SOLVED:
         return status, np.empty((0, start.shape[0]))
     raw = joined_path(trees, parents, state[5], state[6])
     state[11] = raw.shape[0]
     if budget < 0 or raw.shape[0] <= 2:  # no vertex to drop and no two segments to join: nothing to try
         return status, raw
-    if _unseeded(shortcut_random):
-        seed_stream(shortcut_random, seed, attempt, 1)
-    return status, shortcut(raw, shortcut_random, budget, max_step, segment, state[12:15], state[10] != FREE,
+    shortcuts = np.empty(4, dtype=np.uint64)  # its own stream: a query shortens once
+    seed_stream(shortcuts, seed, attempt, 1)
+    return status, shortcut(raw, shortcuts, budget, max_step, segment, state[12:15], state[10] != FREE,
                             joint_reach, model, exact)
 
 
@@ -369,7 +369,7 @@ def _search(start: Array, goal: Array, lower: Array, upper: Array, random: Array
                 free = answer == 1
                 answer = -1
             else:
-                ends = state[12:15]  # the shortcutting's counts, unused until then: the ends are not edges
+                ends = np.zeros(3, dtype=np.int64)  # the ends are not edges: not counted as such
                 verdict = _edge_free(end, end, max_step, segment, ends, undecided, pending, joint_reach, model, exact,
                                      work)
                 if verdict == UNSURE:  # one state: always room for it in `undecided`
@@ -380,7 +380,6 @@ def _search(start: Array, goal: Array, lower: Array, upper: Array, random: Array
             if not free:
                 return END_COLLIDES
             state[15] += 1
-        state[12:15] = 0
         trees[0, 0, :] = start
         trees[1, 0, :] = goal
         parents[0, 0] = -1
@@ -828,7 +827,7 @@ def solve(model: tuple[Array, Model, Exact], start: Array, goal: Array, lower: A
     n_max = max(_edge_count(s0, g0, max_step, segment), math.ceil(step / max_step) + 1, math.ceil(step / segment) + 1)
     undecided = np.empty((n_max, dof))
     pending = np.empty((n_max, kernels.PENDING_PAIRS + 1), dtype=np.int64)
-    random = np.zeros((2, 4), dtype=np.uint64)  # seeded by the first call
+    random = np.zeros(4, dtype=np.uint64)  # seeded by the first call
     tuning = (growth if growth is not None else Growth.of({}, step)).array()
     while True:
         trees = np.empty((2, capacity, dof))
